@@ -1,0 +1,4 @@
+//! Layered configuration loading (defaults < TOML < env < --set) with validation
+//!
+//! # Layout
+//! (being written)

@@ -1,0 +1,4 @@
+//! Web dashboard, Foxglove WebSocket and MCAP recording
+//!
+//! # Layout
+//! (being written)

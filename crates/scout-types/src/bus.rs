@@ -1,0 +1,146 @@
+//! The channels of one running stack, in one place.
+//!
+//! [`Bus`] holds the receiving ends (cloneable; every reader gets its own), [`Controls`] the
+//! sending ends of what a user may change. The wiring in the `scout` crate creates them; each
+//! actor takes the receivers it needs and owns the sender of what it produces.
+//!
+//! Everything here is a `watch` (latest value): a slow reader never slows a fast writer and
+//! nothing queues up. The e-stop in particular is a `watch`, so it can never be dropped or wait
+//! behind other commands. The one exception is [`Bus::nmea`], a `broadcast` of raw NMEA
+//! sentences for the recorder, where lagging readers lose (and count) old sentences.
+
+use crate::config::Config;
+use crate::health::{GpsHealth, LaserHealth, LinkHealth, TelemetryHealth};
+use crate::msg::*;
+use std::sync::Arc;
+use tokio::sync::{broadcast, watch};
+
+/// The receiving ends of every channel of a stack.
+#[derive(Debug, Clone)]
+pub struct Bus {
+    pub config: watch::Receiver<Arc<Config>>,
+    pub scan: watch::Receiver<Option<Arc<Scan>>>,
+    pub sensors: watch::Receiver<Option<Sensors>>,
+    pub fix: watch::Receiver<Option<GpsFix>>,
+    pub goal: watch::Receiver<GoalDirection>,
+    pub avoidance: watch::Receiver<Option<Avoidance>>,
+    pub drive: watch::Receiver<DriveCommand>,
+    pub trace: watch::Receiver<DecisionTrace>,
+    pub estop: watch::Receiver<EStop>,
+    pub mission: watch::Receiver<Mission>,
+    pub laser_health: watch::Receiver<LaserHealth>,
+    pub link_health: watch::Receiver<LinkHealth>,
+    pub gps_health: watch::Receiver<GpsHealth>,
+    pub telemetry_health: watch::Receiver<TelemetryHealth>,
+    /// Raw NMEA sentences as received (for recording).
+    pub nmea: Arc<broadcast::Sender<Arc<str>>>,
+}
+
+/// What a user (GUI, Foxglove, `scout run` pre-flight) may change. Cloneable.
+#[derive(Debug, Clone)]
+pub struct Controls {
+    /// Write only configs that passed `Config::check` / `Config::with_param`.
+    pub config: Arc<watch::Sender<Arc<Config>>>,
+    pub estop: Arc<watch::Sender<EStop>>,
+    pub mission: Arc<watch::Sender<Mission>>,
+}
+
+impl Controls {
+    /// Engages or releases the emergency stop.
+    pub fn set_estop(&self, engaged: bool) {
+        self.estop.send_modify(|e| {
+            e.engaged = engaged;
+            e.revision += 1;
+        });
+    }
+
+    /// Replaces the mission (an empty list clears the goal).
+    pub fn set_waypoints(&self, waypoints: Vec<crate::GeoPoint>) {
+        self.mission.send_modify(|m| {
+            m.waypoints = waypoints;
+            m.revision += 1;
+        });
+    }
+}
+
+/// The sending ends, handed to the actors that produce each value.
+#[derive(Debug)]
+pub struct Senders {
+    pub scan: watch::Sender<Option<Arc<Scan>>>,
+    pub sensors: watch::Sender<Option<Sensors>>,
+    pub fix: watch::Sender<Option<GpsFix>>,
+    pub goal: watch::Sender<GoalDirection>,
+    pub avoidance: watch::Sender<Option<Avoidance>>,
+    pub drive: watch::Sender<DriveCommand>,
+    pub trace: watch::Sender<DecisionTrace>,
+    pub laser_health: watch::Sender<LaserHealth>,
+    pub link_health: watch::Sender<LinkHealth>,
+    pub gps_health: watch::Sender<GpsHealth>,
+    pub telemetry_health: watch::Sender<TelemetryHealth>,
+    pub nmea: Arc<broadcast::Sender<Arc<str>>>,
+}
+
+/// Creates every channel of one stack, starting from `config`.
+pub fn channels(config: Config, now: crate::Stamp) -> (Bus, Controls, Senders) {
+    let (config_tx, config_rx) = watch::channel(Arc::new(config));
+    let (estop_tx, estop_rx) = watch::channel(EStop::default());
+    let (mission_tx, mission_rx) = watch::channel(Mission::default());
+    let (scan_tx, scan_rx) = watch::channel(None);
+    let (sensors_tx, sensors_rx) = watch::channel(None);
+    let (fix_tx, fix_rx) = watch::channel(None);
+    let (goal_tx, goal_rx) = watch::channel(GoalDirection {
+        stamp: now,
+        state: GoalState::Idle,
+    });
+    let (avoid_tx, avoid_rx) = watch::channel(None);
+    let (drive_tx, drive_rx) = watch::channel(DriveCommand::stop(now, Behaviour::Idle));
+    let (trace_tx, trace_rx) = watch::channel(DecisionTrace {
+        stamp: now,
+        behaviour: Behaviour::Idle,
+        reason: "starting".into(),
+    });
+    let (lh_tx, lh_rx) = watch::channel(LaserHealth::default());
+    let (kh_tx, kh_rx) = watch::channel(LinkHealth::default());
+    let (gh_tx, gh_rx) = watch::channel(GpsHealth::default());
+    let (th_tx, th_rx) = watch::channel(TelemetryHealth::default());
+    let (nmea_tx, _) = broadcast::channel(256);
+    let nmea = Arc::new(nmea_tx);
+    (
+        Bus {
+            config: config_rx,
+            scan: scan_rx,
+            sensors: sensors_rx,
+            fix: fix_rx,
+            goal: goal_rx,
+            avoidance: avoid_rx,
+            drive: drive_rx,
+            trace: trace_rx,
+            estop: estop_rx,
+            mission: mission_rx,
+            laser_health: lh_rx,
+            link_health: kh_rx,
+            gps_health: gh_rx,
+            telemetry_health: th_rx,
+            nmea: nmea.clone(),
+        },
+        Controls {
+            config: Arc::new(config_tx),
+            estop: Arc::new(estop_tx),
+            mission: Arc::new(mission_tx),
+        },
+        Senders {
+            scan: scan_tx,
+            sensors: sensors_tx,
+            fix: fix_tx,
+            goal: goal_tx,
+            avoidance: avoid_tx,
+            drive: drive_tx,
+            trace: trace_tx,
+            laser_health: lh_tx,
+            link_health: kh_tx,
+            gps_health: gh_tx,
+            telemetry_health: th_tx,
+            nmea,
+        },
+    )
+}

@@ -1,0 +1,142 @@
+//! `[arbiter]` and `[nav]`: subsumption and drive shaping (spec §6). Owned by `scout-arbiter`.
+
+use super::{ConfigIssue, ParamSpec};
+use serde::{Deserialize, Serialize};
+
+/// What to do without a trusted fix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoFixPolicy {
+    /// Stop until the fix is trusted again.
+    #[default]
+    Stop,
+    /// Keep avoiding obstacles on the last goal direction for `no_fix_timeout_s`, then stop.
+    KeepHeading,
+}
+
+/// Which navigator stack runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NavMode {
+    /// The seed's navigator alone: fuzzy avoidance, virtual street, goal seeking.
+    Seed,
+    /// The seed's navigator under the footprint safety layer, with hysteresis and pocket escape.
+    #[default]
+    Full,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ArbiterParams {
+    /// Goal seeking may take over only when |γ| is below this, deg (the seed's subsumption condition).
+    pub goal_gamma_threshold_deg: f64,
+    /// A scan older than this many scan periods stops the robot.
+    pub stale_scan_periods: f64,
+    /// Nominal scan period, s (a TiM310: 1/15 s).
+    pub scan_period_s: f64,
+    /// Sensor frames from the board older than this stop the robot, s.
+    pub stale_link_s: f64,
+    /// Periodic decision tick, Hz (notices a missing scan).
+    pub tick_hz: f64,
+    pub no_fix: NoFixPolicy,
+    /// With `no_fix = "keep_heading"`: how long, s.
+    pub no_fix_timeout_s: f64,
+    /// Gain from goal direction to turn rate when seeking, 1/s.
+    pub goal_turn_gain: f64,
+    /// Gain from γ to turn rate when avoiding, 1/s.
+    pub avoid_turn_gain: f64,
+}
+
+impl Default for ArbiterParams {
+    fn default() -> Self {
+        Self {
+            goal_gamma_threshold_deg: 10.0,
+            stale_scan_periods: 3.0,
+            scan_period_s: 1.0 / 15.0,
+            stale_link_s: 0.5,
+            tick_hz: 20.0,
+            no_fix: NoFixPolicy::Stop,
+            no_fix_timeout_s: 5.0,
+            goal_turn_gain: 1.5,
+            avoid_turn_gain: 2.0,
+        }
+    }
+}
+
+impl ArbiterParams {
+    pub(super) fn check(&self, _issues: &mut Vec<ConfigIssue>) {}
+}
+
+/// `[nav]`: which stack runs.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NavParams {
+    pub mode: NavMode,
+}
+
+pub(super) const SPECS: &[ParamSpec] = &[
+    ParamSpec {
+        key: "arbiter.goal_gamma_threshold_deg",
+        min: 0.0,
+        max: 90.0,
+        unit: "deg",
+        doc: "goal seeking only when |γ| is below this",
+        live: true,
+    },
+    ParamSpec {
+        key: "arbiter.stale_scan_periods",
+        min: 1.0,
+        max: 100.0,
+        unit: "periods",
+        doc: "stop when the scan is older than this many periods",
+        live: true,
+    },
+    ParamSpec {
+        key: "arbiter.scan_period_s",
+        min: 0.001,
+        max: 10.0,
+        unit: "s",
+        doc: "nominal scan period",
+        live: false,
+    },
+    ParamSpec {
+        key: "arbiter.stale_link_s",
+        min: 0.01,
+        max: 10.0,
+        unit: "s",
+        doc: "stop when the board's frames are older than this",
+        live: true,
+    },
+    ParamSpec {
+        key: "arbiter.tick_hz",
+        min: 1.0,
+        max: 1000.0,
+        unit: "Hz",
+        doc: "periodic decision tick",
+        live: false,
+    },
+    ParamSpec {
+        key: "arbiter.no_fix_timeout_s",
+        min: 0.0,
+        max: 600.0,
+        unit: "s",
+        doc: "keep_heading: how long without a fix",
+        live: true,
+    },
+    ParamSpec {
+        key: "arbiter.goal_turn_gain",
+        min: 0.0,
+        max: 20.0,
+        unit: "1/s",
+        doc: "turn rate per radian of goal direction",
+        live: true,
+    },
+    ParamSpec {
+        key: "arbiter.avoid_turn_gain",
+        min: 0.0,
+        max: 20.0,
+        unit: "1/s",
+        doc: "turn rate per radian of γ",
+        live: true,
+    },
+];

@@ -1,0 +1,98 @@
+//! `[arm]`: the link to the ARM board. Owned by `scout-arm`.
+
+use super::ParamSpec;
+use serde::{Deserialize, Serialize};
+
+/// How the board is reached.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ArmTransport {
+    #[default]
+    Serial,
+    /// The board is the TCP server, as in the seed.
+    Tcp,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ArmConfig {
+    pub transport: ArmTransport,
+    pub serial_path: String,
+    pub serial_baud: u32,
+    pub tcp_addr: String,
+    /// TCP connect (and handshake) timeout, s.
+    pub connect_timeout_s: f64,
+    /// The board stops the motors when no drive command arrives within this, ms.
+    pub drive_ttl_ms: u32,
+    /// The latest drive command is repeated at least this often, ms.
+    pub drive_repeat_ms: u32,
+    pub backoff_initial_s: f64,
+    pub backoff_max_s: f64,
+}
+
+impl Default for ArmConfig {
+    fn default() -> Self {
+        Self {
+            transport: ArmTransport::Serial,
+            serial_path: "/dev/ttyUSB0".into(),
+            serial_baud: 115_200,
+            tcp_addr: "192.168.0.2:5000".into(),
+            connect_timeout_s: 2.0,
+            drive_ttl_ms: 250,
+            drive_repeat_ms: 50,
+            backoff_initial_s: 0.2,
+            backoff_max_s: 5.0,
+        }
+    }
+}
+
+pub(super) const SPECS: &[ParamSpec] = &[
+    ParamSpec {
+        key: "arm.serial_baud",
+        min: 1200.0,
+        max: 4_000_000.0,
+        unit: "baud",
+        doc: "board serial baud rate",
+        live: false,
+    },
+    ParamSpec {
+        key: "arm.connect_timeout_s",
+        min: 0.05,
+        max: 60.0,
+        unit: "s",
+        doc: "connect and handshake timeout",
+        live: false,
+    },
+    ParamSpec {
+        key: "arm.drive_ttl_ms",
+        min: 20.0,
+        max: 5000.0,
+        unit: "ms",
+        doc: "board watchdog: stop without a drive command for this long",
+        live: false,
+    },
+    ParamSpec {
+        key: "arm.drive_repeat_ms",
+        min: 5.0,
+        max: 1000.0,
+        unit: "ms",
+        doc: "repeat the latest drive command this often",
+        live: false,
+    },
+    ParamSpec {
+        key: "arm.backoff_initial_s",
+        min: 0.01,
+        max: 60.0,
+        unit: "s",
+        doc: "first reconnect delay",
+        live: false,
+    },
+    ParamSpec {
+        key: "arm.backoff_max_s",
+        min: 0.01,
+        max: 600.0,
+        unit: "s",
+        doc: "longest reconnect delay",
+        live: false,
+    },
+];

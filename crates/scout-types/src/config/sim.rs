@@ -1,0 +1,99 @@
+//! `[sim]`: the simulator's sensor and device models. Owned by `scout-sim`.
+
+use super::ParamSpec;
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimParams {
+    /// Laser range noise, standard deviation, m.
+    pub laser_noise_m: f64,
+    /// Probability that a beam returns no echo.
+    pub laser_dropout: f64,
+    /// Compass noise, standard deviation, deg.
+    pub compass_noise_deg: f64,
+    /// Compass bias per ampere of motor current, deg/A.
+    pub compass_bias_per_amp_deg: f64,
+    /// Declination of the simulated world, deg east positive.
+    pub declination_deg: f64,
+    /// GPS noise on/off.
+    pub gps_noise: bool,
+    /// GPS white noise at HDOP 1, standard deviation, m.
+    pub gps_noise_m: f64,
+    /// GPS epochs per second, Hz.
+    pub gps_rate_hz: f64,
+}
+
+impl Default for SimParams {
+    fn default() -> Self {
+        Self {
+            laser_noise_m: 0.01,
+            laser_dropout: 0.002,
+            compass_noise_deg: 1.0,
+            compass_bias_per_amp_deg: 0.5,
+            declination_deg: 2.0,
+            gps_noise: true,
+            gps_noise_m: 0.5,
+            gps_rate_hz: 5.0,
+        }
+    }
+}
+
+pub(super) const SPECS: &[ParamSpec] = &[
+    ParamSpec {
+        key: "sim.laser_noise_m",
+        min: 0.0,
+        max: 1.0,
+        unit: "m",
+        doc: "laser range noise (std dev)",
+        live: false,
+    },
+    ParamSpec {
+        key: "sim.laser_dropout",
+        min: 0.0,
+        max: 1.0,
+        unit: "",
+        doc: "probability of a beam with no echo",
+        live: false,
+    },
+    ParamSpec {
+        key: "sim.compass_noise_deg",
+        min: 0.0,
+        max: 45.0,
+        unit: "deg",
+        doc: "compass noise (std dev)",
+        live: false,
+    },
+    ParamSpec {
+        key: "sim.compass_bias_per_amp_deg",
+        min: 0.0,
+        max: 45.0,
+        unit: "deg/A",
+        doc: "compass bias per ampere of motor current",
+        live: false,
+    },
+    ParamSpec {
+        key: "sim.declination_deg",
+        min: -180.0,
+        max: 180.0,
+        unit: "deg",
+        doc: "declination of the simulated world",
+        live: false,
+    },
+    ParamSpec {
+        key: "sim.gps_noise_m",
+        min: 0.0,
+        max: 50.0,
+        unit: "m",
+        doc: "GPS white noise at HDOP 1 (std dev)",
+        live: false,
+    },
+    ParamSpec {
+        key: "sim.gps_rate_hz",
+        min: 0.1,
+        max: 20.0,
+        unit: "Hz",
+        doc: "GPS epochs per second",
+        live: false,
+    },
+];

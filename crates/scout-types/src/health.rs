@@ -1,0 +1,95 @@
+//! Health counters each actor publishes about itself on a `watch` channel.
+//!
+//! Rule of the project: bad input is rejected with a clear message **and counted here**, so a
+//! user can see on the dashboard that the laser cable produces garbage, not only in a log.
+
+use crate::Stamp;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// Error counts by kind (`"checksum"`, `"truncated"`, ...), and the last message of each.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ErrorCounts {
+    pub counts: BTreeMap<String, u64>,
+    /// The most recent error message, for the status line.
+    pub last_message: Option<String>,
+}
+
+impl ErrorCounts {
+    /// Counts one error of `kind`, remembering its message.
+    pub fn record(&mut self, kind: &str, message: impl Into<String>) {
+        *self.counts.entry(kind.to_owned()).or_insert(0) += 1;
+        self.last_message = Some(message.into());
+    }
+
+    /// All errors together.
+    pub fn total(&self) -> u64 {
+        self.counts.values().sum()
+    }
+}
+
+/// Connection state of a device transport.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LinkState {
+    #[default]
+    Connecting,
+    Connected,
+    /// Waiting before the next reconnect attempt.
+    Backoff,
+    /// The device was found but cannot be used (wrong firmware, incompatible protocol).
+    Refused,
+    Closed,
+}
+
+/// Health of the laser driver.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LaserHealth {
+    pub state: LinkState,
+    /// Device identity, once known ("TiM310 V2.10 s/n 12345678").
+    pub device: Option<String>,
+    pub scans: u64,
+    /// Scans lost, from gaps in the device's scan counter.
+    pub counter_gaps: u64,
+    pub errors: ErrorCounts,
+    pub reconnects: u64,
+    #[serde(skip)]
+    pub last_scan: Option<Stamp>,
+}
+
+/// Health of the ARM board link.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LinkHealth {
+    pub state: LinkState,
+    /// Board firmware, once the handshake is done.
+    pub board: Option<String>,
+    pub frames_good: u64,
+    pub frames_bad: u64,
+    pub errors: ErrorCounts,
+    pub reconnects: u64,
+    pub drive_frames_sent: u64,
+    #[serde(skip)]
+    pub last_frame: Option<Stamp>,
+}
+
+/// Health of GPS ingestion.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct GpsHealth {
+    pub sentences: u64,
+    pub errors: ErrorCounts,
+    pub fixes: u64,
+    pub trusted_fixes: u64,
+    /// Rejected fixes by reason ("hdop", "jump", "satellites", ...).
+    pub rejected: ErrorCounts,
+    pub trusted: bool,
+}
+
+/// Health of the telemetry server (commands refused, clients).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TelemetryHealth {
+    pub clients: u32,
+    pub commands_ok: u64,
+    pub commands_refused: ErrorCounts,
+    /// State messages dropped because a client was slow.
+    pub dropped_states: u64,
+}

@@ -1,0 +1,385 @@
+//! The messages the actors exchange, grouped by producer. Every message carries the time it
+//! was measured; ranges, angles and speeds are SI.
+//!
+//! Data flows one way (see `docs/architecture.md`):
+//! laser → `Scan` → fuzzy → `Avoidance` → arbiter → `DriveCommand` → arm link → board;
+//! arm link → `Sensors`, NMEA → gps → `GpsFix`, `GoalDirection` → arbiter.
+
+use crate::Stamp;
+use crate::units::{Amperes, GeoPoint, Meters, MetersPerSecond, Radians, RadiansPerSecond, Volts};
+use serde::{Deserialize, Serialize};
+
+// ---------------------------------------------------------------------------------------------
+// laser → fuzzy, arbiter, telemetry
+
+/// One laser scan in the robot frame.
+///
+/// `ranges_m[i]` is the range of the beam at robot angle `angle_min + i·angle_step`
+/// (CCW positive, 0 = straight ahead). A range of exactly `0.0` means **no echo** (nothing
+/// within range), as on the device; use [`Scan::hit`] rather than reading the raw value.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scan {
+    /// When the last byte of the telegram was received (the device clock is not ours).
+    #[serde(skip, default = "Stamp::now")]
+    pub stamp: Stamp,
+    /// Robot-frame angle of beam 0.
+    pub angle_min: Radians,
+    /// Robot-frame angle between consecutive beams (negative for a mirrored scanner).
+    pub angle_step: Radians,
+    /// Ranges in metres; 0.0 = no echo.
+    pub ranges_m: Vec<f32>,
+    /// The device's maximum range (a TiM310: 4 m). Used to treat "no echo" as free space.
+    pub max_range: Meters,
+    /// Device counters and time stamps, for gap detection and latency figures.
+    pub device: ScanDeviceInfo,
+}
+
+/// What the device itself says about a scan.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ScanDeviceInfo {
+    /// Device serial number from the telegram header.
+    pub serial: u32,
+    /// Telegram counter (increments per telegram sent).
+    pub telegram_counter: u16,
+    /// Scan counter (increments per revolution); a jump of more than 1 is a lost scan.
+    pub scan_counter: u16,
+    /// Device time since power-on at the start of the scan, microseconds.
+    pub time_since_start_us: u32,
+    /// Device time of transmission, microseconds.
+    pub time_of_transmission_us: u32,
+    /// Scan frequency the device reports, Hz.
+    pub scan_frequency_hz: f64,
+}
+
+impl Scan {
+    /// The robot-frame angle of beam `i`.
+    #[inline]
+    pub fn angle(&self, i: usize) -> Radians {
+        Radians(self.angle_min.0 + self.angle_step.0 * i as f64)
+    }
+
+    /// The range of beam `i`, or `None` for no echo (or out of bounds).
+    #[inline]
+    pub fn hit(&self, i: usize) -> Option<Meters> {
+        match self.ranges_m.get(i) {
+            Some(&r) if r > 0.0 && r.is_finite() => Some(Meters(f64::from(r))),
+            _ => None,
+        }
+    }
+
+    /// Every beam as `(angle, range)`, with `None` for no echo.
+    pub fn beams(&self) -> impl Iterator<Item = (Radians, Option<Meters>)> + '_ {
+        (0..self.ranges_m.len()).map(|i| (self.angle(i), self.hit(i)))
+    }
+
+    /// Age of the scan at `now`.
+    pub fn age(&self, now: Stamp) -> std::time::Duration {
+        now.saturating_duration_since(self.stamp)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// arm link → gps, arbiter, telemetry
+
+/// A compass reading.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Heading {
+    /// Degrees clockwise from **magnetic** north, [0, 360).
+    pub magnetic_deg: f64,
+}
+
+/// The three ultrasonic sensors: front-left, front, front-right. `None` = no echo.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Ultrasonic {
+    /// Ranges in the order front-left, front, front-right.
+    pub ranges: [Option<Meters>; 3],
+}
+
+impl Ultrasonic {
+    /// Robot-frame directions of the three sensors' axes (front-left, front, front-right).
+    pub const AXES_DEG: [f64; 3] = [30.0, 0.0, -30.0];
+}
+
+/// Current draw.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Currents {
+    /// Main computer and ARM board.
+    pub electronics: Amperes,
+    /// The six motors together.
+    pub motors: Amperes,
+}
+
+/// One sensor frame of the ARM board, in SI.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Sensors {
+    /// When the host received the frame.
+    #[serde(skip, default = "Stamp::now")]
+    pub stamp: Stamp,
+    /// The board's frame sequence number.
+    pub seq: u32,
+    /// The board's clock, milliseconds since its start.
+    pub board_time_ms: u32,
+    /// Compass; `None` when the board reports the compass as failed.
+    pub heading: Option<Heading>,
+    pub ultrasonic: Ultrasonic,
+    pub currents: Currents,
+    pub battery: Volts,
+}
+
+// ---------------------------------------------------------------------------------------------
+// gps → arbiter, telemetry
+
+/// NMEA fix quality (GGA field 6), with RTK kept.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FixQuality {
+    #[default]
+    Invalid,
+    Gps,
+    Dgps,
+    Pps,
+    RtkFixed,
+    RtkFloat,
+    Estimated,
+    Manual,
+    Simulation,
+}
+
+impl FixQuality {
+    /// Whether the receiver claims a real (measured) position.
+    pub fn is_measured(self) -> bool {
+        matches!(
+            self,
+            Self::Gps | Self::Dgps | Self::Pps | Self::RtkFixed | Self::RtkFloat
+        )
+    }
+}
+
+/// One GPS epoch, combined from the sentences that share a UTC time stamp.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GpsFix {
+    /// When the host received the last sentence of the epoch.
+    #[serde(skip, default = "Stamp::now")]
+    pub stamp: Stamp,
+    /// UTC time of day of the epoch, seconds since midnight.
+    pub utc_time_s: Option<f64>,
+    pub position: Option<GeoPoint>,
+    pub altitude: Option<Meters>,
+    pub quality: FixQuality,
+    pub satellites: Option<u8>,
+    pub hdop: Option<f64>,
+    /// Course over ground, degrees clockwise from true north.
+    pub course_deg: Option<f64>,
+    pub speed: Option<MetersPerSecond>,
+    /// True heading from a dual-antenna receiver (HDT), degrees.
+    pub true_heading_deg: Option<f64>,
+    /// Passed the acceptance rules and the hysteresis: safe to navigate by.
+    pub trusted: bool,
+    /// Why it is not trusted (`None` when trusted).
+    pub distrust: Option<String>,
+}
+
+/// What the GPS navigator says about the goal.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "state", rename_all = "snake_case")]
+pub enum GoalState {
+    /// No goal set.
+    Idle,
+    /// A goal is set but there is no trusted fix (or no heading): direction unknown.
+    NoFix {
+        /// Index of the active waypoint.
+        waypoint: usize,
+    },
+    /// Steering to the active waypoint.
+    Seeking {
+        waypoint: usize,
+        /// Goal direction in the robot frame, CCW positive.
+        relative: Radians,
+        /// Bearing from true north, clockwise, [0, 360).
+        bearing_deg: f64,
+        distance: Meters,
+    },
+    /// The last waypoint is within the arrival radius.
+    Reached,
+}
+
+/// Output of the GPS navigator.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GoalDirection {
+    /// The time of the fix (or compass reading, whichever is older) it was computed from.
+    #[serde(skip, default = "Stamp::now")]
+    pub stamp: Stamp,
+    pub state: GoalState,
+}
+
+// ---------------------------------------------------------------------------------------------
+// fuzzy → arbiter, telemetry
+
+/// Direction of a rotation in place.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Turn {
+    Left,
+    Right,
+}
+
+impl Turn {
+    /// +1 for left (CCW), −1 for right.
+    pub fn sign(self) -> f64 {
+        match self {
+            Self::Left => 1.0,
+            Self::Right => -1.0,
+        }
+    }
+}
+
+/// Output of the fuzzy navigator for one scan.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Avoidance {
+    /// The stamp of the scan it was computed from.
+    #[serde(skip, default = "Stamp::now")]
+    pub stamp: Stamp,
+    /// Avoidance direction γ in the robot frame, CCW positive, [−π/2, π/2].
+    pub gamma: Radians,
+    /// Virtual-street speed.
+    pub speed: MetersPerSecond,
+    /// `Some` when the street is blocked (dto < dto_min) and the robot must rotate in place.
+    pub rotate: Option<Turn>,
+    /// Distance to the nearest obstacle on the street; `None` when the street is free.
+    pub dto: Option<Meters>,
+    /// The scan counter it was computed from.
+    pub scan_counter: u16,
+}
+
+// ---------------------------------------------------------------------------------------------
+// arbiter → arm link, telemetry
+
+/// Which behaviour (subsumption layer) produced a drive command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Behaviour {
+    /// Emergency stop from the GUI (or shutdown).
+    EmergencyStop,
+    /// A safety stop: stale scan, lost link, failed pre-flight.
+    SafetyStop,
+    /// The footprint safety layer limited or replaced the command.
+    Safety,
+    /// Backing away from a boxed-in position.
+    BackOff,
+    /// Boxed in on all sides: stopped.
+    BoxedIn,
+    /// Following an obstacle boundary out of a pocket.
+    Escape,
+    /// Fuzzy obstacle avoidance.
+    Avoidance,
+    /// Steering toward the GPS goal.
+    GoalSeeking,
+    /// No trusted fix; behaving as configured.
+    NoFix,
+    /// Goal reached; stopped.
+    GoalReached,
+    /// No goal set; stopped.
+    Idle,
+}
+
+/// Forward speed and turn rate, and the left/right wheel speeds they were mixed into.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DriveCommand {
+    /// The stamp of the newest input it was decided on (scan or tick).
+    #[serde(skip, default = "Stamp::now")]
+    pub stamp: Stamp,
+    pub linear: MetersPerSecond,
+    pub angular: RadiansPerSecond,
+    /// Left wheel speed (skid-steer mixing).
+    pub left: MetersPerSecond,
+    /// Right wheel speed.
+    pub right: MetersPerSecond,
+    pub behaviour: Behaviour,
+}
+
+impl DriveCommand {
+    /// A command that stops the motors.
+    pub fn stop(stamp: Stamp, behaviour: Behaviour) -> Self {
+        Self {
+            stamp,
+            linear: MetersPerSecond(0.0),
+            angular: RadiansPerSecond(0.0),
+            left: MetersPerSecond(0.0),
+            right: MetersPerSecond(0.0),
+            behaviour,
+        }
+    }
+
+    /// Whether this command moves the wheels.
+    pub fn is_stop(&self) -> bool {
+        self.left.0 == 0.0 && self.right.0 == 0.0
+    }
+}
+
+/// Why the arbiter decided what it did: published for the GUI and the recording.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DecisionTrace {
+    #[serde(skip, default = "Stamp::now")]
+    pub stamp: Stamp,
+    /// The layer that decided.
+    pub behaviour: Behaviour,
+    /// A short human-readable reason ("scan 0.31 s old", "left side blocked at 0.28 m").
+    pub reason: String,
+}
+
+// ---------------------------------------------------------------------------------------------
+// telemetry (GUI) → arbiter, gps
+
+/// A mission: the ordered waypoints to visit. An empty list means no goal.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Mission {
+    pub waypoints: Vec<GeoPoint>,
+    /// Incremented on every change, so a navigator can tell a new mission from the old one.
+    pub revision: u64,
+}
+
+/// The emergency-stop state. Carried on a `watch` channel, never a queue, so it can never be
+/// dropped or delayed behind other commands.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct EStop {
+    pub engaged: bool,
+    /// Incremented on every change.
+    pub revision: u64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scan(ranges: Vec<f32>) -> Scan {
+        Scan {
+            stamp: Stamp::now(),
+            angle_min: Radians::from_deg(-135.0),
+            angle_step: Radians::from_deg(1.0),
+            ranges_m: ranges,
+            max_range: Meters(4.0),
+            device: ScanDeviceInfo::default(),
+        }
+    }
+
+    #[test]
+    fn zero_range_is_no_echo() {
+        let s = scan(vec![0.0, 1.5, f32::NAN]);
+        assert_eq!(s.hit(0), None);
+        assert_eq!(s.hit(1), Some(Meters(1.5)));
+        assert_eq!(s.hit(2), None);
+        assert_eq!(s.hit(3), None);
+    }
+
+    #[test]
+    fn beam_135_of_a_tim310_is_straight_ahead() {
+        let s = scan(vec![1.0; 271]);
+        assert!(s.angle(135).0.abs() < 1e-12);
+        assert!((s.angle(270).deg() - 135.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn stop_is_a_stop() {
+        assert!(DriveCommand::stop(Stamp::now(), Behaviour::SafetyStop).is_stop());
+    }
+}
