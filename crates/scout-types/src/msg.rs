@@ -126,6 +126,15 @@ pub struct Sensors {
     pub battery: Volts,
 }
 
+/// Raw NMEA bytes as they arrived (passed through by the ARM board, or read from a receiver's
+/// serial port). Framing into sentences is the GPS actor's job, so chunks may split sentences.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NmeaChunk {
+    /// When the host received these bytes.
+    pub stamp: Stamp,
+    pub bytes: Vec<u8>,
+}
+
 // ---------------------------------------------------------------------------------------------
 // gps → arbiter, telemetry
 

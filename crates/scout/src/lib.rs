@@ -1,4 +1,13 @@
-//! The Scout binary: CLI, wiring of the actor stack, shutdown
+//! The Scout application: one wiring of the actor stack, used by `scout run` (real devices),
+//! `scout sim` and the benchmarks (emulated devices), and the system tests.
 //!
 //! # Layout
-//! (being written)
+//! - `stack`: starts every actor for a config and a pair of device connectors.
+//! - `sim`: `scout sim`, the stack against the simulated world.
+//! - `run`: `scout run`, the stack against real devices, with pre-flight checks.
+//! - `bench`: `scout bench barn|latency`.
+
+pub mod bench;
+pub mod run;
+pub mod sim;
+pub mod stack;

@@ -1,0 +1,1 @@
+//! `scout arm`: being written.

@@ -1,0 +1,1 @@
+//! `scout config`: being written.

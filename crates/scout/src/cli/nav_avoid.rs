@@ -1,0 +1,1 @@
+//! `scout nav_avoid`: being written.

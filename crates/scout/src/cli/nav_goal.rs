@@ -1,0 +1,1 @@
+//! `scout nav_goal`: being written.

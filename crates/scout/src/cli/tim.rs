@@ -1,0 +1,1 @@
+//! `scout tim`: being written.
