@@ -138,10 +138,10 @@ impl Config {
         let mut issues = Vec::new();
         let tree = serde_json::to_value(self).unwrap_or(Value::Null);
         for spec in specs() {
-            if let Some(v) = lookup(&tree, spec.key).and_then(Value::as_f64) {
-                if !(v >= spec.min && v <= spec.max) {
-                    issues.push(out_of_range(spec, v));
-                }
+            if let Some(v) = lookup(&tree, spec.key).and_then(Value::as_f64)
+                && !(v >= spec.min && v <= spec.max)
+            {
+                issues.push(out_of_range(spec, v));
             }
         }
         self.speed.check(&mut issues);
