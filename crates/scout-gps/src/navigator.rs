@@ -1,0 +1,472 @@
+//! The GPS goal navigator (spec §5): from the trusted fix, the compass and the mission, the
+//! direction to the active waypoint in the robot frame.
+//!
+//! Sans-I/O: [`GoalNavigator::step`] takes the latest inputs and the time and returns a
+//! [`GoalDirection`]; the actor calls it whenever an input changes and on a tick (so that a
+//! fix that grows old turns into [`GoalState::NoFix`] even when nothing else arrives).
+
+use crate::geodesy::{self, BearingDistance};
+use scout_types::angle::{bearing_to_robot_rad, true_heading_deg};
+use scout_types::config::GpsParams;
+use scout_types::{
+    GeoPoint, GoalDirection, GoalState, GpsFix, Heading, Meters, Mission, Radians, Stamp,
+};
+use std::time::Duration;
+
+/// A compass reading and when it was measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadingReading {
+    pub heading: Heading,
+    pub stamp: Stamp,
+}
+
+/// The goal navigator's state: which mission it follows and which waypoint is active.
+#[derive(Debug, Clone)]
+pub struct GoalNavigator {
+    params: GpsParams,
+    /// Revision of the mission the waypoint index refers to.
+    revision: Option<u64>,
+    waypoints: Vec<GeoPoint>,
+    active: usize,
+}
+
+impl GoalNavigator {
+    pub fn new(params: &GpsParams) -> Self {
+        Self {
+            params: params.clone(),
+            revision: None,
+            waypoints: Vec::new(),
+            active: 0,
+        }
+    }
+
+    /// Takes new parameters (live config); the mission progress is kept.
+    pub fn set_params(&mut self, params: &GpsParams) {
+        self.params = params.clone();
+    }
+
+    /// Index of the active waypoint (equals the number of waypoints once all are reached).
+    pub fn active_waypoint(&self) -> usize {
+        self.active
+    }
+
+    /// One decision. `fix` is the latest fix (trusted or not), `heading` the latest compass
+    /// reading. A fix that is untrusted or older than `gps.max_fix_age_s`, or a compass reading
+    /// that old, gives [`GoalState::NoFix`]; arrival needs only the fix.
+    pub fn step(
+        &mut self,
+        fix: Option<&GpsFix>,
+        heading: Option<HeadingReading>,
+        mission: &Mission,
+        now: Stamp,
+    ) -> GoalDirection {
+        if self.revision != Some(mission.revision) || self.waypoints != mission.waypoints {
+            // A new mission (or an edited one) starts again at its first waypoint.
+            self.revision = Some(mission.revision);
+            self.waypoints.clone_from(&mission.waypoints);
+            self.active = 0;
+        }
+        if self.waypoints.is_empty() {
+            return GoalDirection {
+                stamp: now,
+                state: GoalState::Idle,
+            };
+        }
+        if self.active >= self.waypoints.len() {
+            return GoalDirection {
+                stamp: now,
+                state: GoalState::Reached,
+            };
+        }
+        let max_age = Duration::from_secs_f64(self.params.max_fix_age_s.max(0.0));
+        let fresh = |stamp: Stamp| now.saturating_duration_since(stamp) <= max_age;
+        let Some((fix, position)) = fix
+            .filter(|f| f.trusted && fresh(f.stamp))
+            .and_then(|f| f.position.map(|p| (f, p)))
+        else {
+            return self.no_fix(now);
+        };
+
+        // Advance past every waypoint already within the arrival radius.
+        let mut to_goal = self.bearing_distance(position);
+        while to_goal.distance_m <= self.params.arrival_radius_m {
+            self.active += 1;
+            if self.active >= self.waypoints.len() {
+                return GoalDirection {
+                    stamp: fix.stamp,
+                    state: GoalState::Reached,
+                };
+            }
+            to_goal = self.bearing_distance(position);
+        }
+
+        let compass = heading.filter(|h| fresh(h.stamp)).map(|h| {
+            (
+                true_heading_deg(
+                    h.heading.magnetic_deg,
+                    self.params.declination_deg,
+                    self.params.mount_offset_deg,
+                ),
+                h.stamp,
+            )
+        });
+        // A dual-antenna receiver's HDT is already true; it stands in for a failed compass.
+        let true_heading = compass.or_else(|| fix.true_heading_deg.map(|h| (h, fix.stamp)));
+        let Some((true_heading, heading_stamp)) = true_heading else {
+            return self.no_fix(now);
+        };
+        GoalDirection {
+            stamp: fix.stamp.min(heading_stamp),
+            state: GoalState::Seeking {
+                waypoint: self.active,
+                relative: Radians(bearing_to_robot_rad(to_goal.bearing_deg, true_heading)),
+                bearing_deg: to_goal.bearing_deg,
+                distance: Meters(to_goal.distance_m),
+            },
+        }
+    }
+
+    fn bearing_distance(&self, position: GeoPoint) -> BearingDistance {
+        match self.waypoints.get(self.active) {
+            Some(&goal) => geodesy::inverse(position, goal, self.params.geodesy),
+            None => BearingDistance {
+                bearing_deg: 0.0,
+                distance_m: 0.0,
+            },
+        }
+    }
+
+    fn no_fix(&self, now: Stamp) -> GoalDirection {
+        GoalDirection {
+            stamp: now,
+            state: GoalState::NoFix {
+                waypoint: self.active,
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geodesy::{ellipsoid_inverse, offset};
+    use scout_types::FixQuality;
+    use scout_types::angle::wrap_deg_180;
+    use scout_types::config::Geodesy;
+
+    fn p(lat: f64, lon: f64) -> GeoPoint {
+        GeoPoint {
+            lat_deg: lat,
+            lon_deg: lon,
+        }
+    }
+
+    fn fix(at: GeoPoint, stamp: Stamp) -> GpsFix {
+        GpsFix {
+            stamp,
+            utc_time_s: Some(0.0),
+            position: Some(at),
+            altitude: None,
+            quality: FixQuality::Gps,
+            satellites: Some(10),
+            hdop: Some(0.9),
+            course_deg: None,
+            speed: None,
+            true_heading_deg: None,
+            trusted: true,
+            distrust: None,
+        }
+    }
+
+    fn compass(deg: f64, stamp: Stamp) -> Option<HeadingReading> {
+        Some(HeadingReading {
+            heading: Heading { magnetic_deg: deg },
+            stamp,
+        })
+    }
+
+    fn mission(points: &[GeoPoint], revision: u64) -> Mission {
+        Mission {
+            waypoints: points.to_vec(),
+            revision,
+        }
+    }
+
+    fn seeking(g: &GoalDirection) -> (usize, f64, f64, f64) {
+        match g.state {
+            GoalState::Seeking {
+                waypoint,
+                relative,
+                bearing_deg,
+                distance,
+            } => (waypoint, relative.deg(), bearing_deg, distance.0),
+            ref other => panic!("expected Seeking, got {other:?}"),
+        }
+    }
+
+    /// The seed's bearing: atan2(Δlon, Δlat) in degrees, as if a degree were as long east as
+    /// north.
+    fn seed_bearing(from: GeoPoint, to: GeoPoint) -> f64 {
+        (to.lon_deg - from.lon_deg)
+            .atan2(to.lat_deg - from.lat_deg)
+            .to_degrees()
+    }
+
+    /// The seed's wrap-around: `if (fabs(tmp) > 180) tmp = fabs(tmp) - 360`.
+    fn seed_wrap(tmp: f64) -> f64 {
+        if tmp.abs() > 180.0 {
+            tmp.abs() - 360.0
+        } else {
+            tmp
+        }
+    }
+
+    /// The seed's arrival test: within 3·10⁻⁴ degrees on each axis.
+    fn seed_arrived(at: GeoPoint, goal: GeoPoint) -> bool {
+        (at.lat_deg - goal.lat_deg).abs() < 3e-4 && (at.lon_deg - goal.lon_deg).abs() < 3e-4
+    }
+
+    #[test]
+    fn mistake_1_longitude_shrinks_with_latitude() {
+        // At 51°N a goal 500 m east and 500 m north is due north-east: 45°.
+        let now = Stamp::now();
+        let here = p(51.0, 7.0);
+        let goal = offset(here, 500.0, 500.0);
+        let seed = seed_bearing(here, goal);
+        assert!((seed - 58.0).abs() < 0.5, "the seed says {seed}");
+        for geodesy in [Geodesy::Ellipsoid, Geodesy::Plane] {
+            let params = GpsParams {
+                geodesy,
+                ..GpsParams::default()
+            };
+            let mut nav = GoalNavigator::new(&params);
+            let g = nav.step(
+                Some(&fix(here, now)),
+                compass(0.0, now),
+                &mission(&[goal], 1),
+                now,
+            );
+            let (_, relative, bearing, distance) = seeking(&g);
+            assert!((bearing - 45.0).abs() < 0.05, "{geodesy:?}: {bearing}");
+            assert!((distance - 707.1).abs() < 0.5, "{distance}");
+            // Facing north, the goal is 45° to the right: negative in the robot frame.
+            assert!((relative + 45.0).abs() < 0.05);
+            assert!((seed - bearing).abs() > 10.0);
+        }
+    }
+
+    #[test]
+    fn mistake_2_wrap_keeps_the_sign() {
+        // Bearing 10°, heading 210°: bearing − heading = −200°, i.e. 160° clockwise, so the
+        // goal is 160° to the right (−160° CCW in the robot frame). The seed got −160° (to the
+        // left after its sign flip).
+        let now = Stamp::now();
+        let here = p(48.0, 11.0);
+        let goal = offset(
+            here,
+            1000.0 * 10f64.to_radians().sin(),
+            1000.0 * 10f64.to_radians().cos(),
+        );
+        let mut nav = GoalNavigator::new(&GpsParams::default());
+        let g = nav.step(
+            Some(&fix(here, now)),
+            compass(210.0, now),
+            &mission(&[goal], 1),
+            now,
+        );
+        let (_, relative, bearing, _) = seeking(&g);
+        assert!((bearing - 10.0).abs() < 0.01);
+        let cw = wrap_deg_180(bearing - 210.0);
+        assert!((cw - 160.0).abs() < 0.01);
+        assert!((relative + 160.0).abs() < 0.01, "{relative}");
+        let seed = seed_wrap(bearing - 210.0);
+        assert!((seed + 160.0).abs() < 0.01, "the seed's wrap gives {seed}");
+        assert!((seed - cw).abs() > 300.0);
+    }
+
+    #[test]
+    fn mistake_3_arrival_radius_in_metres() {
+        // 20 m east of the goal at 51°N: the seed's 3e-4° box says "arrived" (it spans about
+        // 21 m east-west and 33 m north-south); a 1.5 m radius does not.
+        let now = Stamp::now();
+        let goal = p(51.0, 7.0);
+        let here = offset(goal, 20.0, 0.0);
+        assert!(seed_arrived(here, goal));
+        let mut nav = GoalNavigator::new(&GpsParams::default());
+        let m = mission(&[goal], 1);
+        let g = nav.step(Some(&fix(here, now)), compass(0.0, now), &m, now);
+        let (_, _, _, d) = seeking(&g);
+        assert!((d - 20.0).abs() < 0.01);
+        // 30 m north is also "arrived" for the seed; 1.2 m off is arrived for us.
+        assert!(seed_arrived(offset(goal, 0.0, 30.0), goal));
+        let g = nav.step(
+            Some(&fix(offset(goal, 0.7, -1.0), now)),
+            compass(0.0, now),
+            &m,
+            now,
+        );
+        assert_eq!(g.state, GoalState::Reached);
+        // The radius is the config's.
+        let mut wide = GoalNavigator::new(&GpsParams {
+            arrival_radius_m: 25.0,
+            ..GpsParams::default()
+        });
+        let g = wide.step(Some(&fix(here, now)), compass(0.0, now), &m, now);
+        assert_eq!(g.state, GoalState::Reached);
+    }
+
+    #[test]
+    fn mistake_4_declination_and_mount_offset_applied() {
+        // Goal due east (true 90°). The compass reads 80° magnetic, the declination is +10°
+        // east: the robot faces true east, so the goal is straight ahead. The seed compared the
+        // magnetic reading with the true bearing and steered 10° off.
+        let now = Stamp::now();
+        let here = p(51.0, 7.0);
+        let goal = offset(here, 800.0, 0.0);
+        let params = GpsParams {
+            declination_deg: 10.0,
+            ..GpsParams::default()
+        };
+        let mut nav = GoalNavigator::new(&params);
+        let m = mission(&[goal], 1);
+        let (_, relative, bearing, _) =
+            seeking(&nav.step(Some(&fix(here, now)), compass(80.0, now), &m, now));
+        assert!((bearing - 90.0).abs() < 0.01);
+        assert!(relative.abs() < 0.01, "{relative}");
+        let seed_relative = -(bearing - 80.0);
+        assert!((seed_relative + 10.0).abs() < 0.01);
+        // With a mount offset of −5° the robot faces true 85°: the goal is 5° to the right.
+        nav.set_params(&GpsParams {
+            declination_deg: 10.0,
+            mount_offset_deg: -5.0,
+            ..GpsParams::default()
+        });
+        let (_, relative, _, _) =
+            seeking(&nav.step(Some(&fix(here, now)), compass(80.0, now), &m, now));
+        assert!((relative + 5.0).abs() < 0.01, "{relative}");
+    }
+
+    #[test]
+    fn waypoints_in_order_then_reached() {
+        let now = Stamp::now();
+        let start = p(51.0, 7.0);
+        let a = offset(start, 0.0, 100.0);
+        let b = offset(start, 100.0, 100.0);
+        let m = mission(&[a, b], 3);
+        let mut nav = GoalNavigator::new(&GpsParams::default());
+        let (w, rel, bearing, _) =
+            seeking(&nav.step(Some(&fix(start, now)), compass(0.0, now), &m, now));
+        assert_eq!(w, 0);
+        assert!(bearing.abs() < 0.01 || (bearing - 360.0).abs() < 0.01);
+        assert!(rel.abs() < 0.01);
+        // At a: waypoint b becomes active, due east: 90° to the right.
+        let (w, rel, _, d) = seeking(&nav.step(
+            Some(&fix(offset(a, 0.5, 0.0), now)),
+            compass(0.0, now),
+            &m,
+            now,
+        ));
+        assert_eq!(w, 1);
+        assert!((rel + 90.0).abs() < 0.5 && (d - 99.5).abs() < 0.1);
+        // Going back toward a does not make a active again.
+        let (w, _, _, _) = seeking(&nav.step(
+            Some(&fix(offset(a, 0.0, -10.0), now)),
+            compass(0.0, now),
+            &m,
+            now,
+        ));
+        assert_eq!(w, 1);
+        let g = nav.step(Some(&fix(b, now)), compass(0.0, now), &m, now);
+        assert_eq!(g.state, GoalState::Reached);
+        // Still reached without a fix.
+        assert_eq!(nav.step(None, None, &m, now).state, GoalState::Reached);
+        // A new revision starts again at the first waypoint.
+        let m2 = mission(&[a, b], 4);
+        let (w, _, _, _) = seeking(&nav.step(Some(&fix(start, now)), compass(0.0, now), &m2, now));
+        assert_eq!(w, 0);
+        // An empty mission is idle.
+        assert_eq!(
+            nav.step(
+                Some(&fix(start, now)),
+                compass(0.0, now),
+                &mission(&[], 5),
+                now
+            )
+            .state,
+            GoalState::Idle
+        );
+    }
+
+    #[test]
+    fn skips_waypoints_already_within_radius() {
+        let now = Stamp::now();
+        let start = p(51.0, 7.0);
+        let far = offset(start, 0.0, 50.0);
+        let m = mission(&[offset(start, 0.3, 0.0), offset(start, -0.5, 0.2), far], 1);
+        let mut nav = GoalNavigator::new(&GpsParams::default());
+        let (w, _, _, _) = seeking(&nav.step(Some(&fix(start, now)), compass(0.0, now), &m, now));
+        assert_eq!(w, 2);
+    }
+
+    #[test]
+    fn no_fix_when_untrusted_stale_or_without_heading() {
+        let t0 = Stamp::now();
+        let here = p(51.0, 7.0);
+        let m = mission(&[offset(here, 0.0, 100.0)], 1);
+        let mut nav = GoalNavigator::new(&GpsParams::default());
+        let no_fix = GoalState::NoFix { waypoint: 0 };
+        assert_eq!(nav.step(None, compass(0.0, t0), &m, t0).state, no_fix);
+        let mut untrusted = fix(here, t0);
+        untrusted.trusted = false;
+        assert_eq!(
+            nav.step(Some(&untrusted), compass(0.0, t0), &m, t0).state,
+            no_fix
+        );
+        let mut no_position = fix(here, t0);
+        no_position.position = None;
+        assert_eq!(
+            nav.step(Some(&no_position), compass(0.0, t0), &m, t0).state,
+            no_fix
+        );
+        assert_eq!(nav.step(Some(&fix(here, t0)), None, &m, t0).state, no_fix);
+        // Older than max_fix_age_s (2 s): not used.
+        let later = t0 + Duration::from_secs_f64(2.5);
+        assert_eq!(
+            nav.step(Some(&fix(here, t0)), compass(0.0, later), &m, later)
+                .state,
+            no_fix
+        );
+        // A stale compass is no heading either.
+        assert_eq!(
+            nav.step(Some(&fix(here, later)), compass(0.0, t0), &m, later)
+                .state,
+            no_fix
+        );
+        // Fresh: seeking, stamped with the older of fix and compass.
+        let a = t0 + Duration::from_millis(300);
+        let g = nav.step(Some(&fix(here, t0)), compass(0.0, a), &m, a);
+        seeking(&g);
+        assert_eq!(g.stamp, t0);
+        // HDT stands in for a missing compass.
+        let mut with_hdt = fix(here, t0);
+        with_hdt.true_heading_deg = Some(90.0);
+        let (_, rel, _, _) = seeking(&nav.step(Some(&with_hdt), None, &m, t0));
+        assert!((rel - 90.0).abs() < 0.01);
+    }
+
+    #[test]
+    fn ellipsoid_mode_matches_reference_geodesic() {
+        let now = Stamp::now();
+        let (from, to) = (p(40.6, -73.8), p(51.6, -0.5));
+        let mut nav = GoalNavigator::new(&GpsParams::default());
+        let (_, _, bearing, distance) = seeking(&nav.step(
+            Some(&fix(from, now)),
+            compass(0.0, now),
+            &mission(&[to], 1),
+            now,
+        ));
+        let r = ellipsoid_inverse(from, to);
+        assert_eq!((bearing, distance), (r.bearing_deg, r.distance_m));
+        assert!((distance - 5_551_759.400).abs() < 0.01);
+    }
+}
