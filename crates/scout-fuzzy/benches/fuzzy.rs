@@ -1,0 +1,46 @@
+//! `cargo bench -p scout-fuzzy`: one navigator step on a TiM310 scan (271 beams, 181 in the
+//! 180° field of view). Target: ≤ 1 µs per step.
+
+use divan::{Bencher, black_box};
+use scout_fuzzy::Navigator;
+use scout_types::config::{BeamWeighting, FuzzyParams, SpeedParams};
+use scout_types::{Meters, Radians, Scan, ScanDeviceInfo, Stamp};
+
+fn main() {
+    divan::main();
+}
+
+/// A corridor with a box on the right: a realistic mix of hits, no echoes and street hits.
+fn tim310_scan() -> Scan {
+    let ranges_m = (0..271)
+        .map(|i| {
+            let deg = -135.0 + i as f64;
+            match deg {
+                d if (-40.0..=-20.0).contains(&d) => 0.8,
+                d if d.abs() < 15.0 => 0.0,
+                d => (1.2 / (d.to_radians().sin().abs() + 0.05)).min(3.9),
+            }
+        })
+        .map(|r: f64| r as f32)
+        .collect();
+    Scan {
+        stamp: Stamp::now(),
+        angle_min: Radians::from_deg(-135.0),
+        angle_step: Radians::from_deg(1.0),
+        ranges_m,
+        max_range: Meters(4.0),
+        device: ScanDeviceInfo::default(),
+    }
+}
+
+#[divan::bench(args = [BeamWeighting::Uniform, BeamWeighting::Cosine])]
+fn step_tim310(bencher: Bencher, weighting: BeamWeighting) {
+    let fuzzy = FuzzyParams {
+        weighting,
+        ..FuzzyParams::default()
+    };
+    let mut nav = Navigator::new(&fuzzy, &SpeedParams::default(), Meters(4.0));
+    let scan = tim310_scan();
+    nav.step(&scan);
+    bencher.bench_local(|| nav.step(black_box(&scan)));
+}
