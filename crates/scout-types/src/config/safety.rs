@@ -33,6 +33,13 @@ pub struct SafetyParams {
     pub max_escapes: u32,
     /// Speed when backing away, m/s.
     pub backoff_speed_mps: f64,
+    /// An escape that has not left the pocket after this long counts as failed, s.
+    pub escape_timeout_s: f64,
+    /// Farthest the robot backs away in one boxed-in episode, m.
+    pub backoff_max_m: f64,
+    /// Dead reckoning takes heading changes from the compass (when fresh) rather than from
+    /// the commanded turn rate.
+    pub compass_odometry: bool,
 }
 
 impl Default for SafetyParams {
@@ -51,6 +58,9 @@ impl Default for SafetyParams {
             progress_m: 1.0,
             max_escapes: 5,
             backoff_speed_mps: 0.1,
+            escape_timeout_s: 30.0,
+            backoff_max_m: 0.5,
+            compass_odometry: true,
         }
     }
 }
@@ -148,6 +158,22 @@ pub(super) const SPECS: &[ParamSpec] = &[
         max: 1.0,
         unit: "m/s",
         doc: "speed when backing away",
+        live: true,
+    },
+    ParamSpec {
+        key: "safety.escape_timeout_s",
+        min: 1.0,
+        max: 600.0,
+        unit: "s",
+        doc: "an escape not done after this long has failed",
+        live: true,
+    },
+    ParamSpec {
+        key: "safety.backoff_max_m",
+        min: 0.0,
+        max: 5.0,
+        unit: "m",
+        doc: "farthest backing away per boxed-in episode",
         live: true,
     },
 ];

@@ -1,0 +1,4 @@
+//! Arbiter benchmarks (filled in below).
+fn main() {
+    divan::main();
+}

@@ -1,0 +1,171 @@
+//! The arbiter actor: a thin shell that moves the latest inputs into [`Arbiter::step`] and
+//! its outputs onto the drive and trace channels.
+//!
+//! It decides on every new avoidance output (a scan reaches the motors without waiting for a
+//! tick), at once on an e-stop or a link/laser state change, and on a periodic tick
+//! (`arbiter.tick_hz`) so that a missing scan is noticed. On cancellation it publishes a stop.
+
+use crate::arbiter::{Arbiter, ArbiterInputs};
+use scout_types::bus::Bus;
+use scout_types::config::Config;
+use scout_types::health::{LaserHealth, LinkHealth};
+use scout_types::{
+    Avoidance, Behaviour, DecisionTrace, DriveCommand, EStop, GoalDirection, Scan, Sensors,
+};
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::sync::watch;
+use tokio::time::{Instant, MissedTickBehavior};
+use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
+
+/// The receivers the arbiter reads.
+#[derive(Debug, Clone)]
+pub struct ArbiterChannels {
+    pub scan: watch::Receiver<Option<Arc<Scan>>>,
+    pub avoidance: watch::Receiver<Option<Avoidance>>,
+    pub goal: watch::Receiver<GoalDirection>,
+    pub sensors: watch::Receiver<Option<Sensors>>,
+    pub link_health: watch::Receiver<LinkHealth>,
+    pub laser_health: watch::Receiver<LaserHealth>,
+    pub estop: watch::Receiver<EStop>,
+}
+
+impl ArbiterChannels {
+    /// The arbiter's receivers from a stack's bus.
+    pub fn from_bus(bus: &Bus) -> Self {
+        Self {
+            scan: bus.scan.clone(),
+            avoidance: bus.avoidance.clone(),
+            goal: bus.goal.clone(),
+            sensors: bus.sensors.clone(),
+            link_health: bus.link_health.clone(),
+            laser_health: bus.laser_health.clone(),
+            estop: bus.estop.clone(),
+        }
+    }
+}
+
+/// Handle of the running arbiter task.
+#[derive(Debug, Clone)]
+pub struct ArbiterHandle {
+    token: CancellationToken,
+}
+
+impl ArbiterHandle {
+    /// Spawns the arbiter on `tracker`; it runs until `token` is cancelled and then publishes
+    /// a stop.
+    pub fn spawn(
+        tracker: &TaskTracker,
+        token: CancellationToken,
+        config: watch::Receiver<Arc<Config>>,
+        inputs: ArbiterChannels,
+        drive_tx: watch::Sender<DriveCommand>,
+        trace_tx: watch::Sender<DecisionTrace>,
+    ) -> Self {
+        let task_token = token.clone();
+        tracker.spawn(run(task_token, config, inputs, drive_tx, trace_tx));
+        Self { token }
+    }
+
+    /// Stops the arbiter (it publishes a stop on its way out).
+    pub fn cancel(&self) {
+        self.token.cancel();
+    }
+}
+
+/// Which inputs are still connected (a closed channel keeps its last value).
+#[derive(Debug, Clone, Copy)]
+struct Open {
+    config: bool,
+    avoidance: bool,
+    estop: bool,
+    link: bool,
+    laser: bool,
+}
+
+async fn run(
+    token: CancellationToken,
+    mut config: watch::Receiver<Arc<Config>>,
+    mut ch: ArbiterChannels,
+    drive_tx: watch::Sender<DriveCommand>,
+    trace_tx: watch::Sender<DecisionTrace>,
+) {
+    let cfg = config.borrow_and_update().clone();
+    let mut arbiter = Arbiter::new(&cfg);
+    let hz = if cfg.arbiter.tick_hz.is_finite() {
+        cfg.arbiter.tick_hz.clamp(1.0, 1000.0)
+    } else {
+        20.0
+    };
+    let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / hz));
+    tick.set_missed_tick_behavior(MissedTickBehavior::Delay);
+    let mut open = Open {
+        config: true,
+        avoidance: true,
+        estop: true,
+        link: true,
+        laser: true,
+    };
+    let mut link_state = ch.link_health.borrow_and_update().state;
+    let mut laser_state = ch.laser_health.borrow_and_update().state;
+    tracing::debug!(tick_hz = hz, mode = ?cfg.nav.mode, "arbiter started");
+
+    loop {
+        tokio::select! {
+            biased;
+            _ = token.cancelled() => break,
+            r = ch.estop.changed(), if open.estop => open.estop = r.is_ok(),
+            r = ch.link_health.changed(), if open.link => {
+                open.link = r.is_ok();
+                let s = ch.link_health.borrow_and_update().state;
+                // Health is republished on every frame; only a state change needs a decision now.
+                if s == link_state && open.link {
+                    continue;
+                }
+                link_state = s;
+            }
+            r = ch.laser_health.changed(), if open.laser => {
+                open.laser = r.is_ok();
+                let s = ch.laser_health.borrow_and_update().state;
+                if s == laser_state && open.laser {
+                    continue;
+                }
+                laser_state = s;
+            }
+            r = ch.avoidance.changed(), if open.avoidance => open.avoidance = r.is_ok(),
+            r = config.changed(), if open.config => {
+                open.config = r.is_ok();
+                let next = config.borrow_and_update().clone();
+                arbiter.set_config(&next);
+            }
+            _ = tick.tick() => {}
+        }
+        let inputs = ArbiterInputs {
+            scan: ch.scan.borrow_and_update().clone(),
+            avoidance: *ch.avoidance.borrow_and_update(),
+            goal: ch.goal.borrow_and_update().clone(),
+            sensors: *ch.sensors.borrow_and_update(),
+            link: ch.link_health.borrow().state,
+            laser: ch.laser_health.borrow().state,
+            estop: *ch.estop.borrow_and_update(),
+        };
+        let (cmd, trace) = arbiter.step(&inputs, Instant::now());
+        drive_tx.send_replace(cmd);
+        trace_tx.send_if_modified(|t| {
+            let changed = t.behaviour != trace.behaviour || t.reason != trace.reason;
+            if changed {
+                *t = trace;
+            }
+            changed
+        });
+    }
+    let now = Instant::now();
+    drive_tx.send_replace(DriveCommand::stop(now, Behaviour::EmergencyStop));
+    trace_tx.send_replace(DecisionTrace {
+        stamp: now,
+        behaviour: Behaviour::EmergencyStop,
+        reason: "arbiter shut down: motors stopped".into(),
+    });
+    tracing::debug!("arbiter stopped");
+}

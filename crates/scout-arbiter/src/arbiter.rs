@@ -1,0 +1,1194 @@
+//! The sans-I/O arbiter: subsumption over the behaviours, the footprint safety layer,
+//! hysteresis, pocket escape and drive shaping. No channels, no clocks: [`Arbiter::step`]
+//! takes the latest value of every input and the time.
+
+use crate::geometry::{
+    Footprint, Point, Pose, Sweep, SweepChecker, SweepResult, corridor_clearance,
+    speed_to_stop_within,
+};
+use crate::memory::{Odometry, PointMemory};
+use crate::shaping::{Shaped, Shaper, mix};
+use scout_types::angle::wrap_pi;
+use scout_types::config::{Config, NavMode, NoFixPolicy};
+use scout_types::health::LinkState;
+use scout_types::{
+    Avoidance, Behaviour, DecisionTrace, DriveCommand, EStop, GoalDirection, GoalState,
+    MetersPerSecond, RadiansPerSecond, Scan, Sensors, Stamp, Turn, Ultrasonic,
+};
+use std::fmt::Write as _;
+use std::sync::Arc;
+use std::time::Duration;
+
+/// Below this the robot counts as not driving, m/s.
+const V_EPS: f64 = 1e-3;
+/// Below this the robot counts as not turning, rad/s.
+const W_EPS: f64 = 1e-3;
+/// A speed limit below this is no motion worth making: the path counts as blocked, m/s.
+const V_MIN: f64 = 0.02;
+/// Scan and memory points farther than this from the rotation centre are not collected, m.
+const RELEVANT_M: f64 = 3.0;
+/// Scan points farther than this are not remembered, m.
+const REMEMBER_M: f64 = 2.5;
+/// Odometry must have run this long before the blind sector behind counts as known, s.
+const MEMORY_WARM_S: f64 = 1.0;
+/// Extra distance the path behind must be free for when backing away, m.
+const BACKOFF_LOOK_M: f64 = 0.10;
+/// Turn rate mixed into a back-off arc, rad/s.
+const BACKOFF_TURN: f64 = 0.4;
+/// Look-ahead of the boundary follower's free-direction test, m (beyond the front).
+const FOLLOW_LOOK_M: f64 = 0.8;
+/// Look-ahead of the "goal direction free" leave test, m (at most the goal distance).
+const LEAVE_LOOK_M: f64 = 1.5;
+/// An escape is left only this much closer to the goal than where it began, m.
+const LEAVE_GAIN_M: f64 = 0.2;
+/// Escape forward speed, as a fraction of `speed.v_max_mps`.
+const ESCAPE_SPEED: f64 = 0.6;
+/// Beyond this heading error the boundary follower turns in place, rad.
+const FOLLOW_TURN_RAD: f64 = 0.6;
+/// Ultrasonic cone: the axis and this much either side, rad.
+const ULTRASONIC_HALF_CONE: f64 = 0.13;
+
+/// The latest value of everything the arbiter decides on.
+#[derive(Debug, Clone)]
+pub struct ArbiterInputs {
+    /// The latest scan (robot-frame angles, ranges from the laser mount).
+    pub scan: Option<Arc<Scan>>,
+    /// The fuzzy navigator's output for (usually) that scan.
+    pub avoidance: Option<Avoidance>,
+    pub goal: GoalDirection,
+    /// The latest sensor frame of the ARM board (ultrasonic, compass).
+    pub sensors: Option<Sensors>,
+    /// State of the ARM board link (`LinkHealth::state`).
+    pub link: LinkState,
+    /// State of the laser driver (`LaserHealth::state`).
+    pub laser: LinkState,
+    pub estop: EStop,
+}
+
+impl ArbiterInputs {
+    /// Nothing known yet: no scan, no goal, links connecting. The arbiter stops on this.
+    pub fn new(now: Stamp) -> Self {
+        Self {
+            scan: None,
+            avoidance: None,
+            goal: GoalDirection {
+                stamp: now,
+                state: GoalState::Idle,
+            },
+            sensors: None,
+            link: LinkState::Connecting,
+            laser: LinkState::Connecting,
+            estop: EStop::default(),
+        }
+    }
+}
+
+/// Avoidance or goal seeking, for the handover hysteresis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Handover {
+    GoalSeeking,
+    Avoiding,
+}
+
+/// An escape from a pocket in progress.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EscapeState {
+    /// The committed side: `Left` turns left around the obstacle, keeping it on the right.
+    pub side: Turn,
+    pub started: Stamp,
+    /// Goal distance where the escape began (the Bug2 leave condition must beat it).
+    pub enter_distance: f64,
+}
+
+/// What a behaviour wants, before the safety layer and shaping.
+#[derive(Debug, Clone)]
+struct Desire {
+    v: f64,
+    w: f64,
+    behaviour: Behaviour,
+    reason: String,
+}
+
+impl Desire {
+    fn stop(behaviour: Behaviour, reason: impl Into<String>) -> Self {
+        Self {
+            v: 0.0,
+            w: 0.0,
+            behaviour,
+            reason: reason.into(),
+        }
+    }
+
+    fn is_stop(&self) -> bool {
+        self.v.abs() < V_EPS && self.w.abs() < W_EPS
+    }
+}
+
+/// The goal as the behaviours see it this step.
+#[derive(Debug, Clone, Copy)]
+struct GoalView {
+    relative: f64,
+    distance: Option<f64>,
+    waypoint: usize,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct LastSeek {
+    relative: f64,
+    theta: f64,
+    at: Stamp,
+    waypoint: usize,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Progress {
+    waypoint: usize,
+    best: f64,
+    best_at: Stamp,
+}
+
+/// Where a scan's beams point: cos/sin per beam, recomputed only when the geometry changes.
+#[derive(Debug, Default)]
+struct BeamTrig {
+    key: (u64, u64, usize),
+    table: Vec<(f64, f64)>,
+}
+
+impl BeamTrig {
+    fn update(&mut self, scan: &Scan) -> &[(f64, f64)] {
+        let key = (
+            scan.angle_min.0.to_bits(),
+            scan.angle_step.0.to_bits(),
+            scan.ranges_m.len(),
+        );
+        if key != self.key || self.table.len() != scan.ranges_m.len() {
+            self.key = key;
+            self.table.clear();
+            self.table.extend((0..scan.ranges_m.len()).map(|i| {
+                let (s, c) = scan.angle(i).0.sin_cos();
+                (c, s)
+            }));
+        }
+        &self.table
+    }
+}
+
+/// The arbiter core. One per robot; call [`Arbiter::step`] on every new avoidance output and
+/// on a periodic tick.
+#[derive(Debug)]
+pub struct Arbiter {
+    config: Config,
+    footprint: Footprint,
+    shaper: Shaper,
+    odom: Odometry,
+    memory: PointMemory,
+    checker: SweepChecker,
+    points: Vec<Point>,
+    trig: BeamTrig,
+    remembered_scan: Option<Stamp>,
+    last_step: Option<Stamp>,
+    last_avoidance: Option<Stamp>,
+    handover: Handover,
+    handover_since: Option<Stamp>,
+    committed: Option<Turn>,
+    refused: Option<(Turn, Stamp)>,
+    gamma_hint: Option<Turn>,
+    last_seek: Option<LastSeek>,
+    progress: Option<Progress>,
+    escape: Option<EscapeState>,
+    failed_escapes: u32,
+    gave_up: bool,
+    backoff_from: Option<Pose>,
+}
+
+impl Arbiter {
+    pub fn new(config: &Config) -> Self {
+        Self {
+            config: config.clone(),
+            footprint: Footprint::from_config(&config.robot),
+            shaper: Shaper::new(),
+            odom: Odometry::new(),
+            memory: PointMemory::new(),
+            checker: SweepChecker::new(),
+            points: Vec::with_capacity(512),
+            trig: BeamTrig::default(),
+            remembered_scan: None,
+            last_step: None,
+            last_avoidance: None,
+            handover: Handover::GoalSeeking,
+            handover_since: None,
+            committed: None,
+            refused: None,
+            gamma_hint: None,
+            last_seek: None,
+            progress: None,
+            escape: None,
+            failed_escapes: 0,
+            gave_up: false,
+            backoff_from: None,
+        }
+    }
+
+    /// Takes a new configuration (live changes from the GUI). Switching `nav.mode` forgets
+    /// the state of the issue-8 layers.
+    pub fn set_config(&mut self, config: &Config) {
+        if config.nav.mode != self.config.nav.mode {
+            self.escape = None;
+            self.progress = None;
+            self.failed_escapes = 0;
+            self.gave_up = false;
+            self.committed = None;
+            self.refused = None;
+            self.backoff_from = None;
+            self.handover = Handover::GoalSeeking;
+        }
+        self.config = config.clone();
+        self.footprint = Footprint::from_config(&config.robot);
+    }
+
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// The footprint the safety layer checks.
+    pub fn footprint(&self) -> Footprint {
+        self.footprint
+    }
+
+    /// The dead-reckoned pose in the odometry frame.
+    pub fn pose(&self) -> Pose {
+        self.odom.pose()
+    }
+
+    /// The obstacle points (robot frame) the last step decided on: scan, ultrasonic and the
+    /// remembered points in the blind sector. Empty in `nav.mode = "seed"`.
+    pub fn obstacles(&self) -> &[Point] {
+        &self.points
+    }
+
+    /// The escape in progress, if any.
+    pub fn escape(&self) -> Option<EscapeState> {
+        self.escape
+    }
+
+    /// Escapes that failed for the current waypoint.
+    pub fn failed_escapes(&self) -> u32 {
+        self.failed_escapes
+    }
+
+    /// The current handover state.
+    pub fn handover(&self) -> Handover {
+        self.handover
+    }
+
+    /// The time the safety layer assumes a command stays in force before the next decision
+    /// can change it: one scan period plus the configured latency, s.
+    pub fn reaction_time_s(&self) -> f64 {
+        finite_or(self.config.arbiter.scan_period_s, 1.0 / 15.0).max(0.0)
+            + finite_or(self.config.safety.latency_s, 0.0).max(0.0)
+    }
+
+    /// The sweep the safety layer checks for the command `(v, ω)`: reaction time at that
+    /// command, then braking to a stop on the same curvature.
+    pub fn horizon(&self, v: f64, w: f64) -> Sweep {
+        Sweep::of_command(
+            v,
+            w,
+            self.reaction_time_s(),
+            self.config.robot.max_decel_mps2,
+            self.config.robot.max_angular_accel_dps2.to_radians(),
+        )
+    }
+
+    /// Checks `(v, ω)` against `points` (robot frame) as the safety layer does.
+    pub fn check_motion(&mut self, points: &[Point], v: f64, w: f64) -> SweepResult {
+        let sweep = self.horizon(v, w);
+        let fp = self.footprint;
+        self.checker
+            .check(points, &fp, self.config.safety.margin_m, sweep)
+    }
+
+    /// Decides one drive command. Never panics, whatever the inputs.
+    pub fn step(&mut self, inputs: &ArbiterInputs, now: Stamp) -> (DriveCommand, DecisionTrace) {
+        let dt = self
+            .last_step
+            .map(|t| now.saturating_duration_since(t).as_secs_f64())
+            .unwrap_or(0.0)
+            .min(1.0);
+        self.last_step = Some(now);
+        let full = self.config.nav.mode == NavMode::Full;
+
+        let (v0, w0) = self.shaper.last();
+        let compass = if self.config.safety.compass_odometry {
+            self.fresh_sensors(inputs, now)
+                .and_then(|s| s.heading)
+                .map(|h| -h.magnetic_deg.to_radians())
+        } else {
+            None
+        };
+        self.odom.advance(now, v0, w0, dt, compass);
+        if full {
+            self.perceive(inputs, now);
+        } else {
+            self.points.clear();
+        }
+
+        let desire = self.decide(inputs, now, full);
+        let (shaped, behaviour, reason) = self.actuate(desire, now, full);
+
+        let stamp = match inputs.avoidance {
+            Some(a) if self.last_avoidance != Some(a.stamp) => {
+                self.last_avoidance = Some(a.stamp);
+                a.stamp
+            }
+            _ => now,
+        };
+        let cmd = DriveCommand {
+            stamp,
+            linear: MetersPerSecond(shaped.linear),
+            angular: RadiansPerSecond(shaped.angular),
+            left: MetersPerSecond(shaped.left),
+            right: MetersPerSecond(shaped.right),
+            behaviour,
+        };
+        let trace = DecisionTrace {
+            stamp: now,
+            behaviour,
+            reason,
+        };
+        (cmd, trace)
+    }
+
+    // -----------------------------------------------------------------------------------------
+    // perception
+
+    fn fresh_sensors<'a>(&self, inputs: &'a ArbiterInputs, now: Stamp) -> Option<&'a Sensors> {
+        let limit = finite_or(self.config.arbiter.stale_link_s, 0.5);
+        inputs
+            .sensors
+            .as_ref()
+            .filter(|s| now.saturating_duration_since(s.stamp).as_secs_f64() <= limit)
+    }
+
+    /// Collects the obstacle points of this step in the current robot frame, and remembers
+    /// a new scan's hits in the odometry frame.
+    fn perceive(&mut self, inputs: &ArbiterInputs, now: Stamp) {
+        self.points.clear();
+        let cur = self.odom.pose();
+        let cur_inv = cur.inverse();
+        let memory_s = finite_or(self.config.safety.memory_s, 0.0).clamp(0.0, 3600.0);
+        let memory_on = memory_s > 0.0;
+        let laser = Point::new(
+            finite_or(self.config.robot.laser_x_m, 0.0),
+            finite_or(self.config.robot.laser_y_m, 0.0),
+        );
+        let mut fov: Option<(f64, f64, f64)> = None;
+        if let Some(scan) = inputs.scan.as_deref() {
+            let at = self.odom.pose_at(scan.stamp);
+            // Scan frame to the current robot frame: the robot may have moved since.
+            let rel = cur_inv.compose(at);
+            let remember = memory_on && self.remembered_scan != Some(scan.stamp);
+            if remember {
+                self.remembered_scan = Some(scan.stamp);
+            }
+            let max_range = finite_or(scan.max_range.0, 4.0).max(0.0);
+            let table = self.trig.update(scan);
+            for (&r, &(c, s)) in scan.ranges_m.iter().zip(table) {
+                let r = f64::from(r);
+                if r.is_nan() || r <= 0.0 || !r.is_finite() || r > RELEVANT_M.max(REMEMBER_M) {
+                    continue;
+                }
+                let p = Point::new(laser.x + r * c, laser.y + r * s);
+                if r < RELEVANT_M {
+                    self.points.push(rel.apply(p));
+                }
+                if remember && r < REMEMBER_M {
+                    self.memory.insert(at.apply(p), scan.stamp);
+                }
+            }
+            if let Some(last) = scan.ranges_m.len().checked_sub(1) {
+                let a0 = scan.angle(0).0;
+                let a1 = scan.angle(last).0;
+                let step = scan.angle_step.0.abs();
+                let (lo, hi) = (a0.min(a1) + step, a0.max(a1) - step);
+                if lo.is_finite() && hi.is_finite() && lo < hi {
+                    fov = Some((lo, hi, max_range * 0.95));
+                }
+            }
+        }
+        if let Some(s) = self.fresh_sensors(inputs, now) {
+            self.push_ultrasonic(&s.ultrasonic);
+        }
+        if memory_on {
+            self.memory
+                .prune(now, Duration::from_secs_f64(memory_s.min(3600.0)));
+            for m in self.memory.iter() {
+                let p = cur_inv.apply(m.point);
+                if !p.is_finite() || p.norm_sq() > RELEVANT_M * RELEVANT_M {
+                    continue;
+                }
+                // Where the scanner looks now, the current scan is the truth: memory only
+                // fills the blind sector behind (and what is beyond its range).
+                let visible = fov.is_some_and(|(lo, hi, range)| {
+                    let (dx, dy) = (p.x - laser.x, p.y - laser.y);
+                    let a = dy.atan2(dx);
+                    a > lo && a < hi && dx.hypot(dy) < range
+                });
+                if !visible {
+                    self.points.push(p);
+                }
+            }
+        }
+    }
+
+    fn push_ultrasonic(&mut self, us: &Ultrasonic) {
+        let ux = finite_or(self.config.robot.ultrasonic_x_m, 0.0);
+        for (range, axis) in us.ranges.iter().zip(Ultrasonic::AXES_DEG) {
+            let Some(r) = range.map(|m| m.0).filter(|r| r.is_finite() && *r > 0.0) else {
+                continue;
+            };
+            if r > RELEVANT_M {
+                continue;
+            }
+            let axis = axis.to_radians();
+            for da in [-ULTRASONIC_HALF_CONE, 0.0, ULTRASONIC_HALF_CONE] {
+                let (s, c) = (axis + da).sin_cos();
+                self.points.push(Point::new(ux + r * c, r * s));
+            }
+        }
+    }
+
+    // -----------------------------------------------------------------------------------------
+    // behaviours
+
+    /// Why the inputs are not fit to drive on, if they are not.
+    fn stale_reason(&self, inputs: &ArbiterInputs, now: Stamp) -> Option<String> {
+        let a = &self.config.arbiter;
+        let scan_limit = finite_or(a.stale_scan_periods, 3.0).max(0.0)
+            * finite_or(a.scan_period_s, 1.0 / 15.0).max(0.0);
+        let Some(scan) = inputs.scan.as_deref() else {
+            return Some("no scan yet".into());
+        };
+        let age = scan.age(now).as_secs_f64();
+        if age > scan_limit {
+            return Some(format!("scan {age:.2} s old (limit {scan_limit:.2} s)"));
+        }
+        if inputs.laser != LinkState::Connected {
+            return Some(format!("laser {:?}", inputs.laser).to_lowercase());
+        }
+        if inputs.link != LinkState::Connected {
+            return Some(format!("ARM link {:?}", inputs.link).to_lowercase());
+        }
+        let link_limit = finite_or(a.stale_link_s, 0.5);
+        match inputs.sensors.as_ref() {
+            None => return Some("no sensor frame from the ARM board yet".into()),
+            Some(s) => {
+                let age = now.saturating_duration_since(s.stamp).as_secs_f64();
+                if age > link_limit {
+                    return Some(format!(
+                        "sensor frame {age:.2} s old (limit {link_limit:.2} s)"
+                    ));
+                }
+            }
+        }
+        match inputs.avoidance {
+            None => Some("no avoidance output yet".into()),
+            Some(av) => {
+                let age = now.saturating_duration_since(av.stamp).as_secs_f64();
+                if age > scan_limit {
+                    Some(format!(
+                        "avoidance output {age:.2} s old (limit {scan_limit:.2} s)"
+                    ))
+                } else if !av.gamma.0.is_finite() || !av.speed.0.is_finite() {
+                    Some("avoidance output is not finite".into())
+                } else {
+                    None
+                }
+            }
+        }
+    }
+
+    /// A higher layer holds the robot: the no-progress clock does not run.
+    fn pause(&mut self, now: Stamp) {
+        if let Some(p) = self.progress.as_mut() {
+            p.best_at = now;
+        }
+    }
+
+    fn decide(&mut self, inputs: &ArbiterInputs, now: Stamp, full: bool) -> Desire {
+        if inputs.estop.engaged {
+            self.pause(now);
+            return Desire::stop(Behaviour::EmergencyStop, "emergency stop engaged");
+        }
+        if let Some(reason) = self.stale_reason(inputs, now) {
+            self.pause(now);
+            return Desire::stop(Behaviour::SafetyStop, reason);
+        }
+        let Some(av) = inputs.avoidance else {
+            return Desire::stop(Behaviour::SafetyStop, "no avoidance output yet");
+        };
+        self.gamma_hint = if av.gamma.0 > 0.0 {
+            Some(Turn::Left)
+        } else if av.gamma.0 < 0.0 {
+            Some(Turn::Right)
+        } else {
+            None
+        };
+        let theta = self.odom.pose().theta;
+        let goal = match &inputs.goal.state {
+            GoalState::Reached => {
+                self.pause(now);
+                return Desire::stop(Behaviour::GoalReached, "goal reached");
+            }
+            GoalState::Idle => {
+                self.pause(now);
+                return Desire::stop(Behaviour::Idle, "no goal set");
+            }
+            GoalState::Seeking {
+                waypoint,
+                relative,
+                distance,
+                ..
+            } if relative.0.is_finite() => {
+                let mut rel = relative.0;
+                if full {
+                    // The direction was computed with the heading at its stamp; the robot
+                    // has turned since.
+                    let then = self.odom.pose_at(inputs.goal.stamp).theta;
+                    rel = wrap_pi(rel - wrap_pi(theta - then));
+                }
+                self.last_seek = Some(LastSeek {
+                    relative: rel,
+                    theta,
+                    at: now,
+                    waypoint: *waypoint,
+                });
+                GoalView {
+                    relative: rel,
+                    distance: Some(distance.0).filter(|d| d.is_finite() && *d >= 0.0),
+                    waypoint: *waypoint,
+                }
+            }
+            GoalState::NoFix { .. } | GoalState::Seeking { .. } => {
+                match (self.config.arbiter.no_fix, self.last_seek) {
+                    (NoFixPolicy::KeepHeading, Some(last))
+                        if now.saturating_duration_since(last.at).as_secs_f64()
+                            <= finite_or(self.config.arbiter.no_fix_timeout_s, 0.0) =>
+                    {
+                        self.pause(now);
+                        let rel = wrap_pi(last.relative - wrap_pi(theta - last.theta));
+                        let d = self.motion_behaviours(
+                            &av,
+                            GoalView {
+                                relative: rel,
+                                distance: None,
+                                waypoint: last.waypoint,
+                            },
+                            now,
+                            full,
+                        );
+                        return Desire {
+                            behaviour: Behaviour::NoFix,
+                            reason: format!(
+                                "no trusted fix: keeping the last heading; {}",
+                                d.reason
+                            ),
+                            ..d
+                        };
+                    }
+                    (NoFixPolicy::KeepHeading, Some(_)) => {
+                        self.pause(now);
+                        return Desire::stop(
+                            Behaviour::NoFix,
+                            format!(
+                                "no trusted fix for more than {} s: stopped",
+                                self.config.arbiter.no_fix_timeout_s
+                            ),
+                        );
+                    }
+                    _ => {
+                        self.pause(now);
+                        return Desire::stop(Behaviour::NoFix, "no trusted fix: stopped");
+                    }
+                }
+            }
+        };
+        if full && self.config.safety.escape {
+            if let Some(d) = self.escape_layer(&av, goal, now) {
+                return d;
+            }
+        } else {
+            self.escape = None;
+        }
+        self.motion_behaviours(&av, goal, now, full)
+    }
+
+    /// Collision avoidance over goal seeking (the seed's subsumption), with the handover
+    /// hysteresis and the committed turn in full mode.
+    fn motion_behaviours(
+        &mut self,
+        av: &Avoidance,
+        goal: GoalView,
+        now: Stamp,
+        full: bool,
+    ) -> Desire {
+        let gamma = av.gamma.0;
+        let turn_rate = finite_or(self.config.speed.turn_rate_dps, 45.0)
+            .abs()
+            .to_radians();
+        let max_turn = finite_or(self.config.robot.max_turn_rate_dps, 90.0)
+            .abs()
+            .to_radians();
+        let street = finite_or(av.speed.0, 0.0).max(0.0);
+        let hysteresis = full && self.config.safety.hysteresis;
+        let avoiding = if hysteresis {
+            self.update_handover(av, now)
+        } else {
+            self.committed = None;
+            av.rotate.is_some()
+                || gamma.abs().to_degrees() >= self.config.arbiter.goal_gamma_threshold_deg
+        };
+        if let Some(t) = av.rotate {
+            let t = if hysteresis {
+                *self.committed.get_or_insert(t)
+            } else {
+                t
+            };
+            let dto = av
+                .dto
+                .map(|d| format!("{:.2} m", d.0))
+                .unwrap_or_else(|| "?".into());
+            return Desire {
+                v: 0.0,
+                w: t.sign() * turn_rate,
+                behaviour: Behaviour::Avoidance,
+                reason: format!("street blocked at {dto}: rotating {}", turn_name(t)),
+            };
+        }
+        if avoiding {
+            return Desire {
+                v: street,
+                w: clamp_abs(
+                    finite_or(self.config.arbiter.avoid_turn_gain, 2.0) * gamma,
+                    max_turn,
+                ),
+                behaviour: Behaviour::Avoidance,
+                reason: format!(
+                    "avoiding: γ = {:.1}°, street speed {street:.2} m/s",
+                    gamma.to_degrees()
+                ),
+            };
+        }
+        let rel = goal.relative;
+        let mut w = clamp_abs(
+            finite_or(self.config.arbiter.goal_turn_gain, 1.5) * rel,
+            max_turn,
+        );
+        let mut v = street;
+        let mut reason = String::with_capacity(64);
+        let _ = write!(reason, "goal {:.1}°", rel.to_degrees());
+        if let Some(d) = goal.distance {
+            let _ = write!(reason, " at {d:.1} m");
+        }
+        if full {
+            // Turning toward a goal far to the side is done mostly in place.
+            v *= rel.cos().max(0.0);
+            let hold = finite_or(self.config.safety.min_dwell_s, 1.0).max(0.5);
+            if let Some((side, at)) = self.refused
+                && now.saturating_duration_since(at).as_secs_f64() < hold
+                && w.abs() > W_EPS
+                && w.signum() == side.sign()
+            {
+                {
+                    // Never turn back into what the safety layer just refused.
+                    w = clamp_abs(
+                        finite_or(self.config.arbiter.avoid_turn_gain, 2.0) * gamma,
+                        max_turn,
+                    );
+                    if w.signum() == side.sign() {
+                        w = 0.0;
+                    }
+                    v = street;
+                    let _ = write!(
+                        reason,
+                        "; not turning {}: just refused there",
+                        turn_name(side)
+                    );
+                }
+            }
+        }
+        Desire {
+            v,
+            w,
+            behaviour: Behaviour::GoalSeeking,
+            reason,
+        }
+    }
+
+    /// Enter avoidance above `enter_avoid_deg` (or when the street is blocked); return to goal
+    /// seeking only below `leave_avoid_deg`, with the street free, after `min_dwell_s`.
+    fn update_handover(&mut self, av: &Avoidance, now: Stamp) -> bool {
+        let g = av.gamma.0.abs().to_degrees();
+        let s = &self.config.safety;
+        match self.handover {
+            Handover::GoalSeeking => {
+                if av.rotate.is_some() || g > s.enter_avoid_deg {
+                    self.handover = Handover::Avoiding;
+                    self.handover_since = Some(now);
+                }
+            }
+            Handover::Avoiding => {
+                let dwelt = self
+                    .handover_since
+                    .map(|t| now.saturating_duration_since(t).as_secs_f64())
+                    .unwrap_or(f64::INFINITY);
+                if av.rotate.is_none()
+                    && g < s.leave_avoid_deg
+                    && dwelt >= finite_or(s.min_dwell_s, 0.0)
+                {
+                    self.handover = Handover::GoalSeeking;
+                    self.handover_since = Some(now);
+                    self.committed = None;
+                }
+            }
+        }
+        self.handover == Handover::Avoiding
+    }
+
+    // -----------------------------------------------------------------------------------------
+    // pocket escape
+
+    fn escape_layer(&mut self, av: &Avoidance, goal: GoalView, now: Stamp) -> Option<Desire> {
+        let d = goal.distance?;
+        let s = self.config.safety.clone();
+        let progress = match self.progress {
+            Some(p) if p.waypoint == goal.waypoint => p,
+            _ => {
+                self.escape = None;
+                self.failed_escapes = 0;
+                self.gave_up = false;
+                Progress {
+                    waypoint: goal.waypoint,
+                    best: d,
+                    best_at: now,
+                }
+            }
+        };
+        let mut progress = progress;
+        if d < progress.best - finite_or(s.progress_m, 1.0).max(0.0) {
+            progress.best = d;
+            progress.best_at = now;
+        }
+        self.progress = Some(progress);
+        if self.gave_up {
+            return Some(Desire::stop(
+                Behaviour::Escape,
+                format!(
+                    "stopped: {} escapes failed, no way toward the goal found",
+                    self.failed_escapes
+                ),
+            ));
+        }
+        if let Some(mut esc) = self.escape {
+            let look = LEAVE_LOOK_M.min(d);
+            let hw = self.corridor_half_width();
+            let goal_free = corridor_clearance(&self.points, goal.relative, hw, look) >= look;
+            if goal_free && d < esc.enter_distance - LEAVE_GAIN_M {
+                self.escape = None;
+                if let Some(p) = self.progress.as_mut() {
+                    p.best = d;
+                    p.best_at = now;
+                }
+                return None;
+            }
+            if now.saturating_duration_since(esc.started).as_secs_f64()
+                > finite_or(s.escape_timeout_s, 30.0)
+            {
+                self.failed_escapes += 1;
+                if self.failed_escapes >= s.max_escapes {
+                    self.gave_up = true;
+                    self.escape = None;
+                    return Some(Desire::stop(
+                        Behaviour::Escape,
+                        format!("stopped: {} escapes failed", self.failed_escapes),
+                    ));
+                }
+                esc = EscapeState {
+                    side: flip(esc.side),
+                    started: now,
+                    enter_distance: esc.enter_distance.min(d),
+                };
+                self.escape = Some(esc);
+            }
+            return Some(self.follow_boundary(esc, av, goal, d));
+        }
+        let stuck_for = now
+            .saturating_duration_since(progress.best_at)
+            .as_secs_f64();
+        if stuck_for > finite_or(s.no_progress_s, 8.0) {
+            if self.failed_escapes >= s.max_escapes {
+                self.gave_up = true;
+                return Some(Desire::stop(
+                    Behaviour::Escape,
+                    format!(
+                        "stopped: no progress for {stuck_for:.0} s and {} escapes failed",
+                        self.failed_escapes
+                    ),
+                ));
+            }
+            let side = self.choose_escape_side(goal.relative);
+            let esc = EscapeState {
+                side,
+                started: now,
+                enter_distance: d,
+            };
+            self.escape = Some(esc);
+            return Some(self.follow_boundary(esc, av, goal, d));
+        }
+        None
+    }
+
+    fn corridor_half_width(&self) -> f64 {
+        self.footprint
+            .half_width
+            .max(self.footprint.half_length * 0.8)
+            + finite_or(self.config.safety.margin_m, 0.05).max(0.0)
+            + 0.03
+    }
+
+    /// The first free direction, sweeping from the side of the followed obstacle toward the
+    /// committed side (`Left`: from −90° counter-clockwise up to +180°).
+    fn first_free_direction(&self, side: Turn) -> Option<f64> {
+        let hw = self.corridor_half_width();
+        let look = FOLLOW_LOOK_M + (self.footprint.center_x + self.footprint.half_length).max(0.0);
+        (0..=27).find_map(|k| {
+            let phi = side.sign() * (-90.0 + 10.0 * k as f64).to_radians();
+            (corridor_clearance(&self.points, phi, hw, look) >= look).then_some(phi)
+        })
+    }
+
+    fn choose_escape_side(&self, goal_rel: f64) -> Turn {
+        let cost = |side| {
+            self.first_free_direction(side)
+                .map_or(f64::INFINITY, |phi| wrap_pi(phi - goal_rel).abs())
+        };
+        if cost(Turn::Right) < cost(Turn::Left) {
+            Turn::Right
+        } else {
+            Turn::Left
+        }
+    }
+
+    fn follow_boundary(
+        &mut self,
+        esc: EscapeState,
+        av: &Avoidance,
+        goal: GoalView,
+        d: f64,
+    ) -> Desire {
+        let turn_rate = finite_or(self.config.speed.turn_rate_dps, 45.0)
+            .abs()
+            .to_radians();
+        let max_turn = finite_or(self.config.robot.max_turn_rate_dps, 90.0)
+            .abs()
+            .to_radians();
+        self.committed = Some(esc.side);
+        let header = format!(
+            "escaping (keeping {} of the obstacle, {} failed), entered at {:.1} m, now {d:.1} m, goal {:.0}°",
+            turn_name(esc.side),
+            self.failed_escapes,
+            esc.enter_distance,
+            goal.relative.to_degrees()
+        );
+        match self.first_free_direction(esc.side) {
+            Some(phi) if phi.abs() > FOLLOW_TURN_RAD => Desire {
+                v: 0.0,
+                w: phi.signum() * turn_rate,
+                behaviour: Behaviour::Escape,
+                reason: format!("{header}: turning to free {:.0}°", phi.to_degrees()),
+            },
+            Some(phi) => {
+                let v_max = finite_or(self.config.speed.v_max_mps, 0.5).max(0.0) * ESCAPE_SPEED;
+                let street = finite_or(av.speed.0, 0.0).max(0.0);
+                let v = v_max.min(street.max(0.5 * v_max)) * phi.cos();
+                Desire {
+                    v,
+                    w: clamp_abs(
+                        finite_or(self.config.arbiter.goal_turn_gain, 1.5) * phi,
+                        max_turn,
+                    ),
+                    behaviour: Behaviour::Escape,
+                    reason: format!("{header}: following free {:.0}°", phi.to_degrees()),
+                }
+            }
+            None => Desire {
+                v: 0.0,
+                w: esc.side.sign() * turn_rate,
+                behaviour: Behaviour::Escape,
+                reason: format!("{header}: no free direction, turning"),
+            },
+        }
+    }
+
+    // -----------------------------------------------------------------------------------------
+    // safety layer and shaping
+
+    fn actuate(&mut self, desire: Desire, now: Stamp, full: bool) -> (Shaped, Behaviour, String) {
+        if desire.is_stop() {
+            if !matches!(desire.behaviour, Behaviour::BoxedIn) {
+                self.backoff_from = None;
+            }
+            return (self.shaper.stop(now), desire.behaviour, desire.reason);
+        }
+        let guard_on = full && self.config.safety.footprint_check;
+        let mut desire = desire;
+        let mut urgent = false;
+        if guard_on {
+            let (guarded, changed) = self.guard(desire, now);
+            desire = guarded;
+            urgent = changed;
+            if desire.is_stop() {
+                return (self.shaper.stop(now), desire.behaviour, desire.reason);
+            }
+        } else {
+            self.backoff_from = None;
+        }
+        let robot = self.config.robot.clone();
+        let shaped = self.shaper.shape(desire.v, desire.w, now, urgent, &robot);
+        if !guard_on {
+            return (shaped, desire.behaviour, desire.reason);
+        }
+        // What is actually sent is checked again: rate limits change the arc.
+        if let Some((v, w)) = self.limit_motion(shaped.linear, shaped.angular) {
+            if v == shaped.linear && w == shaped.angular {
+                return (shaped, desire.behaviour, desire.reason);
+            }
+            let out = mix(v, w, &robot);
+            self.shaper.set_last(out.linear, out.angular);
+            let mut reason = desire.reason;
+            reason.push_str("; shaped command limited by the footprint check");
+            return (out, Behaviour::Safety, reason);
+        }
+        let mut reason = desire.reason;
+        reason.push_str("; shaped command would touch an obstacle: stopped");
+        (self.shaper.stop(now), Behaviour::Safety, reason)
+    }
+
+    fn check(&mut self, v: f64, w: f64) -> SweepResult {
+        let sweep = self.horizon(v, w);
+        let fp = self.footprint;
+        self.checker
+            .check(&self.points, &fp, self.config.safety.margin_m, sweep)
+    }
+
+    /// The command itself if it passes, or the same arc slowed down so that it does, or
+    /// `None` when even that fails.
+    fn limit_motion(&mut self, v: f64, w: f64) -> Option<(f64, f64)> {
+        if v.abs() < V_EPS && w.abs() < W_EPS {
+            return Some((0.0, 0.0));
+        }
+        let r = self.check(v, w);
+        if r.is_free() {
+            return Some((v, w));
+        }
+        if v.abs() < V_EPS {
+            return None;
+        }
+        let sweep = self.horizon(v, w);
+        let react = self.reaction_time_s();
+        let decel = self.config.robot.max_decel_mps2;
+        let mut v2 = speed_to_stop_within(r.free * sweep.s.abs(), react, decel).min(v.abs());
+        for _ in 0..6 {
+            if v2 < V_MIN {
+                break;
+            }
+            let (vs, ws) = (v.signum() * v2, w * v2 / v.abs());
+            if self.check(vs, ws).is_free() {
+                return Some((vs, ws));
+            }
+            v2 *= 0.7;
+        }
+        None
+    }
+
+    /// The footprint safety layer: lets the desire through, limits it, turns the other way,
+    /// backs away, or stops boxed in. Returns the new desire and whether it changed.
+    fn guard(&mut self, d: Desire, now: Stamp) -> (Desire, bool) {
+        if d.v.abs() < V_EPS {
+            let dir = if d.w > 0.0 { Turn::Left } else { Turn::Right };
+            let rate = d.w.abs();
+            let r = self.check(0.0, d.w);
+            if r.is_free() {
+                self.backoff_from = None;
+                return (d, false);
+            }
+            self.refused = Some((dir, now));
+            let other = flip(dir);
+            if self.check(0.0, other.sign() * rate).is_free() {
+                self.backoff_from = None;
+                self.committed = Some(other);
+                let reason = format!(
+                    "{}; turning {} would touch {}: turning {}",
+                    d.reason,
+                    turn_name(dir),
+                    describe(r.blocker),
+                    turn_name(other)
+                );
+                return (
+                    Desire {
+                        v: 0.0,
+                        w: other.sign() * rate,
+                        behaviour: Behaviour::Safety,
+                        reason,
+                    },
+                    true,
+                );
+            }
+            let why = format!("rotation blocked both ways ({})", describe(r.blocker));
+            return (self.fallback(&d, why), true);
+        }
+        let r = self.check(d.v, d.w);
+        if r.is_free() {
+            self.backoff_from = None;
+            return (d, false);
+        }
+        if let Some((v, w)) = self.limit_motion(d.v, d.w) {
+            self.backoff_from = None;
+            let reason = format!(
+                "{}; limited to {v:.2} m/s by {}",
+                d.reason,
+                describe(r.blocker)
+            );
+            return (
+                Desire {
+                    v,
+                    w,
+                    behaviour: Behaviour::Safety,
+                    reason,
+                },
+                true,
+            );
+        }
+        // The path is blocked: turn in place, preferring the side the command turned to.
+        let rate = finite_or(self.config.speed.turn_rate_dps, 45.0)
+            .abs()
+            .to_radians();
+        let preferred = if d.w > W_EPS {
+            Turn::Left
+        } else if d.w < -W_EPS {
+            Turn::Right
+        } else {
+            self.committed.or(self.gamma_hint).unwrap_or(Turn::Left)
+        };
+        for side in [preferred, flip(preferred)] {
+            if self.check(0.0, side.sign() * rate).is_free() {
+                self.backoff_from = None;
+                self.committed = Some(side);
+                let reason = format!(
+                    "{}; path blocked by {}: turning {} in place",
+                    d.reason,
+                    describe(r.blocker),
+                    turn_name(side)
+                );
+                return (
+                    Desire {
+                        v: 0.0,
+                        w: side.sign() * rate,
+                        behaviour: Behaviour::Safety,
+                        reason,
+                    },
+                    true,
+                );
+            }
+            self.refused = Some((side, now));
+        }
+        let why = format!(
+            "path blocked by {} and rotation blocked both ways",
+            describe(r.blocker)
+        );
+        (self.fallback(&d, why), true)
+    }
+
+    /// Neither side free: back away slowly if the region behind is clear (scan up to ±135°
+    /// plus the memory), else stop boxed in.
+    fn fallback(&mut self, d: &Desire, why: String) -> Desire {
+        let pose = self.odom.pose();
+        let from = *self.backoff_from.get_or_insert(pose);
+        let backed = (pose.x - from.x).hypot(pose.y - from.y);
+        let s = &self.config.safety;
+        let b = finite_or(s.backoff_speed_mps, 0.0).abs();
+        let max = finite_or(s.backoff_max_m, 0.0).max(0.0);
+        let memory_known = finite_or(s.memory_s, 0.0) > 0.0
+            && self
+                .odom
+                .running_for(self.last_step.unwrap_or_else(Stamp::now))
+                .as_secs_f64()
+                >= MEMORY_WARM_S;
+        if b > V_MIN && backed < max && memory_known {
+            let fp = self.footprint;
+            let margin = s.margin_m;
+            for w in [0.0, BACKOFF_TURN, -BACKOFF_TURN] {
+                let mut sweep = self.horizon(-b, w);
+                let extra = (sweep.s.abs() + BACKOFF_LOOK_M) / sweep.s.abs().max(1e-6);
+                sweep.s *= extra;
+                sweep.theta *= extra;
+                if self
+                    .checker
+                    .check(&self.points, &fp, margin, sweep)
+                    .is_free()
+                {
+                    return Desire {
+                        v: -b,
+                        w,
+                        behaviour: Behaviour::BackOff,
+                        reason: format!("{}; {why}: backing away ({backed:.2} m so far)", d.reason),
+                    };
+                }
+            }
+        }
+        let behind = if !memory_known {
+            "region behind unknown"
+        } else if backed >= max {
+            "backed away as far as allowed"
+        } else {
+            "behind blocked too"
+        };
+        Desire::stop(Behaviour::BoxedIn, format!("boxed in: {why}; {behind}"))
+    }
+}
+
+fn finite_or(x: f64, default: f64) -> f64 {
+    if x.is_finite() { x } else { default }
+}
+
+fn clamp_abs(x: f64, max: f64) -> f64 {
+    if !x.is_finite() {
+        return 0.0;
+    }
+    x.clamp(-max, max)
+}
+
+fn flip(t: Turn) -> Turn {
+    match t {
+        Turn::Left => Turn::Right,
+        Turn::Right => Turn::Left,
+    }
+}
+
+fn turn_name(t: Turn) -> &'static str {
+    match t {
+        Turn::Left => "left",
+        Turn::Right => "right",
+    }
+}
+
+fn describe(p: Option<Point>) -> String {
+    match p {
+        Some(p) => format!(
+            "a hit at {:.2} m, {:.0}°",
+            p.x.hypot(p.y),
+            p.y.atan2(p.x).to_degrees()
+        ),
+        None => "an obstacle".into(),
+    }
+}

@@ -1,0 +1,193 @@
+//! Dead reckoning and the short memory of obstacle points.
+//!
+//! [`Odometry`] integrates the commanded motion (and, when fresh, the compass heading) into a
+//! pose in an odometry frame that starts at the origin; it drifts, which is why points are
+//! only remembered for `safety.memory_s`. [`PointMemory`] keeps recent hits in that frame on a
+//! 5 cm grid (one exact point per cell, the newest), so obstacles beside and behind the robot
+//! stay known while it turns or backs away.
+
+use crate::geometry::{Point, Pose};
+use scout_types::Stamp;
+use scout_types::angle::wrap_pi;
+use std::collections::{HashMap, VecDeque};
+use std::time::Duration;
+
+/// How much pose history is kept for looking up where the robot was when a scan was taken.
+const HISTORY: Duration = Duration::from_secs(3);
+const HISTORY_MAX: usize = 512;
+/// A compass step that disagrees with the commanded turn by more than this is ignored, rad.
+const COMPASS_OUTLIER_RAD: f64 = 0.5;
+
+/// Dead-reckoned pose in the odometry frame.
+#[derive(Debug, Clone, Default)]
+pub struct Odometry {
+    pose: Pose,
+    history: VecDeque<(Stamp, Pose)>,
+    last_compass: Option<f64>,
+    started: Option<Stamp>,
+}
+
+impl Odometry {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The current pose.
+    pub fn pose(&self) -> Pose {
+        self.pose
+    }
+
+    /// How long the odometry has been running (and so how far back the memory can reach).
+    pub fn running_for(&self, now: Stamp) -> Duration {
+        self.started
+            .map(|s| now.saturating_duration_since(s))
+            .unwrap_or_default()
+    }
+
+    /// Advances by the command `(v, ω)` that was in force for `dt` seconds up to `now`.
+    /// `compass_theta` is the compass heading converted to CCW radians (any fixed offset).
+    pub fn advance(&mut self, now: Stamp, v: f64, omega: f64, dt: f64, compass_theta: Option<f64>) {
+        self.started.get_or_insert(now);
+        let dt = if dt.is_finite() { dt.max(0.0) } else { 0.0 };
+        let v = if v.is_finite() { v } else { 0.0 };
+        let omega = if omega.is_finite() { omega } else { 0.0 };
+        let commanded = omega * dt;
+        let mut dtheta = commanded;
+        if let Some(c) = compass_theta.filter(|c| c.is_finite()) {
+            if let Some(prev) = self.last_compass {
+                let measured = wrap_pi(c - prev);
+                if (measured - commanded).abs() < COMPASS_OUTLIER_RAD {
+                    dtheta = measured;
+                }
+            }
+            self.last_compass = Some(c);
+        } else {
+            self.last_compass = None;
+        }
+        let mid = self.pose.theta + dtheta / 2.0;
+        self.pose.x += v * dt * mid.cos();
+        self.pose.y += v * dt * mid.sin();
+        self.pose.theta = wrap_pi(self.pose.theta + dtheta);
+        self.history.push_back((now, self.pose));
+        while self.history.len() > HISTORY_MAX
+            || self
+                .history
+                .front()
+                .is_some_and(|(t, _)| now.saturating_duration_since(*t) > HISTORY)
+        {
+            self.history.pop_front();
+        }
+    }
+
+    /// Where the robot was at `t`: the last recorded pose at or before `t` (the oldest known
+    /// for earlier times, the current pose for later ones).
+    pub fn pose_at(&self, t: Stamp) -> Pose {
+        let idx = self.history.partition_point(|(s, _)| *s <= t);
+        if idx == 0 {
+            self.history.front().map_or(self.pose, |(_, p)| *p)
+        } else {
+            self.history.get(idx - 1).map_or(self.pose, |(_, p)| *p)
+        }
+    }
+}
+
+/// One remembered obstacle point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Remembered {
+    /// Position in the odometry frame.
+    pub point: Point,
+    pub seen: Stamp,
+}
+
+/// Recent obstacle points in the odometry frame, one per 5 cm cell.
+#[derive(Debug, Clone, Default)]
+pub struct PointMemory {
+    cells: HashMap<(i32, i32), Remembered>,
+}
+
+const CELL_M: f64 = 0.05;
+
+impl PointMemory {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    pub fn len(&self) -> usize {
+        self.cells.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.cells.is_empty()
+    }
+
+    pub fn clear(&mut self) {
+        self.cells.clear();
+    }
+
+    /// Remembers `p` (odometry frame) as seen at `seen`.
+    pub fn insert(&mut self, p: Point, seen: Stamp) {
+        if !p.is_finite() || p.x.abs() > 1e6 || p.y.abs() > 1e6 {
+            return;
+        }
+        let key = ((p.x / CELL_M).floor() as i32, (p.y / CELL_M).floor() as i32);
+        self.cells.insert(key, Remembered { point: p, seen });
+    }
+
+    /// Forgets what was seen more than `keep` before `now`.
+    pub fn prune(&mut self, now: Stamp, keep: Duration) {
+        self.cells
+            .retain(|_, r| now.saturating_duration_since(r.seen) <= keep);
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = &Remembered> {
+        self.cells.values()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn integrates_a_quarter_circle() {
+        let t0 = Stamp::now();
+        let mut o = Odometry::new();
+        let w = std::f64::consts::FRAC_PI_2;
+        for i in 1..=100 {
+            o.advance(t0 + Duration::from_millis(10 * i), w, w, 0.01, None);
+        }
+        let p = o.pose();
+        assert!(
+            (p.x - 1.0).abs() < 1e-3 && (p.y - 1.0).abs() < 1e-3,
+            "{p:?}"
+        );
+        assert!((p.theta - w).abs() < 1e-9);
+        let mid = o.pose_at(t0 + Duration::from_millis(500));
+        assert!((mid.theta - w / 2.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn compass_overrides_commanded_turn() {
+        let t0 = Stamp::now();
+        let mut o = Odometry::new();
+        o.advance(t0, 0.0, 0.0, 0.0, Some(1.0));
+        o.advance(t0 + Duration::from_millis(50), 0.0, 0.0, 0.05, Some(1.1));
+        assert!((o.pose().theta - 0.1).abs() < 1e-9);
+        // A compass jump of 3 rad in 50 ms is not believed.
+        o.advance(t0 + Duration::from_millis(100), 0.0, 0.0, 0.05, Some(4.1));
+        assert!((o.pose().theta - 0.1).abs() < 1e-9);
+    }
+
+    #[test]
+    fn memory_dedups_and_forgets() {
+        let t0 = Stamp::now();
+        let mut m = PointMemory::new();
+        m.insert(Point::new(1.001, 0.001), t0);
+        m.insert(Point::new(1.002, 0.002), t0);
+        m.insert(Point::new(f64::NAN, 0.0), t0);
+        assert_eq!(m.len(), 1);
+        m.insert(Point::new(2.0, 0.0), t0 + Duration::from_secs(3));
+        m.prune(t0 + Duration::from_secs(4), Duration::from_secs(2));
+        assert_eq!(m.len(), 1);
+    }
+}
