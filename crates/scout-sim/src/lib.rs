@@ -1,4 +1,33 @@
-//! 2D world, skid-steer kinematics and device models for simulation and benchmarks
+//! The simulator: a 2D world, the robot's skid-steer kinematics and models of its devices,
+//! driving the *real* device emulators (`scout_laser::emulator`, `scout_arm::emulator`) over
+//! in-memory transports, so the stack under simulation is exactly the stack of `scout run`.
 //!
 //! # Layout
-//! (being written)
+//! - [`geom`]: vectors, poses, the footprint rectangle, exact collision and ray tests.
+//! - [`index`]: the uniform grid that makes ray casting and collision queries fast.
+//! - [`world`]: worlds from TOML files, BARN grid files or code; the embedded default world.
+//! - [`generate`]: BARN-like worlds from a seed (cellular automaton, checked passable).
+//! - [`geo`]: the GPS datum (world plane ↔ WGS84).
+//! - [`kinematics`]: skid-steer motion with acceleration and turn-rate limits.
+//! - [`devices`]: TiM310 ranges, ultrasonic cones, compass, currents, battery.
+//! - [`gps`]: the GPS error model and its NMEA sentences.
+//! - [`fault`]: `--fault KIND@T[+DURATION][:ARG]`.
+//! - [`sim`]: [`Simulation`], the actor that runs it all on (virtual) time; [`SimStatus`].
+//! - [`svg`]: a picture of the world and the path driven.
+//!
+//! Everything but [`sim`] is pure (no channels, no clocks); the actor only moves values.
+
+pub mod devices;
+pub mod fault;
+pub mod generate;
+pub mod geo;
+pub mod geom;
+pub mod gps;
+pub mod index;
+pub mod kinematics;
+pub mod svg;
+pub mod world;
+
+pub use fault::{Fault, FaultKind};
+pub use generate::generate;
+pub use world::{World, WorldError};

@@ -1,0 +1,298 @@
+//! BARN-like worlds from a seed, so the benchmark also runs on a fresh clone without the
+//! fixtures, and on worlds nobody has tuned for.
+//!
+//! As in the BARN generator (Perille et al. 2020, `jackal-map-creation`): a random fill of the
+//! 28 × 30 interior of the obstacle field, smoothed by a cellular automaton (a cell becomes an
+//! obstacle with more than 4 occupied cells in its 3 × 3 neighbourhood, free with fewer than
+//! 4, else stays), then kept only if a robot of the given size can pass: a breadth-first
+//! search over the cells that keep the BARN clearance from every cylinder (3 cells,
+//! Chebyshev, for the Jackal-sized robot) from the start to the far side of the field.
+//! Twelve parameter sets (4 fill ratios × 3 smoothing counts) are cycled, as BARN does.
+
+use crate::world::{
+    BARN_CELL, BARN_COLS, BARN_GOAL, BARN_ROWS, BARN_START, Origin, World, barn_cell_centre,
+};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::BinaryHeap;
+
+/// First row of the obstacle field.
+const FIELD_ROW0: usize = 34;
+const FILLS: [f64; 4] = [0.15, 0.20, 0.25, 0.30];
+const SMOOTHS: [usize; 3] = [2, 3, 4];
+
+/// `n` passable BARN-like worlds for `seed` (world `i` depends only on `seed` and `i`), for
+/// a robot whose footprint is `length` × `width`.
+pub fn generate(n: usize, seed: u64) -> Vec<World> {
+    generate_for(n, seed, 0.50, 0.43)
+}
+
+/// [`generate`] for a robot of the given footprint.
+pub fn generate_for(n: usize, seed: u64, length: f64, width: f64) -> Vec<World> {
+    let k = clearance_cells(length, width);
+    (0..n)
+        .map(|i| {
+            let mut rng =
+                ChaCha8Rng::seed_from_u64(seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            let fill = FILLS[i % FILLS.len()];
+            let smooth = SMOOTHS[(i / FILLS.len()) % SMOOTHS.len()];
+            // Dense fills are rarely passable after few attempts: thin out slowly.
+            let mut occ = Vec::new();
+            for attempt in 0..200 {
+                let f = (fill - 0.005 * (attempt / 20) as f64).max(0.05);
+                let cand = layout(&field(&mut rng, f, smooth));
+                if passable(&cand, k) {
+                    occ = cand;
+                    break;
+                }
+            }
+            if occ.is_empty() {
+                occ = layout(&vec![false; (BARN_COLS - 2) * 30]);
+            }
+            let occ = hollow(&occ);
+            World::barn_from_cells(
+                &format!("gen_{seed}_{i}"),
+                Origin::Generated { seed, index: i },
+                &occ,
+            )
+        })
+        .collect()
+}
+
+/// Clearance in cells (Chebyshev, centre to cylinder centre) a robot of this size needs.
+fn clearance_cells(length: f64, width: f64) -> usize {
+    ((length.max(width) / 2.0 + BARN_CELL / 2.0) / BARN_CELL).ceil() as usize
+}
+
+/// The 28 × 30 field interior: random fill, then `smooth` automaton steps.
+fn field(rng: &mut ChaCha8Rng, fill: f64, smooth: usize) -> Vec<bool> {
+    let (w, h) = (BARN_COLS - 2, 30usize);
+    let mut g: Vec<bool> = (0..w * h).map(|_| rng.random_bool(fill)).collect();
+    for _ in 0..smooth {
+        let mut next = g.clone();
+        for y in 0..h {
+            for x in 0..w {
+                let mut n = 0;
+                for dy in -1i32..=1 {
+                    for dx in -1i32..=1 {
+                        let (xx, yy) = (x as i32 + dx, y as i32 + dy);
+                        if xx >= 0
+                            && yy >= 0
+                            && (xx as usize) < w
+                            && (yy as usize) < h
+                            && g[yy as usize * w + xx as usize]
+                        {
+                            n += 1;
+                        }
+                    }
+                }
+                if n > 4 {
+                    next[y * w + x] = true;
+                } else if n < 4 {
+                    next[y * w + x] = false;
+                }
+            }
+        }
+        g = next;
+    }
+    g
+}
+
+/// The full 30 × 64 layout: side walls, back wall, empty corridor, the field on top.
+fn layout(field: &[bool]) -> Vec<bool> {
+    let mut occ = vec![false; BARN_COLS * BARN_ROWS];
+    for j in 0..BARN_ROWS {
+        occ[j * BARN_COLS] = true;
+        occ[j * BARN_COLS + BARN_COLS - 1] = true;
+    }
+    for c in occ.iter_mut().take(BARN_COLS) {
+        *c = true;
+    }
+    let w = BARN_COLS - 2;
+    for (k, &f) in field.iter().enumerate() {
+        let (x, y) = (k % w, k / w);
+        occ[(FIELD_ROW0 + y) * BARN_COLS + x + 1] = f;
+    }
+    occ
+}
+
+/// Drops cylinders whose 8 neighbours are all occupied, as BARN's world writer does.
+fn hollow(occ: &[bool]) -> Vec<bool> {
+    let at = |i: i32, j: i32| {
+        i >= 0
+            && j >= 0
+            && (i as usize) < BARN_COLS
+            && (j as usize) < BARN_ROWS
+            && occ[j as usize * BARN_COLS + i as usize]
+    };
+    let mut out = occ.to_vec();
+    for j in 0..BARN_ROWS as i32 {
+        for i in 0..BARN_COLS as i32 {
+            if at(i, j) && (-1..=1).all(|dj| (-1..=1).all(|di| at(i + di, j + dj))) {
+                out[j as usize * BARN_COLS + i as usize] = false;
+            }
+        }
+    }
+    out
+}
+
+/// Cells whose centre keeps `k` cells (Chebyshev) from every occupied cell.
+fn free_cells(occ: &[bool], k: usize) -> Vec<bool> {
+    let k = k as i32;
+    let mut free = vec![true; occ.len()];
+    for (idx, _) in occ.iter().enumerate().filter(|(_, o)| **o) {
+        let (i, j) = ((idx % BARN_COLS) as i32, (idx / BARN_COLS) as i32);
+        for dj in -(k - 1)..k {
+            for di in -(k - 1)..k {
+                let (ii, jj) = (i + di, j + dj);
+                if ii >= 0 && jj >= 0 && (ii as usize) < BARN_COLS && (jj as usize) < BARN_ROWS {
+                    free[jj as usize * BARN_COLS + ii as usize] = false;
+                }
+            }
+        }
+    }
+    free
+}
+
+fn start_cell() -> usize {
+    let i = ((BARN_START.x - crate::world::BARN_X0) / BARN_CELL) as usize;
+    let j = (BARN_START.y / BARN_CELL) as usize;
+    j * BARN_COLS + i
+}
+
+/// Whether a robot needing `k` cells of clearance gets from the start beyond the field.
+fn passable(occ: &[bool], k: usize) -> bool {
+    shortest(occ, k).is_some()
+}
+
+/// Length of the shortest 8-connected path over clear cells from the start to the top row,
+/// plus the straight run to the goal, m.
+fn shortest(occ: &[bool], k: usize) -> Option<f64> {
+    let free = free_cells(occ, k);
+    let s = start_cell();
+    if !free.get(s).copied().unwrap_or(false) {
+        return None;
+    }
+    let mut dist = vec![f64::INFINITY; occ.len()];
+    let mut heap = BinaryHeap::new();
+    dist[s] = 0.0;
+    heap.push(Entry(0.0, s));
+    let mut best = f64::INFINITY;
+    while let Some(Entry(d, u)) = heap.pop() {
+        if d > dist[u] || d >= best {
+            continue;
+        }
+        let (i, j) = ((u % BARN_COLS) as i32, (u / BARN_COLS) as i32);
+        if j as usize == BARN_ROWS - 1 {
+            best = best.min(d + barn_cell_centre(i as usize, j as usize).dist(BARN_GOAL));
+            continue;
+        }
+        for (di, dj, w) in [
+            (1, 0, 1.0),
+            (-1, 0, 1.0),
+            (0, 1, 1.0),
+            (0, -1, 1.0),
+            (1, 1, std::f64::consts::SQRT_2),
+            (1, -1, std::f64::consts::SQRT_2),
+            (-1, 1, std::f64::consts::SQRT_2),
+            (-1, -1, std::f64::consts::SQRT_2),
+        ] {
+            let (ii, jj) = (i + di, j + dj);
+            if ii < 0 || jj < 0 || ii as usize >= BARN_COLS || jj as usize >= BARN_ROWS {
+                continue;
+            }
+            let v = jj as usize * BARN_COLS + ii as usize;
+            if !free[v] {
+                continue;
+            }
+            let nd = d + w * BARN_CELL;
+            if nd < dist[v] {
+                dist[v] = nd;
+                heap.push(Entry(nd, v));
+            }
+        }
+    }
+    best.is_finite()
+        .then(|| best + barn_cell_centre(s % BARN_COLS, s / BARN_COLS).dist(BARN_START))
+}
+
+/// Reference path length of a BARN-layout occupancy (for a Jackal-sized robot), m.
+pub(crate) fn reference_path(occ: &[bool]) -> Option<f64> {
+    shortest(occ, 3)
+}
+
+#[derive(PartialEq)]
+struct Entry(f64, usize);
+impl Eq for Entry {}
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Entry {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        o.0.total_cmp(&self.0).then(o.1.cmp(&self.1))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geom::Footprint;
+
+    #[test]
+    fn generated_worlds_are_deterministic_passable_and_varied() {
+        let a = generate(12, 7);
+        let b = generate(12, 7);
+        let fp = Footprint {
+            length: 0.5,
+            width: 0.43,
+            offset_x: 0.0,
+        };
+        let mut counts = Vec::new();
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(x.obstacles, y.obstacles);
+            let r = x.reference_path_m.expect("passable");
+            assert!((9.5..20.0).contains(&r), "{r}");
+            assert!(!x.collides(&fp.at(&x.start)));
+            counts.push(x.obstacles.len());
+        }
+        counts.sort_unstable();
+        assert!(counts[0] < counts[11], "{counts:?}");
+        assert_ne!(generate(1, 8)[0].obstacles, a[0].obstacles);
+    }
+
+    #[test]
+    fn a_blocked_field_is_not_passable() {
+        let mut f = vec![false; 28 * 30];
+        for x in 0..28 {
+            f[10 * 28 + x] = true;
+        }
+        assert!(!passable(&layout(&f), 3));
+        assert!(passable(&layout(&vec![false; 28 * 30]), 3));
+    }
+
+    #[test]
+    fn reference_paths_agree_with_the_official_ones() {
+        let Some(dir) = scout_types::fixtures::dir("barn") else {
+            return;
+        };
+        let index = std::fs::read_to_string(dir.join("index.csv")).unwrap();
+        let mut n = 0;
+        for line in index.lines().skip(1).take(20) {
+            let f: Vec<&str> = line.split(',').collect();
+            let official: f64 = f[4].parse().unwrap();
+            let w = World::load(&dir.join(format!("worlds/world_{}.txt", f[0]))).unwrap();
+            let ours = w.reference_path_m.unwrap();
+            // 8-connected cells are up to 8 % longer than the any-angle path; never shorter
+            // by much.
+            assert!(
+                ours > official * 0.9 && ours < official * 1.2,
+                "world {}: {ours} vs {official}",
+                f[0]
+            );
+            n += 1;
+        }
+        assert_eq!(n, 20);
+    }
+}
