@@ -1,4 +1,40 @@
-//! Web dashboard, Foxglove WebSocket and MCAP recording
+//! The telemetry server of Scout: the seed's GUI as a web page, the Foxglove WebSocket
+//! protocol, MCAP recording, and authorised control (goal, waypoints, parameters, e-stop).
 //!
 //! # Layout
-//! (being written)
+//! - [`state`]: the JSON state message of `/ws` and `GET /api/state` ([`StateMessage`],
+//!   [`SCHEMA_VERSION`]), built from the bus values by a plain function, and the GPS [`Track`].
+//! - [`command`]: the commands a GUI may send, parsed and validated with no I/O
+//!   ([`parse_command`], [`plan`]), and the [`Commander`] that applies them to the
+//!   [`Controls`](scout_types::bus::Controls) and counts refusals. Both GUIs (web and Foxglove)
+//!   go through it, so a value the config file would refuse is refused from either.
+//! - [`auth`]: the bearer token (`Authorization: Bearer …` or `?token=…`), generated at start
+//!   for a non-loopback bind without one.
+//! - [`web`]: the axum [`router`] (embedded page, `/ws`, `/api/*`) and the per-client
+//!   WebSocket tasks (latest-state queue of one, bounded reply queue, send timeout).
+//! - [`fox`]: the Foxglove adapter: topics, the `/set_goal` service and the parameters.
+//! - [`record`]: MCAP recording on the same foxglove `Context`, with rotation by size.
+//! - [`actor`]: [`TelemetryHandle::spawn`], the one task that reads the bus, publishes state
+//!   at `telemetry.rate_hz`, logs to Foxglove/MCAP, and shuts everything down on cancellation.
+//! - [`options`]: [`TelemetryOptions`] (addresses, token, record target, world info).
+//!
+//! Nothing here writes to a channel the control loop waits on except the
+//! [`Controls`](scout_types::bus::Controls) watches; a slow or stalled client can only lose
+//! its own state messages.
+
+pub mod actor;
+pub mod auth;
+pub mod command;
+mod error;
+pub mod fox;
+pub mod options;
+pub mod record;
+pub mod state;
+pub mod web;
+
+pub use actor::TelemetryHandle;
+pub use command::{Ack, Command, CommandError, Commander, parse_command, plan};
+pub use error::TelemetryError;
+pub use options::{FoxgloveOptions, RecordTarget, TelemetryOptions, WorldInfo};
+pub use state::{SCHEMA_VERSION, StateMessage, Track};
+pub use web::{AppState, router};

@@ -1,0 +1,478 @@
+//! The telemetry actor: one task reads the bus, publishes the dashboard state at
+//! `telemetry.rate_hz`, logs every message to the foxglove `Context` (WebSocket clients and the
+//! MCAP recording), and on cancellation closes the recording and stops both servers.
+
+use crate::auth::{effective_token, is_loopback};
+use crate::command::{Commander, HealthBook, LogEvent, LogLevel};
+use crate::fox::{self, Directions, Params, Topics, unix_nanos};
+use crate::record::Recorder;
+use crate::web::{AppState, WebLimits, router};
+use crate::{TelemetryError, TelemetryOptions};
+use foxglove::{Context, WebSocketServerHandle};
+use scout_types::Stamp;
+use scout_types::bus::{Bus, Controls};
+use scout_types::health::TelemetryHealth;
+use serde_json::json;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::sync::{broadcast, mpsc, watch};
+use tokio::time::MissedTickBehavior;
+use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
+
+/// What became of the Foxglove server.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum FoxgloveStatus {
+    Disabled,
+    Starting,
+    Listening(SocketAddr),
+    Failed(String),
+}
+
+/// The running telemetry server.
+#[derive(Debug, Clone)]
+pub struct TelemetryHandle {
+    http_addr: SocketAddr,
+    token: Option<String>,
+    token_generated: bool,
+    foxglove: watch::Receiver<FoxgloveStatus>,
+    recording: watch::Receiver<Option<PathBuf>>,
+    app: AppState,
+}
+
+impl TelemetryHandle {
+    /// Binds the dashboard (at once, so the address is known on return), and spawns the
+    /// telemetry task and the HTTP server on `tracker`; both end on `token`.
+    ///
+    /// Refuses a non-loopback Foxglove bind unless `opts.foxglove.allow_remote`. On a
+    /// non-loopback dashboard bind without a token, one is generated and logged with the URL
+    /// ([`TelemetryHandle::dashboard_url`]).
+    pub fn spawn(
+        tracker: &TaskTracker,
+        token: CancellationToken,
+        bus: Bus,
+        controls: Controls,
+        health_tx: watch::Sender<TelemetryHealth>,
+        opts: TelemetryOptions,
+    ) -> Result<TelemetryHandle, TelemetryError> {
+        if let Some(f) = &opts.foxglove
+            && !is_loopback(&f.bind)
+            && !f.allow_remote
+        {
+            return Err(TelemetryError::FoxgloveRemoteRefused { addr: f.bind });
+        }
+        let (auth_token, token_generated) = effective_token(&opts.http_bind, opts.token.as_deref());
+        let http_err = |source| TelemetryError::HttpBind {
+            addr: opts.http_bind,
+            source,
+        };
+        let std_listener = std::net::TcpListener::bind(opts.http_bind).map_err(http_err)?;
+        std_listener.set_nonblocking(true).map_err(http_err)?;
+        let listener = tokio::net::TcpListener::from_std(std_listener).map_err(http_err)?;
+        let http_addr = listener.local_addr().map_err(http_err)?;
+
+        let ctx = Context::new();
+        let topics = Topics::new(&ctx)?;
+        let recorder = match opts.record.clone() {
+            Some(target) => Some(Recorder::start(&ctx, target, opts.max_file_bytes)?),
+            None => None,
+        };
+        let (recording_tx, recording) =
+            watch::channel(recorder.as_ref().and_then(|r| r.path().map(PathBuf::from)));
+
+        let (events_tx, events_rx) = mpsc::channel(256);
+        let health = Arc::new(HealthBook::new(health_tx));
+        let commander = Commander::new(controls, health, Some(events_tx));
+        let app = AppState::new(
+            bus.clone(),
+            commander.clone(),
+            auth_token.clone(),
+            WebLimits {
+                max_clients: opts.max_clients,
+                send_timeout: opts.send_timeout,
+                max_command_bytes: opts.max_command_bytes,
+            },
+            opts.world.clone(),
+            tracker.clone(),
+            token.clone(),
+        );
+
+        let handle = TelemetryHandle {
+            http_addr,
+            token: auth_token,
+            token_generated,
+            foxglove: watch::channel(FoxgloveStatus::Disabled).1,
+            recording,
+            app: app.clone(),
+        };
+        if token_generated {
+            tracing::warn!(
+                "dashboard on {http_addr} is reachable from the network and no telemetry.token \
+                 was set; generated one: {}",
+                handle.dashboard_url()
+            );
+        } else {
+            tracing::info!("dashboard: {}", handle.dashboard_url());
+        }
+
+        let serve_token = token.clone();
+        let app_router = router(app.clone());
+        tracker.spawn(async move {
+            let server = axum::serve(listener, app_router)
+                .with_graceful_shutdown(serve_token.cancelled_owned());
+            if let Err(e) = server.await {
+                tracing::error!("dashboard server ended: {e}");
+            }
+        });
+
+        let (fox_tx, fox_rx) = watch::channel(if opts.foxglove.is_some() {
+            FoxgloveStatus::Starting
+        } else {
+            FoxgloveStatus::Disabled
+        });
+        let nmea_rx = bus.nmea.subscribe();
+        let task = Task {
+            bus,
+            app,
+            commander,
+            ctx,
+            topics,
+            recorder,
+            recording_tx,
+            fox_tx,
+            events_rx,
+            nmea_rx,
+            period: opts.state_period(),
+            foxglove: opts.foxglove.clone(),
+        };
+        tracker.spawn(task.run(token));
+        Ok(TelemetryHandle {
+            foxglove: fox_rx,
+            ..handle
+        })
+    }
+
+    /// The dashboard's bound address (the real port when bound to port 0).
+    pub fn http_addr(&self) -> SocketAddr {
+        self.http_addr
+    }
+
+    /// The token in force, if any.
+    pub fn token(&self) -> Option<&str> {
+        self.token.as_deref()
+    }
+
+    /// Whether the token was generated at start (non-loopback bind without one).
+    pub fn token_generated(&self) -> bool {
+        self.token_generated
+    }
+
+    /// The URL to open, with the token. An unspecified bind (0.0.0.0) is shown as loopback.
+    pub fn dashboard_url(&self) -> String {
+        let mut addr = self.http_addr;
+        if addr.ip().is_unspecified() {
+            addr.set_ip(std::net::Ipv4Addr::LOCALHOST.into());
+        }
+        match &self.token {
+            Some(t) => format!("http://{addr}/?token={t}"),
+            None => format!("http://{addr}/"),
+        }
+    }
+
+    /// Waits until the Foxglove server is listening (or failed / is disabled).
+    pub async fn foxglove_status(&self) -> FoxgloveStatus {
+        let mut rx = self.foxglove.clone();
+        let waited = rx
+            .wait_for(|s| *s != FoxgloveStatus::Starting)
+            .await
+            .map(|s| s.clone());
+        match waited {
+            Ok(s) => s,
+            Err(_) => rx.borrow().clone(),
+        }
+    }
+
+    /// The Foxglove server's address, once listening.
+    pub async fn foxglove_addr(&self) -> Option<SocketAddr> {
+        match self.foxglove_status().await {
+            FoxgloveStatus::Listening(a) => Some(a),
+            _ => None,
+        }
+    }
+
+    /// The recording file being written now.
+    pub fn recording_path(&self) -> Option<PathBuf> {
+        self.recording.borrow().clone()
+    }
+
+    /// The shared state behind the routes (for embedding the router elsewhere).
+    pub fn app(&self) -> &AppState {
+        &self.app
+    }
+}
+
+struct Task {
+    bus: Bus,
+    app: AppState,
+    commander: Commander,
+    ctx: Arc<Context>,
+    topics: Topics,
+    recorder: Option<Recorder>,
+    recording_tx: watch::Sender<Option<PathBuf>>,
+    fox_tx: watch::Sender<FoxgloveStatus>,
+    events_rx: mpsc::Receiver<LogEvent>,
+    nmea_rx: broadcast::Receiver<Arc<str>>,
+    period: Duration,
+    foxglove: Option<crate::FoxgloveOptions>,
+}
+
+impl Task {
+    async fn start_foxglove(&self) -> Option<WebSocketServerHandle> {
+        let opts = self.foxglove.as_ref()?;
+        let server = self
+            .ctx
+            .websocket_server()
+            .name("scout")
+            .bind(opts.bind.ip().to_string(), opts.bind.port())
+            .services(fox::services(&self.commander))
+            .parameter_handler(Arc::new(Params {
+                commander: self.commander.clone(),
+            }))
+            .message_backlog_size(256)
+            .start()
+            .await;
+        match server {
+            Ok(h) => {
+                let addr = SocketAddr::new(opts.bind.ip(), h.port());
+                tracing::info!("foxglove server on ws://{addr} (subprotocol foxglove.sdk.v1)");
+                self.fox_tx.send_replace(FoxgloveStatus::Listening(addr));
+                Some(h)
+            }
+            Err(e) => {
+                let msg = format!("foxglove server on {} failed: {e}", opts.bind);
+                tracing::error!("{msg}");
+                self.fox_tx.send_replace(FoxgloveStatus::Failed(msg));
+                None
+            }
+        }
+    }
+
+    async fn run(mut self, token: CancellationToken) {
+        let fox = self.start_foxglove().await;
+        let mut bus = self.bus.clone();
+        let mut tick = tokio::time::interval(self.period);
+        tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
+        let mut slow = tokio::time::interval(Duration::from_secs(1));
+        slow.set_missed_tick_behavior(MissedTickBehavior::Skip);
+        let mut open = [true; 9];
+        let mut nmea_open = true;
+        let mut directions_dirty = true;
+        let mut last_behaviour = None;
+        loop {
+            let now = Stamp::now();
+            tokio::select! {
+                biased;
+                _ = token.cancelled() => break,
+                r = bus.scan.changed(), if open[0] => match r {
+                    Ok(()) => {
+                        let scan = bus.scan.borrow_and_update().clone();
+                        if let Some(s) = scan {
+                            self.topics.log_scan(&s, unix_nanos(s.stamp, now));
+                        }
+                    }
+                    Err(_) => open[0] = false,
+                },
+                r = bus.sensors.changed(), if open[1] => match r {
+                    Ok(()) => {
+                        let sensors = *bus.sensors.borrow_and_update();
+                        if let Some(s) = sensors {
+                            self.topics.log_sensors(&s, unix_nanos(s.stamp, now));
+                            directions_dirty = true;
+                        }
+                    }
+                    Err(_) => open[1] = false,
+                },
+                r = bus.fix.changed(), if open[2] => match r {
+                    Ok(()) => {
+                        let fix = bus.fix.borrow_and_update().clone();
+                        if let Some(f) = fix {
+                            let cfg = bus.config.borrow().clone();
+                            let heading = bus.sensors.borrow().and_then(|s| s.heading).map(|h| {
+                                scout_types::angle::true_heading_deg(
+                                    h.magnetic_deg,
+                                    cfg.gps.declination_deg,
+                                    cfg.gps.mount_offset_deg,
+                                )
+                            });
+                            self.topics.log_fix(&f, heading, unix_nanos(f.stamp, now));
+                            self.app.track_fix(&f);
+                        }
+                    }
+                    Err(_) => open[2] = false,
+                },
+                r = bus.goal.changed(), if open[3] => match r {
+                    Ok(()) => {
+                        let g = bus.goal.borrow_and_update().clone();
+                        self.topics.goal.log(&g, unix_nanos(g.stamp, now));
+                        directions_dirty = true;
+                    }
+                    Err(_) => open[3] = false,
+                },
+                r = bus.avoidance.changed(), if open[4] => match r {
+                    Ok(()) => {
+                        let a = *bus.avoidance.borrow_and_update();
+                        if let Some(a) = a {
+                            self.topics.avoidance.log(&a, unix_nanos(a.stamp, now));
+                            directions_dirty = true;
+                        }
+                    }
+                    Err(_) => open[4] = false,
+                },
+                r = bus.drive.changed(), if open[5] => match r {
+                    Ok(()) => {
+                        let d = *bus.drive.borrow_and_update();
+                        self.topics.drive.log(&d, unix_nanos(d.stamp, now));
+                    }
+                    Err(_) => open[5] = false,
+                },
+                r = bus.trace.changed(), if open[6] => match r {
+                    Ok(()) => {
+                        let t = bus.trace.borrow_and_update().clone();
+                        let ns = unix_nanos(t.stamp, now);
+                        self.topics.decision.log(&t, ns);
+                        if last_behaviour != Some(t.behaviour) {
+                            last_behaviour = Some(t.behaviour);
+                            let b = serde_json::to_value(t.behaviour).unwrap_or_default();
+                            let e = LogEvent {
+                                level: LogLevel::Info,
+                                message: format!("behaviour {}: {}", b.as_str().unwrap_or("?"), t.reason),
+                            };
+                            self.topics.log_event(&e, ns);
+                        }
+                    }
+                    Err(_) => open[6] = false,
+                },
+                r = bus.estop.changed(), if open[7] => match r {
+                    Ok(()) => {
+                        let e = *bus.estop.borrow_and_update();
+                        self.topics.estop.log(&e, unix_nanos(now, now));
+                    }
+                    Err(_) => open[7] = false,
+                },
+                r = bus.mission.changed(), if open[8] => match r {
+                    Ok(()) => {
+                        let m = bus.mission.borrow_and_update().clone();
+                        let ns = unix_nanos(now, now);
+                        self.topics.mission.log(&m, ns);
+                        if let Some(p) = m.waypoints.first() {
+                            self.topics.log_goal_fix(p.lat_deg, p.lon_deg, ns);
+                        }
+                    }
+                    Err(_) => open[8] = false,
+                },
+                r = bus.config.changed() => {
+                    // The config sender lives in Controls, which we hold: it cannot close.
+                    if r.is_ok() {
+                        let cfg = bus.config.borrow_and_update().clone();
+                        self.app.config_changed();
+                        if let Some(h) = &fox {
+                            h.publish_parameter_values(fox::parameters(&cfg));
+                        }
+                    }
+                }
+                r = self.nmea_rx.recv(), if nmea_open => match r {
+                    Ok(sentence) => {
+                        self.topics.nmea.log(&json!({"sentence": &*sentence}), unix_nanos(now, now));
+                    }
+                    Err(broadcast::error::RecvError::Lagged(n)) => {
+                        let e = LogEvent {
+                            level: LogLevel::Warning,
+                            message: format!("recording lost {n} NMEA sentences (telemetry task too slow)"),
+                        };
+                        tracing::warn!("{}", e.message);
+                        self.topics.log_event(&e, unix_nanos(now, now));
+                    }
+                    Err(broadcast::error::RecvError::Closed) => nmea_open = false,
+                },
+                Some(e) = self.events_rx.recv() => {
+                    self.topics.log_event(&e, unix_nanos(now, now));
+                }
+                _ = tick.tick() => {
+                    self.app.publish_state(now);
+                    if directions_dirty {
+                        directions_dirty = false;
+                        let cfg = bus.config.borrow().clone();
+                        let d = Directions::new(
+                            bus.avoidance.borrow().as_ref(),
+                            bus.sensors.borrow().as_ref(),
+                            &bus.goal.borrow().state,
+                            &cfg,
+                        );
+                        self.topics.log_directions(&d, unix_nanos(now, now));
+                    }
+                    self.rotate_recording();
+                }
+                _ = slow.tick() => {
+                    let ns = unix_nanos(now, now);
+                    self.topics.log_tf(ns);
+                    let first = bus.mission.borrow().waypoints.first().copied();
+                    if let Some(p) = first {
+                        self.topics.log_goal_fix(p.lat_deg, p.lon_deg, ns);
+                    }
+                }
+            }
+        }
+        self.shutdown(fox).await;
+    }
+
+    fn rotate_recording(&mut self) {
+        let Some(rec) = self.recorder.as_mut() else {
+            return;
+        };
+        match rec.rotate_if_full() {
+            Ok(Some(path)) => {
+                self.recording_tx.send_replace(Some(path));
+            }
+            Ok(None) => {}
+            Err(e) => {
+                // A full disk must not stop the dashboard; stop recording and say so.
+                tracing::error!("recording stopped: {e}");
+                let e = LogEvent {
+                    level: LogLevel::Warning,
+                    message: format!("recording stopped: {e}"),
+                };
+                self.topics
+                    .log_event(&e, unix_nanos(Stamp::now(), Stamp::now()));
+                if let Some(rec) = self.recorder.take() {
+                    let _ = rec.close();
+                }
+                self.recording_tx.send_replace(None);
+            }
+        }
+    }
+
+    async fn shutdown(mut self, fox: Option<WebSocketServerHandle>) {
+        if let Some(rec) = self.recorder.take() {
+            match rec.close() {
+                Ok(files) => {
+                    for f in files {
+                        tracing::info!("recording closed: {}", f.display());
+                    }
+                }
+                Err(e) => tracing::error!("closing the recording failed: {e}"),
+            }
+        }
+        self.recording_tx.send_replace(None);
+        if let Some(h) = fox {
+            let wait = h.stop().wait();
+            if tokio::time::timeout(Duration::from_secs(2), wait)
+                .await
+                .is_err()
+            {
+                tracing::warn!("foxglove server did not stop within 2 s");
+            }
+        }
+    }
+}

@@ -1,0 +1,632 @@
+//! The Foxglove adapter: every topic Scout logs on its foxglove [`Context`] (which fans out to
+//! the Foxglove WebSocket server and the MCAP recorder), the services and the parameters.
+//!
+//! Topics (see `docs/telemetry.md`):
+//! - well-known schemas for the viewers: `/scan` (`LaserScan`, frame `laser`), `/gps` and
+//!   `/goal_fix` (`LocationFix`, Map panel), `/tf` (`FrameTransforms`, `base_link→laser`),
+//!   `/markers` (`SceneUpdate`: the red/blue/green direction arrows), `/log` (`Log`);
+//! - JSON for plots: `/steering`, `/ultrasonic`, `/currents`;
+//! - JSON of Scout's own messages, exactly as `scout_types` serialises them, so a replay reads
+//!   them back with `serde_json`: `/laser/scan`, `/sensors`, `/gps/fix`, `/nmea`, `/goal`,
+//!   `/avoidance`, `/decision`, `/drive`, `/mission`, `/estop`.
+//!
+//! Services `/set_goal`, `/set_waypoints`, `/estop`, `/resume` (JSON) and the Parameters
+//! capability go through the same [`Commander`] as the web page.
+
+use crate::command::{Command, Commander, LogEvent, LogLevel};
+use foxglove::messages::{
+    ArrowPrimitive, Color, FrameTransform, FrameTransforms, LaserScan, LocationFix, Log, Pose,
+    Quaternion, SceneEntity, SceneUpdate, Timestamp, Vector3,
+};
+use foxglove::websocket::service::{Service, ServiceSchema};
+use foxglove::websocket::{
+    AnyClient, GetParametersResponder, Parameter, ParameterHandler, ParameterValue,
+    SetParametersResponder,
+};
+use foxglove::{Channel, Context, FoxgloveError, PartialMetadata, RawChannel, Schema};
+use scout_types::angle::{bearing_to_robot_rad, true_heading_deg};
+use scout_types::config::{Config, specs};
+use scout_types::{GoalState, GpsFix, Scan, Sensors, Stamp};
+use serde::Serialize;
+use serde_json::{Value, json};
+use std::sync::Arc;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+/// Nanoseconds since the Unix epoch at which a value stamped `stamp` was measured.
+pub fn unix_nanos(stamp: Stamp, now: Stamp) -> u64 {
+    let wall = SystemTime::now()
+        .checked_sub(now.saturating_duration_since(stamp))
+        .unwrap_or_else(SystemTime::now);
+    wall.duration_since(UNIX_EPOCH)
+        .map(|d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+        .unwrap_or(0)
+}
+
+fn timestamp(ns: u64) -> Timestamp {
+    let d = Duration::from_nanos(ns);
+    Timestamp::new(
+        u32::try_from(d.as_secs()).unwrap_or(u32::MAX),
+        d.subsec_nanos(),
+    )
+}
+
+/// A JSON topic with a (descriptive) JSON schema.
+#[derive(Debug)]
+pub struct JsonTopic {
+    raw: Arc<RawChannel>,
+}
+
+impl JsonTopic {
+    fn new(
+        ctx: &Arc<Context>,
+        topic: &str,
+        schema_name: &str,
+        schema: Value,
+    ) -> Result<Self, FoxgloveError> {
+        let schema = Schema::new(schema_name, "jsonschema", schema.to_string().into_bytes());
+        let raw = ctx
+            .channel_builder(topic)
+            .message_encoding("json")
+            .schema(schema)
+            .build_raw()?;
+        Ok(Self { raw })
+    }
+
+    /// Logs `value` with log time `ns` (only when some sink listens).
+    pub fn log<T: Serialize + ?Sized>(&self, value: &T, ns: u64) {
+        if !self.raw.has_sinks() {
+            return;
+        }
+        if let Ok(bytes) = serde_json::to_vec(value) {
+            self.raw
+                .log_with_meta(&bytes, PartialMetadata::with_log_time(ns));
+        }
+    }
+}
+
+fn object_schema(title: &str, properties: Value) -> Value {
+    json!({"type": "object", "title": title, "properties": properties})
+}
+
+fn opaque(title: &str) -> Value {
+    json!({"type": "object", "title": title, "description": "serde JSON of scout_types; see docs/telemetry.md"})
+}
+
+/// Every topic Scout logs.
+#[derive(Debug)]
+pub struct Topics {
+    pub scan: Channel<LaserScan>,
+    pub gps: Channel<LocationFix>,
+    pub goal_fix: Channel<LocationFix>,
+    pub tf: Channel<FrameTransforms>,
+    pub markers: Channel<SceneUpdate>,
+    pub log: Channel<Log>,
+    pub steering: JsonTopic,
+    pub ultrasonic: JsonTopic,
+    pub currents: JsonTopic,
+    pub raw_scan: JsonTopic,
+    pub sensors: JsonTopic,
+    pub fix: JsonTopic,
+    pub nmea: JsonTopic,
+    pub goal: JsonTopic,
+    pub avoidance: JsonTopic,
+    pub decision: JsonTopic,
+    pub drive: JsonTopic,
+    pub mission: JsonTopic,
+    pub estop: JsonTopic,
+}
+
+/// The topic names, for tests and the layout.
+pub const TOPIC_NAMES: &[&str] = &[
+    "/scan",
+    "/gps",
+    "/goal_fix",
+    "/tf",
+    "/markers",
+    "/log",
+    "/steering",
+    "/ultrasonic",
+    "/currents",
+    "/laser/scan",
+    "/sensors",
+    "/gps/fix",
+    "/nmea",
+    "/goal",
+    "/avoidance",
+    "/decision",
+    "/drive",
+    "/mission",
+    "/estop",
+];
+
+impl Topics {
+    pub fn new(ctx: &Arc<Context>) -> Result<Self, FoxgloveError> {
+        let num = json!({"type": ["number", "null"]});
+        Ok(Self {
+            scan: ctx.channel_builder("/scan").build(),
+            gps: ctx.channel_builder("/gps").build(),
+            goal_fix: ctx.channel_builder("/goal_fix").build(),
+            tf: ctx.channel_builder("/tf").build(),
+            markers: ctx.channel_builder("/markers").build(),
+            log: ctx.channel_builder("/log").build(),
+            steering: JsonTopic::new(
+                ctx,
+                "/steering",
+                "scout.Steering",
+                object_schema(
+                    "robot-frame directions, degrees CCW",
+                    json!({"avoidance_deg": num, "north_deg": num, "goal_deg": num, "speed_mps": num}),
+                ),
+            )?,
+            ultrasonic: JsonTopic::new(
+                ctx,
+                "/ultrasonic",
+                "scout.Ultrasonic",
+                object_schema(
+                    "ultrasonic ranges, m (null = no echo)",
+                    json!({"left_m": num, "centre_m": num, "right_m": num}),
+                ),
+            )?,
+            currents: JsonTopic::new(
+                ctx,
+                "/currents",
+                "scout.Currents",
+                object_schema(
+                    "currents, A; battery, V",
+                    json!({"electronics_a": num, "motors_a": num, "battery_v": num}),
+                ),
+            )?,
+            raw_scan: JsonTopic::new(
+                ctx,
+                "/laser/scan",
+                "scout.Scan",
+                opaque("scout_types::Scan"),
+            )?,
+            sensors: JsonTopic::new(
+                ctx,
+                "/sensors",
+                "scout.Sensors",
+                opaque("scout_types::Sensors"),
+            )?,
+            fix: JsonTopic::new(
+                ctx,
+                "/gps/fix",
+                "scout.GpsFix",
+                opaque("scout_types::GpsFix"),
+            )?,
+            nmea: JsonTopic::new(
+                ctx,
+                "/nmea",
+                "scout.Nmea",
+                object_schema("one NMEA sentence", json!({"sentence": {"type": "string"}})),
+            )?,
+            goal: JsonTopic::new(
+                ctx,
+                "/goal",
+                "scout.GoalDirection",
+                opaque("scout_types::GoalDirection"),
+            )?,
+            avoidance: JsonTopic::new(
+                ctx,
+                "/avoidance",
+                "scout.Avoidance",
+                opaque("scout_types::Avoidance"),
+            )?,
+            decision: JsonTopic::new(
+                ctx,
+                "/decision",
+                "scout.DecisionTrace",
+                opaque("scout_types::DecisionTrace"),
+            )?,
+            drive: JsonTopic::new(
+                ctx,
+                "/drive",
+                "scout.DriveCommand",
+                opaque("scout_types::DriveCommand"),
+            )?,
+            mission: JsonTopic::new(
+                ctx,
+                "/mission",
+                "scout.Mission",
+                opaque("scout_types::Mission"),
+            )?,
+            estop: JsonTopic::new(ctx, "/estop", "scout.EStop", opaque("scout_types::EStop"))?,
+        })
+    }
+
+    /// A scan: `/scan` for the viewers, `/laser/scan` raw.
+    pub fn log_scan(&self, scan: &Scan, ns: u64) {
+        if self.scan.has_sinks() {
+            self.scan
+                .log_with_meta(&laser_scan(scan, ns), PartialMetadata::with_log_time(ns));
+        }
+        self.raw_scan.log(scan, ns);
+    }
+
+    /// A sensor frame: `/sensors` raw, `/ultrasonic` and `/currents` for plots.
+    pub fn log_sensors(&self, s: &Sensors, ns: u64) {
+        self.sensors.log(s, ns);
+        let [l, c, r] = s.ultrasonic.ranges.map(|m| m.map(|m| m.0));
+        self.ultrasonic
+            .log(&json!({"left_m": l, "centre_m": c, "right_m": r}), ns);
+        self.currents.log(
+            &json!({"electronics_a": s.currents.electronics.0, "motors_a": s.currents.motors.0, "battery_v": s.battery.0}),
+            ns,
+        );
+    }
+
+    /// A fix: `/gps/fix` raw, `/gps` for the Map panel (when it has a position).
+    pub fn log_fix(&self, fix: &GpsFix, heading_deg: Option<f64>, ns: u64) {
+        self.fix.log(fix, ns);
+        if let Some(p) = fix.position {
+            let colour = if fix.trusted {
+                (0.1, 0.6, 1.0)
+            } else {
+                (1.0, 0.5, 0.1)
+            };
+            let msg = LocationFix {
+                timestamp: Some(timestamp(ns)),
+                frame_id: "gps".into(),
+                latitude: p.lat_deg,
+                longitude: p.lon_deg,
+                altitude: fix.altitude.map(|a| a.0).unwrap_or(0.0),
+                position_covariance: hdop_covariance(fix.hdop),
+                position_covariance_type: if fix.hdop.is_some() { 1 } else { 0 },
+                heading: heading_deg,
+                color: Some(Color {
+                    r: colour.0,
+                    g: colour.1,
+                    b: colour.2,
+                    a: 1.0,
+                }),
+                ..Default::default()
+            };
+            self.gps
+                .log_with_meta(&msg, PartialMetadata::with_log_time(ns));
+        }
+    }
+
+    /// The active goal on the map.
+    pub fn log_goal_fix(&self, lat: f64, lon: f64, ns: u64) {
+        let msg = LocationFix {
+            timestamp: Some(timestamp(ns)),
+            frame_id: "goal".into(),
+            latitude: lat,
+            longitude: lon,
+            color: Some(Color {
+                r: 0.1,
+                g: 0.8,
+                b: 0.2,
+                a: 1.0,
+            }),
+            ..Default::default()
+        };
+        self.goal_fix
+            .log_with_meta(&msg, PartialMetadata::with_log_time(ns));
+    }
+
+    /// The directions of the seed's GUI: `/steering` and `/markers`.
+    pub fn log_directions(&self, d: &Directions, ns: u64) {
+        self.steering.log(
+            &json!({"avoidance_deg": d.avoidance_deg, "north_deg": d.north_deg, "goal_deg": d.goal_deg, "speed_mps": d.speed_mps}),
+            ns,
+        );
+        if self.markers.has_sinks() {
+            self.markers
+                .log_with_meta(&markers(d, ns), PartialMetadata::with_log_time(ns));
+        }
+    }
+
+    /// `base_link → laser` (the scanner sits at the robot's origin in Scout's frame).
+    pub fn log_tf(&self, ns: u64) {
+        let msg = FrameTransforms {
+            transforms: vec![FrameTransform {
+                timestamp: Some(timestamp(ns)),
+                parent_frame_id: "base_link".into(),
+                child_frame_id: "laser".into(),
+                translation: Some(Vector3 {
+                    x: 0.0,
+                    y: 0.0,
+                    z: 0.0,
+                }),
+                rotation: Some(Quaternion {
+                    x: 0.0,
+                    y: 0.0,
+                    z: 0.0,
+                    w: 1.0,
+                }),
+            }],
+        };
+        self.tf
+            .log_with_meta(&msg, PartialMetadata::with_log_time(ns));
+    }
+
+    pub fn log_event(&self, e: &LogEvent, ns: u64) {
+        let level = match e.level {
+            LogLevel::Info => 2,
+            LogLevel::Warning => 3,
+        };
+        let msg = Log {
+            timestamp: Some(timestamp(ns)),
+            level,
+            message: e.message.clone(),
+            name: "scout".into(),
+            file: String::new(),
+            line: 0,
+        };
+        self.log
+            .log_with_meta(&msg, PartialMetadata::with_log_time(ns));
+    }
+}
+
+/// The three directions of the seed's GUI, robot frame, degrees CCW.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Directions {
+    pub avoidance_deg: Option<f64>,
+    pub north_deg: Option<f64>,
+    pub goal_deg: Option<f64>,
+    pub speed_mps: Option<f64>,
+}
+
+impl Directions {
+    pub fn new(
+        avoidance: Option<&scout_types::Avoidance>,
+        sensors: Option<&Sensors>,
+        goal: &GoalState,
+        config: &Config,
+    ) -> Self {
+        let heading = sensors.and_then(|s| s.heading).map(|h| {
+            true_heading_deg(
+                h.magnetic_deg,
+                config.gps.declination_deg,
+                config.gps.mount_offset_deg,
+            )
+        });
+        Self {
+            avoidance_deg: avoidance.map(|a| a.gamma.deg()),
+            north_deg: heading.map(|h| bearing_to_robot_rad(0.0, h).to_degrees()),
+            goal_deg: match goal {
+                GoalState::Seeking { relative, .. } => Some(relative.deg()),
+                _ => None,
+            },
+            speed_mps: avoidance.map(|a| a.speed.0),
+        }
+    }
+}
+
+fn hdop_covariance(hdop: Option<f64>) -> Vec<f64> {
+    // Rough: σ ≈ 2.5 m · HDOP horizontally; good enough for the Map panel's circle.
+    match hdop {
+        Some(h) if h.is_finite() => {
+            let v = (2.5 * h).powi(2);
+            vec![v, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, 4.0 * v]
+        }
+        _ => Vec::new(),
+    }
+}
+
+/// `Scan` as a foxglove `LaserScan`; "no echo" (0) becomes +∞ (nothing within range, as in
+/// REP 117), so viewers do not draw a point at the scanner.
+pub fn laser_scan(scan: &Scan, ns: u64) -> LaserScan {
+    let n = scan.ranges_m.len();
+    let end = scan.angle(n.saturating_sub(1)).0;
+    LaserScan {
+        timestamp: Some(timestamp(ns)),
+        frame_id: "laser".into(),
+        pose: Some(identity_pose()),
+        start_angle: scan.angle_min.0,
+        end_angle: end,
+        ranges: scan
+            .ranges_m
+            .iter()
+            .map(|&r| {
+                if r > 0.0 && r.is_finite() {
+                    f64::from(r)
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .collect(),
+        intensities: Vec::new(),
+    }
+}
+
+fn identity_pose() -> Pose {
+    Pose {
+        position: Some(Vector3 {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+        }),
+        orientation: Some(Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        }),
+    }
+}
+
+fn arrow(deg: f64, length: f64, (r, g, b): (f64, f64, f64)) -> ArrowPrimitive {
+    let half = deg.to_radians() / 2.0;
+    ArrowPrimitive {
+        pose: Some(Pose {
+            position: Some(Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: 0.05,
+            }),
+            orientation: Some(Quaternion {
+                x: 0.0,
+                y: 0.0,
+                z: half.sin(),
+                w: half.cos(),
+            }),
+        }),
+        shaft_length: length * 0.8,
+        shaft_diameter: 0.03,
+        head_length: length * 0.2,
+        head_diameter: 0.08,
+        color: Some(Color { r, g, b, a: 1.0 }),
+    }
+}
+
+fn markers(d: &Directions, ns: u64) -> SceneUpdate {
+    let mut arrows = Vec::new();
+    if let Some(a) = d.avoidance_deg {
+        arrows.push(arrow(a, 1.5, (0.9, 0.1, 0.1)));
+    }
+    if let Some(n) = d.north_deg {
+        arrows.push(arrow(n, 1.0, (0.1, 0.3, 0.95)));
+    }
+    if let Some(g) = d.goal_deg {
+        arrows.push(arrow(g, 2.0, (0.1, 0.75, 0.2)));
+    }
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![SceneEntity {
+            timestamp: Some(timestamp(ns)),
+            frame_id: "base_link".into(),
+            id: "directions".into(),
+            frame_locked: true,
+            arrows,
+            ..Default::default()
+        }],
+    }
+}
+
+/// The live parameters as foxglove parameters.
+pub fn parameters(config: &Config) -> Vec<Parameter> {
+    specs()
+        .filter(|s| s.live)
+        .filter_map(|s| {
+            config
+                .get_param(s.key)
+                .map(|v| Parameter::float64(s.key, v))
+        })
+        .collect()
+}
+
+/// Parameters from Foxglove, applied through the [`Commander`].
+#[derive(Debug, Clone)]
+pub struct Params {
+    pub commander: Commander,
+}
+
+impl ParameterHandler for Params {
+    fn get(
+        &self,
+        _client: AnyClient,
+        names: Vec<String>,
+        _request_id: Option<String>,
+        responder: GetParametersResponder,
+    ) {
+        let all = parameters(&self.commander.config());
+        let out = if names.is_empty() {
+            all
+        } else {
+            all.into_iter()
+                .filter(|p| names.contains(&p.name))
+                .collect()
+        };
+        responder.respond(out);
+    }
+
+    fn set(
+        &self,
+        _client: AnyClient,
+        parameters: Vec<Parameter>,
+        _request_id: Option<String>,
+        responder: SetParametersResponder,
+    ) {
+        let client = responder.client();
+        let mut applied = Vec::new();
+        for p in parameters {
+            let value = match &p.value {
+                Some(ParameterValue::Float64(v)) => json!(v),
+                Some(ParameterValue::Integer(v)) => json!(v),
+                Some(ParameterValue::Bool(v)) => json!(v),
+                Some(ParameterValue::String(v)) => json!(v),
+                other => json!(format!("{other:?}")),
+            };
+            let cmd = Command::SetParam {
+                key: p.name.clone(),
+                value,
+            };
+            match self.commander.execute(cmd, "foxglove") {
+                Ok(_) => {}
+                Err(e) => client.send_error(e.to_string()),
+            }
+            // Echo the value in force, accepted or not, so the panel shows the truth.
+            if let Some(v) = self.commander.config().get_param(&p.name) {
+                applied.push(Parameter::float64(p.name, v));
+            }
+        }
+        responder.respond(applied);
+    }
+}
+
+fn json_service(
+    name: &str,
+    request_schema: Value,
+    cmd: &'static str,
+    commander: Commander,
+) -> Service {
+    let schema = ServiceSchema::new(format!("scout{name}")).with_request(
+        "json",
+        Schema::new(
+            format!("scout{name}.Request"),
+            "jsonschema",
+            request_schema.to_string().into_bytes(),
+        ),
+    );
+    Service::builder(name, schema).handler_fn(move |req| {
+        let payload = req.payload();
+        let mut body = if payload.iter().all(u8::is_ascii_whitespace) {
+            json!({})
+        } else {
+            serde_json::from_slice::<Value>(payload).map_err(|e| format!("{cmd}: not JSON: {e}"))?
+        };
+        let Some(obj) = body.as_object_mut() else {
+            return Err(format!("{cmd}: expected a JSON object"));
+        };
+        obj.insert("cmd".into(), json!(cmd));
+        let reply = commander.execute_text(&body.to_string(), "foxglove");
+        if reply["type"] == "ack" {
+            Ok(reply.to_string().into_bytes())
+        } else {
+            Err(reply["message"].as_str().unwrap_or("refused").to_owned())
+        }
+    })
+}
+
+/// The services: `/set_goal {lat, lon}`, `/set_waypoints {points}`, `/estop {}`, `/resume {}`.
+pub fn services(commander: &Commander) -> Vec<Service> {
+    let num = json!({"type": "number"});
+    vec![
+        json_service(
+            "/set_goal",
+            json!({"type": "object", "properties": {"lat": num, "lon": num}, "required": ["lat", "lon"]}),
+            "set_goal",
+            commander.clone(),
+        ),
+        json_service(
+            "/set_waypoints",
+            json!({"type": "object", "properties": {"points": {"type": "array", "items": {"type": "array", "items": num, "minItems": 2, "maxItems": 2}}}, "required": ["points"]}),
+            "set_waypoints",
+            commander.clone(),
+        ),
+        json_service(
+            "/estop",
+            json!({"type": "object"}),
+            "estop",
+            commander.clone(),
+        ),
+        json_service(
+            "/resume",
+            json!({"type": "object"}),
+            "resume",
+            commander.clone(),
+        ),
+    ]
+}

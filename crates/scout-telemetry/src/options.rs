@@ -1,0 +1,162 @@
+//! How the telemetry server is set up: from `[telemetry]`/`[record]` of the config, with the
+//! command-line overrides of `scout run`/`scout sim` (`--http`, `--token`, `--record`).
+
+use crate::TelemetryError;
+use scout_types::GeoPoint;
+use scout_types::config::Config;
+use serde::Serialize;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Where recordings go.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RecordTarget {
+    /// A folder: one file per run, named by the UTC start time, rotated by size.
+    Dir(PathBuf),
+    /// One file (`--record FILE`); rotations continue as `FILE.1.mcap`, `FILE.2.mcap`, ...
+    File(PathBuf),
+}
+
+/// The Foxglove WebSocket server.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FoxgloveOptions {
+    pub bind: SocketAddr,
+    /// Allow a non-loopback bind (the protocol has no authentication).
+    pub allow_remote: bool,
+}
+
+/// What the track view draws besides the track: a reference point and obstacle outlines of a
+/// simulated world, in metres east/north of `origin`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WorldInfo {
+    pub name: String,
+    pub origin: GeoPoint,
+    /// Closed polygons, each a list of `[east_m, north_m]`.
+    pub obstacles: Vec<Vec<[f64; 2]>>,
+}
+
+/// Everything [`TelemetryHandle::spawn`](crate::TelemetryHandle::spawn) needs besides the bus.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TelemetryOptions {
+    /// Dashboard address (`telemetry.http_bind`, `--http`); port 0 picks a free port.
+    pub http_bind: SocketAddr,
+    /// Required bearer token; `None` = none on loopback, generated otherwise.
+    pub token: Option<String>,
+    /// `None` = no Foxglove server.
+    pub foxglove: Option<FoxgloveOptions>,
+    /// `None` = no recording.
+    pub record: Option<RecordTarget>,
+    /// Rotate a recording after this many bytes.
+    pub max_file_bytes: u64,
+    /// State messages per second to each dashboard client.
+    pub rate_hz: f64,
+    /// Most dashboard WebSocket clients at once; more get 503.
+    pub max_clients: usize,
+    /// A client that cannot take one message within this time is disconnected.
+    pub send_timeout: Duration,
+    /// Largest command message accepted, bytes.
+    pub max_command_bytes: usize,
+    pub world: Option<WorldInfo>,
+}
+
+impl TelemetryOptions {
+    /// The options a config describes (no overrides).
+    pub fn from_config(config: &Config) -> Result<Self, TelemetryError> {
+        let t = &config.telemetry;
+        let parse = |key: &'static str, value: &str| {
+            value
+                .parse::<SocketAddr>()
+                .map_err(|_| TelemetryError::BadAddress {
+                    key,
+                    value: value.to_owned(),
+                })
+        };
+        let http_bind = parse("telemetry.http_bind", &t.http_bind)?;
+        let foxglove = if t.foxglove {
+            Some(FoxgloveOptions {
+                bind: parse("telemetry.foxglove_bind", &t.foxglove_bind)?,
+                allow_remote: t.foxglove_allow_remote,
+            })
+        } else {
+            None
+        };
+        let record = (config.record.enabled && !config.record.dir.is_empty())
+            .then(|| RecordTarget::Dir(PathBuf::from(&config.record.dir)));
+        Ok(Self {
+            http_bind,
+            token: (!t.token.is_empty()).then(|| t.token.clone()),
+            foxglove,
+            record,
+            max_file_bytes: mb_to_bytes(config.record.max_file_mb),
+            rate_hz: t.rate_hz,
+            max_clients: usize::try_from(t.max_clients).unwrap_or(usize::MAX),
+            ..Self::local()
+        })
+    }
+
+    /// Loopback on a free port, no token, no Foxglove, no recording: for tests and examples.
+    pub fn local() -> Self {
+        Self {
+            http_bind: SocketAddr::from(([127, 0, 0, 1], 0)),
+            token: None,
+            foxglove: None,
+            record: None,
+            max_file_bytes: mb_to_bytes(256.0),
+            rate_hz: 15.0,
+            max_clients: 64,
+            send_timeout: Duration::from_secs(2),
+            max_command_bytes: 64 * 1024,
+            world: None,
+        }
+    }
+
+    /// The state period, clamped so a bad value can neither spin nor starve.
+    pub fn state_period(&self) -> Duration {
+        let hz = if self.rate_hz.is_finite() {
+            self.rate_hz.clamp(0.5, 60.0)
+        } else {
+            15.0
+        };
+        Duration::from_secs_f64(1.0 / hz)
+    }
+}
+
+fn mb_to_bytes(mb: f64) -> u64 {
+    if mb.is_finite() && mb > 0.0 {
+        (mb * 1024.0 * 1024.0) as u64
+    } else {
+        256 * 1024 * 1024
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_from_config() {
+        let o = TelemetryOptions::from_config(&Config::default()).unwrap();
+        assert_eq!(o.http_bind, "127.0.0.1:8080".parse().unwrap());
+        assert_eq!(o.token, None);
+        assert_eq!(
+            o.foxglove,
+            Some(FoxgloveOptions {
+                bind: "127.0.0.1:8765".parse().unwrap(),
+                allow_remote: false
+            })
+        );
+        assert_eq!(o.record, Some(RecordTarget::Dir("recordings".into())));
+        assert_eq!(o.max_file_bytes, 256 * 1024 * 1024);
+        assert_eq!(o.max_clients, 64);
+        assert!((o.state_period().as_secs_f64() - 1.0 / 15.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn bad_address_names_the_key() {
+        let mut c = Config::default();
+        c.telemetry.http_bind = "localhost".into();
+        let e = TelemetryOptions::from_config(&c).unwrap_err();
+        assert!(e.to_string().contains("telemetry.http_bind"), "{e}");
+    }
+}
