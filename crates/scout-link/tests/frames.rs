@@ -1,0 +1,370 @@
+//! Byte-exact frames (the expected bytes were computed by an independent reference
+//! implementation of CRC-32C, COBS and postcard varints, not by this crate), resync after
+//! corruption, and the limits.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap
+
+use proptest::prelude::*;
+use scout_link::*;
+
+fn enc<M: Message>(msg: &M) -> Vec<u8> {
+    let mut buf = [0u8; MAX_FRAME_LEN];
+    encode(msg, &mut buf).unwrap().to_vec()
+}
+
+fn sensors() -> BoardToHost {
+    BoardToHost::Sensors(SensorFrame {
+        seq: 42,
+        board_time_ms: 123_456,
+        compass_cdeg: Some(27_345),
+        ultrasonic_mm: [1234, 0, 3999],
+        electronics_ma: 812,
+        motors_ma: 4730,
+        battery_mv: 12_480,
+    })
+}
+
+const SENSORS_WIRE: &[u8] = &[
+    0x0c, 0x01, 0x2a, 0xc0, 0xc4, 0x07, 0x01, 0xd1, 0xd5, 0x01, 0xd2, 0x09, 0x0d, 0x9f, 0x1f, 0xd8,
+    0x0c, 0xf4, 0x49, 0xc0, 0x61, 0x76, 0x87, 0x72, 0x7b, 0x00,
+];
+
+#[test]
+fn host_to_board_frames_are_byte_exact() {
+    assert_eq!(
+        enc(&HostToBoard::Stop),
+        [0x06, 0x01, 0x52, 0xd0, 0x16, 0xa0, 0x00]
+    );
+    assert_eq!(
+        enc(&HostToBoard::Heartbeat { protocol: 1 }),
+        [0x07, 0x02, 0x01, 0x3f, 0xc4, 0x4f, 0x24, 0x00]
+    );
+    let drive = HostToBoard::Drive(Drive {
+        seq: 7,
+        left_mm_s: 500,
+        right_mm_s: -250,
+        ttl_ms: 250,
+    });
+    assert_eq!(
+        enc(&drive),
+        [
+            0x01, 0x0c, 0x07, 0xe8, 0x07, 0xf3, 0x03, 0xfa, 0x01, 0xe7, 0xca, 0xae, 0x8d, 0x00
+        ]
+    );
+}
+
+#[test]
+fn board_to_host_frames_are_byte_exact() {
+    let hello = BoardToHost::Hello(Hello {
+        protocol: 1,
+        firmware: FirmwareVersion {
+            major: 1,
+            minor: 2,
+            patch: 3,
+        },
+    });
+    assert_eq!(
+        enc(&hello),
+        [
+            0x01, 0x09, 0x01, 0x01, 0x02, 0x03, 0xe9, 0x8d, 0x63, 0x09, 0x00
+        ]
+    );
+    assert_eq!(enc(&sensors()), SENSORS_WIRE);
+    let nmea = BoardToHost::Nmea(NmeaBytes::from_slice(b"$GPGGA").unwrap());
+    assert_eq!(
+        enc(&nmea),
+        [
+            0x0d, 0x02, 0x06, 0x24, 0x47, 0x50, 0x47, 0x47, 0x41, 0x01, 0x0a, 0xad, 0x04, 0x00
+        ]
+    );
+    let fault = BoardToHost::Fault(Fault::WatchdogStop { last_seq: 99 });
+    assert_eq!(
+        enc(&fault),
+        [0x02, 0x03, 0x06, 0x63, 0x9f, 0x03, 0xdc, 0xf8, 0x00]
+    );
+}
+
+#[test]
+fn the_crc_is_crc32c() {
+    assert_eq!(CRC.checksum(b"123456789"), 0xE306_9283);
+}
+
+#[test]
+fn frames_decode_from_any_split() {
+    for split in 0..=SENSORS_WIRE.len() {
+        let mut acc = FrameAccumulator::new();
+        let (a, b) = SENSORS_WIRE.split_at(split);
+        let mut got = acc.feed_all::<BoardToHost>(a);
+        got.extend(acc.feed_all::<BoardToHost>(b));
+        assert_eq!(got, vec![Ok(sensors())], "split at {split}");
+    }
+}
+
+#[test]
+fn postcards_own_crc_decoder_agrees() {
+    let mut wire = enc(&sensors());
+    wire.pop();
+    let n = cobs::decode_in_place(&mut wire).unwrap();
+    let msg: BoardToHost =
+        postcard::de_flavors::crc::from_bytes_u32(&wire[..n], CRC.digest()).unwrap();
+    assert_eq!(msg, sensors());
+}
+
+#[test]
+fn each_bad_frame_is_reported_once_with_its_reason_and_offset() {
+    let good = enc(&sensors());
+    let mut crc_bad = good.clone();
+    crc_bad[5] ^= 0x10;
+    let mut wire = Vec::new();
+    wire.extend(&crc_bad); // offset 0
+    wire.extend(&good); // offset 26
+    wire.extend([0x05, 0x01, 0x00]); // COBS code points past the end
+    wire.extend([0x02, 0x01, 0x00]); // one byte: too short
+    wire.extend([0u8; 3]); // idle fill: ignored
+    wire.extend(vec![0x55; 500]);
+    wire.push(0); // too long
+    wire.extend(&good);
+    let mut acc = FrameAccumulator::new();
+    let got = acc.feed_all::<BoardToHost>(&wire);
+    let kinds: Vec<_> = got
+        .iter()
+        .map(|r| {
+            r.as_ref()
+                .map_err(|e| (e.offset, e.error.kind()))
+                .map(|_| ())
+        })
+        .collect();
+    assert_eq!(
+        kinds,
+        vec![
+            Err((0, FrameErrorKind::Crc)),
+            Ok(()),
+            Err((52, FrameErrorKind::Cobs)),
+            Err((55, FrameErrorKind::TooShort)),
+            Err((61, FrameErrorKind::TooLong)),
+            Ok(()),
+        ]
+    );
+    let Err(e) = &got[4] else { panic!() };
+    assert_eq!(e.len, 500);
+    assert!(e.to_string().contains("too long: 500 bytes"), "{e}");
+    assert_eq!(acc.offset(), wire.len() as u64);
+}
+
+#[test]
+fn an_unknown_variant_is_named() {
+    // A board speaking a newer protocol: variant 9 with a valid CRC.
+    let body = [0x09u8, 0x01];
+    let mut raw = body.to_vec();
+    raw.extend(CRC.checksum(&body).to_le_bytes());
+    let mut wire = vec![0u8; 16];
+    let n = cobs::encode(&raw, &mut wire);
+    wire.truncate(n);
+    wire.push(0);
+    let got = FrameAccumulator::new().feed_all::<BoardToHost>(&wire);
+    let Err(e) = &got[0] else { panic!("{got:?}") };
+    assert_eq!(
+        e.error,
+        FrameError::UnknownVariant {
+            direction: "board-to-host",
+            variant: 9,
+            known: 4
+        }
+    );
+}
+
+#[test]
+fn the_longest_message_fits_max_frame_len() {
+    let full = BoardToHost::Nmea(NmeaBytes::from_slice(&[0u8; NMEA_CHUNK_MAX]).unwrap());
+    let body = postcard::to_stdvec(&full).unwrap();
+    assert_eq!(body.len(), MAX_MESSAGE_LEN);
+    let wire = enc(&full);
+    assert!(
+        wire.len() <= MAX_FRAME_LEN,
+        "{} > {MAX_FRAME_LEN}",
+        wire.len()
+    );
+    assert_eq!(
+        FrameAccumulator::new().feed_all::<BoardToHost>(&wire),
+        vec![Ok(full)]
+    );
+    let mut small = [0u8; 8];
+    assert_eq!(
+        encode(&sensors(), &mut small),
+        Err(LinkError::BufferTooSmall { capacity: 8 })
+    );
+}
+
+#[test]
+fn an_nmea_chunk_longer_than_the_bound_is_rejected() {
+    // Length prefix 129: one more than NMEA_CHUNK_MAX.
+    let mut body = vec![0x02, 0x81, 0x01];
+    body.extend([b'x'; 129]);
+    let mut raw = body.clone();
+    raw.extend(CRC.checksum(&body).to_le_bytes());
+    let mut wire = vec![0u8; 200];
+    let n = cobs::encode(&raw, &mut wire);
+    wire.truncate(n);
+    // The accumulator never holds it (too long for MAX_FRAME_LEN) ...
+    let mut stream = wire.clone();
+    stream.push(0);
+    let got = FrameAccumulator::new().feed_all::<BoardToHost>(&stream);
+    assert!(
+        matches!(&got[..], [Err(e)] if e.error.kind() == FrameErrorKind::TooLong),
+        "{got:?}"
+    );
+    // ... and decoding it from a bigger buffer still respects the heapless bound.
+    let e = decode_frame::<BoardToHost>(&mut wire).unwrap_err();
+    assert_eq!(e.kind(), FrameErrorKind::Decode, "{e}");
+}
+
+#[tokio::test]
+async fn frames_written_to_an_async_stream_are_byte_exact() {
+    use tokio::io::AsyncWriteExt;
+    let mut mock = tokio_test::io::Builder::new()
+        .write(&[0x06, 0x01, 0x52, 0xd0, 0x16, 0xa0, 0x00])
+        .write(&[0x07, 0x02, 0x01, 0x3f, 0xc4, 0x4f, 0x24, 0x00])
+        .build();
+    mock.write_all(&enc(&HostToBoard::Stop)).await.unwrap();
+    mock.write_all(&enc(&HostToBoard::Heartbeat { protocol: 1 }))
+        .await
+        .unwrap();
+}
+
+#[tokio::test]
+async fn frames_read_from_an_async_stream_in_pieces_decode() {
+    use tokio::io::AsyncReadExt;
+    let mut mock = tokio_test::io::Builder::new()
+        .read(&SENSORS_WIRE[..3])
+        .read(&SENSORS_WIRE[3..20])
+        .read(&SENSORS_WIRE[20..])
+        .build();
+    let mut acc = FrameAccumulator::new();
+    let mut got = Vec::new();
+    let mut buf = [0u8; 64];
+    loop {
+        let n = mock.read(&mut buf).await.unwrap();
+        if n == 0 {
+            break;
+        }
+        got.extend(acc.feed_all::<BoardToHost>(&buf[..n]));
+    }
+    assert_eq!(got, vec![Ok(sensors())]);
+}
+
+fn any_board_msg() -> impl Strategy<Value = BoardToHost> {
+    prop_oneof![
+        (any::<u16>(), any::<[u8; 3]>()).prop_map(|(p, v)| BoardToHost::Hello(Hello {
+            protocol: p,
+            firmware: FirmwareVersion {
+                major: v[0],
+                minor: v[1],
+                patch: v[2]
+            }
+        })),
+        (
+            any::<u32>(),
+            any::<u32>(),
+            any::<Option<u16>>(),
+            any::<[u16; 3]>(),
+            any::<i32>(),
+            any::<i32>(),
+            any::<u16>()
+        )
+            .prop_map(
+                |(seq, t, c, us, e, m, b)| BoardToHost::Sensors(SensorFrame {
+                    seq,
+                    board_time_ms: t,
+                    compass_cdeg: c,
+                    ultrasonic_mm: us,
+                    electronics_ma: e,
+                    motors_ma: m,
+                    battery_mv: b
+                })
+            ),
+        proptest::collection::vec(any::<u8>(), 0..=NMEA_CHUNK_MAX)
+            .prop_map(|v| BoardToHost::Nmea(NmeaBytes::from_slice(&v).unwrap())),
+        any::<u32>().prop_map(|s| BoardToHost::Fault(Fault::WatchdogStop { last_seq: s })),
+    ]
+}
+
+proptest! {
+    #[test]
+    fn every_message_round_trips(msg in any_board_msg()) {
+        let wire = enc(&msg);
+        prop_assert!(wire.len() <= MAX_FRAME_LEN);
+        prop_assert_eq!(wire.iter().filter(|&&b| b == 0).count(), 1);
+        prop_assert_eq!(FrameAccumulator::new().feed_all::<BoardToHost>(&wire), vec![Ok(msg)]);
+    }
+
+    /// Whatever happens inside one frame (bytes flipped, dropped, inserted, zeros included),
+    /// every other frame still decodes, in order, and the damage is reported.
+    #[test]
+    fn corruption_always_resyncs(
+        msgs in proptest::collection::vec(any_board_msg(), 2..6),
+        victim in any::<prop::sample::Index>(),
+        edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>(), 0u8..3), 1..8),
+        chunk in 1usize..40,
+    ) {
+        let victim = victim.index(msgs.len());
+        let mut wire = Vec::new();
+        for (i, m) in msgs.iter().enumerate() {
+            let mut f = enc(m);
+            if i == victim {
+                let delimiter = f.pop().unwrap();
+                for (at, byte, op) in &edits {
+                    match op {
+                        0 if !f.is_empty() => { let at = at.index(f.len()); f[at] ^= byte | 1 }
+                        1 if !f.is_empty() => { f.remove(at.index(f.len())); }
+                        _ => f.insert(at.index(f.len() + 1), *byte),
+                    }
+                }
+                f.push(delimiter);
+            }
+            wire.extend(f);
+        }
+        let mut acc = FrameAccumulator::new();
+        let mut got = Vec::new();
+        for c in wire.chunks(chunk) {
+            got.extend(acc.feed_all::<BoardToHost>(c));
+        }
+        let good: Vec<_> = got.iter().filter_map(|r| r.as_ref().ok().cloned()).collect();
+        let bad = got.iter().filter(|r| r.is_err()).count();
+        let mut expect = msgs.clone();
+        expect.remove(victim);
+        if good == msgs {
+            // The edits happened to cancel out (e.g. the same byte removed and re-inserted).
+            prop_assert_eq!(bad, 0);
+        } else {
+            prop_assert_eq!(&good, &expect, "got {:?}", got);
+            prop_assert!(bad >= 1 && bad <= edits.len() + 1, "{} bad frames", bad);
+        }
+        prop_assert!(!acc.is_mid_frame());
+    }
+
+    /// Noise between frames (line noise, a board booting, a host joining mid-frame) costs
+    /// no frame.
+    #[test]
+    fn noise_between_frames_costs_nothing(
+        msgs in proptest::collection::vec(any_board_msg(), 1..5),
+        noise in proptest::collection::vec(proptest::collection::vec(any::<u8>(), 0..300), 5),
+    ) {
+        let mut wire = Vec::new();
+        for (m, n) in msgs.iter().zip(&noise) {
+            wire.extend(n);
+            wire.push(0);
+            wire.extend(enc(m));
+        }
+        let got = FrameAccumulator::new().feed_all::<BoardToHost>(&wire);
+        let good: Vec<_> = got.into_iter().filter_map(Result::ok).collect();
+        prop_assert_eq!(good, msgs);
+    }
+
+    #[test]
+    fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..600)) {
+        let mut acc = FrameAccumulator::new();
+        let _ = acc.feed_all::<BoardToHost>(&bytes);
+        let _ = acc.feed_all::<HostToBoard>(&bytes);
+        prop_assert_eq!(acc.offset(), 2 * bytes.len() as u64);
+    }
+}
