@@ -1,0 +1,309 @@
+//! The three layers above the defaults — a TOML file, `SCOUT_` environment variables and
+//! `--set key=value` arguments — each as a figment [`Provider`] that also remembers, per
+//! dotted key, exactly where it got the value (file line, variable name, argument).
+
+use crate::error::ConfigError;
+use crate::origin::Origin;
+use figment::value::{Dict, Map, Tag, Value};
+use figment::{Metadata, Profile, Provider};
+use serde_json::Value as Json;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Prefix of the configuration environment variables.
+pub const ENV_PREFIX: &str = "SCOUT_";
+/// Separates the section from the field in a variable name (`SCOUT_FUZZY__K_A`), as figment's
+/// `Env::prefixed("SCOUT_").split("__")` does: a single `_` is part of a name.
+pub const ENV_SEPARATOR: &str = "__";
+
+pub(crate) const FILE_LAYER: &str = "config file";
+pub(crate) const ENV_LAYER: &str = "environment variables";
+pub(crate) const SET_LAYER: &str = "--set arguments";
+
+/// One layer of values and where each came from.
+#[derive(Debug, Clone)]
+pub(crate) struct Layer {
+    name: &'static str,
+    file: Option<PathBuf>,
+    data: Dict,
+    /// Dotted key of every leaf (see [`leaves`]) to its origin.
+    origins: BTreeMap<String, Origin>,
+}
+
+impl Layer {
+    fn new(name: &'static str, file: Option<PathBuf>) -> Self {
+        Self {
+            name,
+            file,
+            data: Dict::new(),
+            origins: BTreeMap::new(),
+        }
+    }
+
+    pub(crate) fn origin(&self, key: &str) -> Option<&Origin> {
+        self.origins.get(key).or_else(|| {
+            // A key inside a table given whole (`fuzzy = { k_a = 1 }` on the command line).
+            let (section, _) = key.split_once('.')?;
+            self.origins.get(section)
+        })
+    }
+}
+
+impl Provider for Layer {
+    fn metadata(&self) -> Metadata {
+        let md = Metadata::named(self.name);
+        match &self.file {
+            Some(path) => md.source(figment::Source::File(path.clone())),
+            None if self.name == ENV_LAYER => md.interpolater(|_: &Profile, keys: &[&str]| {
+                format!(
+                    "{ENV_PREFIX}{}",
+                    keys.join(ENV_SEPARATOR).to_ascii_uppercase()
+                )
+            }),
+            None => md,
+        }
+    }
+
+    fn data(&self) -> figment::Result<Map<Profile, Dict>> {
+        Ok(Map::from([(Profile::Default, self.data.clone())]))
+    }
+}
+
+/// The leaves of a config tree: `section.field` for every field, and `section` alone where the
+/// section is not a table or is an empty one (so an unknown empty `[fuzy]` is still seen).
+pub(crate) fn leaves(data: &Dict) -> Vec<(String, &Value)> {
+    let mut out = Vec::new();
+    for (section, value) in data {
+        match value {
+            Value::Dict(_, fields) if !fields.is_empty() => {
+                out.extend(fields.iter().map(|(f, v)| (format!("{section}.{f}"), v)));
+            }
+            other => out.push((section.clone(), other)),
+        }
+    }
+    out
+}
+
+/// Reads and parses a TOML file into a layer, keeping the line of every key.
+pub(crate) fn file_layer(path: &Path) -> Result<Layer, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        path: path.to_owned(),
+        source,
+    })?;
+    let syntax = |e: toml::de::Error| {
+        let (line, column) = e.span().map(|s| line_col(&text, s.start)).unwrap_or((1, 1));
+        ConfigError::Syntax {
+            path: path.to_owned(),
+            line,
+            column,
+            message: e.message().trim().to_owned(),
+        }
+    };
+    let table: toml::Table = toml::from_str(&text).map_err(syntax)?;
+    let spans = toml::de::DeTable::parse(&text).map_err(syntax)?;
+    let data = match Value::serialize(&table) {
+        Ok(Value::Dict(_, dict)) => dict,
+        _ => Dict::new(),
+    };
+    let mut layer = Layer::new(FILE_LAYER, Some(path.to_owned()));
+    for (key, _) in leaves(&data) {
+        let line = key_offset(spans.get_ref(), &key).map(|at| line_col(&text, at).0);
+        layer.origins.insert(
+            key,
+            Origin::File {
+                path: path.to_owned(),
+                line,
+            },
+        );
+    }
+    layer.data = data;
+    Ok(layer)
+}
+
+/// Byte offset of the key `a.b` in a parsed document (its last part, where it is written).
+fn key_offset(table: &toml::de::DeTable<'_>, key: &str) -> Option<usize> {
+    let mut table = table;
+    let mut offset = None;
+    for part in key.split('.') {
+        let (k, v) = table.iter().find(|(k, _)| k.get_ref().as_ref() == part)?;
+        offset = Some(k.span().start);
+        match v.get_ref() {
+            toml::de::DeValue::Table(t) => table = t,
+            _ => break,
+        }
+    }
+    offset
+}
+
+/// 1-based line and column of a byte offset.
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = text.get(..offset).unwrap_or(text);
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
+
+/// The `SCOUT_SECTION__FIELD` variables among `vars`. Other `SCOUT_` variables (such as
+/// `SCOUT_REQUIRE_FIXTURES`) are not configuration and are ignored, unless one looks like a
+/// key written with a single underscore (`SCOUT_FUZZY_K_A`): that is an error, not silence.
+pub(crate) fn env_layer(
+    vars: &[(String, String)],
+    defaults: &Json,
+    errors: &mut Vec<ConfigError>,
+) -> Layer {
+    let mut layer = Layer::new(ENV_LAYER, None);
+    for (var, raw) in vars {
+        let Some(rest) = var.strip_prefix(ENV_PREFIX) else {
+            continue;
+        };
+        if !rest.contains(ENV_SEPARATOR) {
+            let flat = rest.to_ascii_lowercase();
+            if let Some(key) = scout_types::config::all_keys()
+                .into_iter()
+                .find(|k| k.replace('.', "_") == flat)
+            {
+                errors.push(ConfigError::EnvName {
+                    var: var.clone(),
+                    expected: env_var_name(&key),
+                    key,
+                });
+            }
+            continue;
+        }
+        let key = rest
+            .split(ENV_SEPARATOR)
+            .map(str::to_ascii_lowercase)
+            .collect::<Vec<_>>()
+            .join(".");
+        let value = parse_value(raw, &key, defaults);
+        insert(&mut layer.data, &key, value);
+        layer.origins.insert(key, Origin::Env { var: var.clone() });
+    }
+    layer
+}
+
+/// The environment variable that sets `key` (`fuzzy.k_a` -> `SCOUT_FUZZY__K_A`).
+pub fn env_var_name(key: &str) -> String {
+    format!(
+        "{ENV_PREFIX}{}",
+        key.replace('.', ENV_SEPARATOR).to_ascii_uppercase()
+    )
+}
+
+/// The `--set key=value` arguments, in order (a later one wins).
+pub(crate) fn set_layer(sets: &[String], defaults: &Json, errors: &mut Vec<ConfigError>) -> Layer {
+    let mut layer = Layer::new(SET_LAYER, None);
+    for arg in sets {
+        let Some((key, raw)) = arg.split_once('=') else {
+            errors.push(ConfigError::BadSet {
+                arg: arg.clone(),
+                message: "expected key=value, e.g. --set fuzzy.k_a=0.5".into(),
+            });
+            continue;
+        };
+        let key = key.trim();
+        let well_formed = !key.is_empty()
+            && key.split('.').all(|p| {
+                !p.is_empty()
+                    && p.chars()
+                        .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+            });
+        if !well_formed {
+            errors.push(ConfigError::BadSet {
+                arg: arg.clone(),
+                message: format!("{key:?} is not a key like section.field (e.g. fuzzy.k_a)"),
+            });
+            continue;
+        }
+        let value = parse_value(raw, key, defaults);
+        insert(&mut layer.data, key, value);
+        // A later --set of a table replaces what was set inside it before.
+        layer
+            .origins
+            .retain(|k, _| !k.starts_with(&format!("{key}.")));
+        layer
+            .origins
+            .insert(key.to_owned(), Origin::Set { arg: arg.clone() });
+    }
+    layer
+}
+
+/// A value from the environment or the command line: parsed as a TOML value (`0.5`, `true`,
+/// `"text"`, `[1, 2]`), and taken as a plain string when it is not one (`tcp`,
+/// `10.0.0.1:2112`). For keys whose type is a string, the text is always the string (so
+/// `telemetry.token=1234` is the string "1234").
+fn parse_value(raw: &str, key: &str, defaults: &Json) -> Value {
+    let raw = raw.trim();
+    let string_key = key
+        .split('.')
+        .try_fold(defaults, |v, p| v.get(p))
+        .is_some_and(Json::is_string);
+    match raw.parse::<toml::Value>() {
+        Ok(toml::Value::String(s)) => Value::from(s),
+        Ok(_) if string_key => Value::from(raw.to_owned()),
+        Ok(v) => Value::serialize(&v).unwrap_or_else(|_| Value::from(raw.to_owned())),
+        Err(_) => Value::from(raw.to_owned()),
+    }
+}
+
+/// Sets the dotted `key` in `data`, creating tables on the way.
+fn insert(data: &mut Dict, key: &str, value: Value) {
+    let mut parts = key.split('.').peekable();
+    let mut dict = data;
+    while let Some(part) = parts.next() {
+        if parts.peek().is_none() {
+            dict.insert(part.to_owned(), value);
+            return;
+        }
+        let slot = dict
+            .entry(part.to_owned())
+            .or_insert_with(|| Value::Dict(Tag::Default, Dict::new()));
+        if !matches!(slot, Value::Dict(..)) {
+            *slot = Value::Dict(Tag::Default, Dict::new());
+        }
+        let Value::Dict(_, next) = slot else { return };
+        dict = next;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn line_col_counts_from_one() {
+        assert_eq!(line_col("a\nbc\n", 0), (1, 1));
+        assert_eq!(line_col("a\nbc\n", 3), (2, 2));
+    }
+
+    #[test]
+    fn values_parse_as_toml_or_else_as_text() {
+        let d = serde_json::to_value(scout_types::config::Config::default()).unwrap();
+        assert_eq!(parse_value("0.5", "fuzzy.k_a", &d).to_f64(), Some(0.5));
+        assert_eq!(
+            parse_value("true", "laser.upside_down", &d).to_bool(),
+            Some(true)
+        );
+        assert_eq!(
+            parse_value("tcp", "laser.transport", &d).into_string(),
+            Some("tcp".into())
+        );
+        assert_eq!(
+            parse_value("\"tcp\"", "laser.transport", &d).into_string(),
+            Some("tcp".into())
+        );
+        assert_eq!(
+            parse_value("10.0.0.1:2112", "laser.tcp_addr", &d).into_string(),
+            Some("10.0.0.1:2112".into())
+        );
+        assert_eq!(
+            parse_value("1234", "telemetry.token", &d).into_string(),
+            Some("1234".into())
+        );
+    }
+
+    #[test]
+    fn env_names_map_to_keys() {
+        assert_eq!(env_var_name("fuzzy.k_a"), "SCOUT_FUZZY__K_A");
+    }
+}

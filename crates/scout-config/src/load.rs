@@ -1,0 +1,373 @@
+//! Layering and validation: defaults < file < environment < `--set`, then every leaf is
+//! checked on its own (so one run reports every problem, not only the first), then
+//! [`Config::check`] for ranges and cross-field rules.
+
+use crate::error::{ConfigError, ConfigErrors};
+use crate::layer::{self, Layer, leaves};
+use crate::origin::{Origin, Origins};
+use figment::error::{Actual, Kind};
+use figment::providers::Serialized;
+use figment::value::{Dict, Value};
+use figment::{Figment, Profile, Provider};
+use scout_types::config::{Config, ConfigIssue, all_keys, spec};
+use serde_json::Value as Json;
+use std::path::{Path, PathBuf};
+
+/// The config file used when none is named: relative to the working directory, and only if
+/// it exists (a fresh machine runs on the built-in defaults).
+pub const DEFAULT_FILE: &str = "config/scout.toml";
+
+/// Which config file to read.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum FileChoice {
+    /// [`DEFAULT_FILE`] if it exists, otherwise none.
+    Default,
+    /// This file; an error if it cannot be read.
+    Path(PathBuf),
+    /// No file: defaults, environment and `--set` only.
+    None,
+}
+
+/// What to layer over the defaults.
+#[derive(Debug, Clone)]
+pub struct Sources {
+    pub file: FileChoice,
+    /// Environment variables (only `SCOUT_SECTION__FIELD` ones are used).
+    pub env: Vec<(String, String)>,
+    /// `--set key=value` arguments, in command-line order.
+    pub sets: Vec<String>,
+}
+
+impl Sources {
+    /// The sources of a normal start: `--config FILE` (or the default file), the process
+    /// environment, and the `--set` arguments.
+    pub fn from_process(file: Option<PathBuf>, sets: Vec<String>) -> Self {
+        Self {
+            file: file.map_or(FileChoice::Default, FileChoice::Path),
+            env: std::env::vars_os()
+                .filter_map(|(k, v)| Some((k.into_string().ok()?, v.into_string().ok()?)))
+                .collect(),
+            sets,
+        }
+    }
+
+    /// Only the built-in defaults.
+    pub fn defaults_only() -> Self {
+        Self {
+            file: FileChoice::None,
+            env: Vec::new(),
+            sets: Vec::new(),
+        }
+    }
+}
+
+/// A valid, merged configuration and where each value came from.
+#[derive(Debug, Clone)]
+pub struct Loaded {
+    pub config: Config,
+    /// The config file that was read, if any.
+    pub file: Option<PathBuf>,
+    layers: Vec<Layer>,
+    figment: Figment,
+}
+
+impl Loaded {
+    /// Where the effective value of `key` came from.
+    pub fn origin(&self, key: &str) -> Origin {
+        origin_of(&self.layers, key)
+    }
+
+    /// The merged figment (for its metadata).
+    pub fn figment(&self) -> &Figment {
+        &self.figment
+    }
+}
+
+/// Loads, merges and validates. On error, every problem found is returned.
+pub fn load(sources: &Sources) -> Result<Loaded, ConfigErrors> {
+    let defaults = Config::default();
+    let default_tree = serde_json::to_value(&defaults).unwrap_or(Json::Null);
+    let mut errors = Vec::new();
+    let mut layers = Vec::new();
+
+    let file = match &sources.file {
+        FileChoice::Default => Some(PathBuf::from(DEFAULT_FILE)).filter(|p| p.is_file()),
+        FileChoice::Path(p) => Some(p.clone()),
+        FileChoice::None => None,
+    };
+    if let Some(path) = &file {
+        match layer::file_layer(path) {
+            Ok(l) => layers.push(l),
+            Err(e) => errors.push(e),
+        }
+    }
+    layers.push(layer::env_layer(&sources.env, &default_tree, &mut errors));
+    layers.push(layer::set_layer(&sources.sets, &default_tree, &mut errors));
+
+    let mut figment = Figment::from(Serialized::defaults(&defaults));
+    for l in &layers {
+        figment = figment.merge(l);
+    }
+    let mut merged = match Provider::data(&figment) {
+        Ok(mut data) => data.remove(&Profile::Default).unwrap_or_default(),
+        Err(e) => {
+            errors.push(figment_error(&layers, e));
+            Dict::new()
+        }
+    };
+
+    // Each leaf on its own: unknown keys with a suggestion, then type and variant errors.
+    let mut bad = Vec::new();
+    for (key, value) in leaves(&merged) {
+        let origin = origin_of(&layers, &key);
+        if origin == Origin::Default {
+            continue;
+        }
+        let issue = if !is_known(&default_tree, &key) {
+            Some(ConfigIssue::UnknownKey {
+                suggestion: crate::suggest::did_you_mean(&key),
+                key: key.clone(),
+            })
+        } else {
+            type_issue(&defaults, &key, value)
+        };
+        if let Some(issue) = issue {
+            errors.push(ConfigError::Value {
+                issue,
+                origins: Origins(vec![origin]),
+            });
+            bad.push(key);
+        }
+    }
+    for key in &bad {
+        remove(&mut merged, key);
+    }
+
+    // Ranges and cross-field rules, on what is left (so a type error elsewhere does not hide them).
+    let config = if bad.is_empty() {
+        figment.extract::<Config>()
+    } else {
+        Figment::from(Serialized::defaults(&merged)).extract::<Config>()
+    };
+    let config = match config {
+        Ok(c) => Some(c),
+        Err(e) => {
+            errors.push(figment_error(&layers, e));
+            None
+        }
+    };
+    if let Some(c) = &config {
+        for issue in c.check() {
+            let origins = issue_origins(&layers, &issue);
+            errors.push(ConfigError::Value { issue, origins });
+        }
+    }
+
+    match config {
+        Some(config) if errors.is_empty() => Ok(Loaded {
+            config,
+            file,
+            layers,
+            figment,
+        }),
+        _ => {
+            errors.sort_by_key(ConfigError::rank);
+            Err(ConfigErrors(errors))
+        }
+    }
+}
+
+/// Loads exactly one file over the defaults, without environment or `--set`.
+pub fn load_file(path: &Path) -> Result<Loaded, ConfigErrors> {
+    load(&Sources {
+        file: FileChoice::Path(path.to_owned()),
+        ..Sources::defaults_only()
+    })
+}
+
+fn origin_of(layers: &[Layer], key: &str) -> Origin {
+    layers
+        .iter()
+        .rev()
+        .find_map(|l| l.origin(key))
+        .cloned()
+        .unwrap_or(Origin::Default)
+}
+
+fn issue_origins(layers: &[Layer], issue: &ConfigIssue) -> Origins {
+    let keys: Vec<&str> = match issue {
+        ConfigIssue::Inconsistent { keys, .. } => keys.split(',').map(str::trim).collect(),
+        other => vec![other.key()],
+    };
+    let mut origins: Vec<Origin> = Vec::new();
+    for k in keys {
+        let o = origin_of(layers, k);
+        if o != Origin::Default && !origins.contains(&o) {
+            origins.push(o);
+        }
+    }
+    if origins.is_empty() {
+        origins.push(Origin::Default);
+    }
+    Origins(origins)
+}
+
+fn is_known(defaults: &Json, key: &str) -> bool {
+    let mut parts = key.split('.');
+    match (parts.next(), parts.next(), parts.next()) {
+        (Some(section), Some(field), None) => {
+            defaults.get(section).and_then(|s| s.get(field)).is_some()
+        }
+        // A bare section: known if it is one (its type is checked by the type probe).
+        (Some(section), None, None) => defaults.get(section).is_some(),
+        _ => false,
+    }
+}
+
+/// Deserializes the defaults with only `key` replaced by `value`; the error, if any, is
+/// about that value alone.
+fn type_issue(defaults: &Config, key: &str, value: &Value) -> Option<ConfigIssue> {
+    let probe =
+        Figment::from(Serialized::defaults(defaults)).merge(Serialized::default(key, value));
+    let err = probe.extract::<Config>().err()?;
+    let shown = render(value);
+    let message = match &err.kind {
+        Kind::UnknownVariant(got, expected) => {
+            let hint = crate::suggest::closest(got, expected.iter().copied())
+                .map(|s| format!(" (did you mean {s:?}?)"))
+                .unwrap_or_default();
+            format!("{got:?} is not one of {}{hint}", quoted_list(expected))
+        }
+        Kind::InvalidType(actual, expected) | Kind::InvalidValue(actual, expected) => {
+            format!(
+                "{shown} is {}, expected {}",
+                describe_actual(actual),
+                describe_expected(key, expected)
+            )
+        }
+        other => format!("{shown}: {other}"),
+    };
+    Some(ConfigIssue::Invalid {
+        key: key.to_owned(),
+        message,
+    })
+}
+
+/// The variants of an enum key (`laser.transport` -> `["usb", "tcp"]`), found by asking serde.
+pub fn variants(key: &str) -> Option<&'static [&'static str]> {
+    let probe = Figment::from(Serialized::defaults(Config::default()))
+        .merge(Serialized::default(key, "\u{1}not a variant"));
+    match probe.extract::<Config>().err()?.kind {
+        Kind::UnknownVariant(_, expected) => Some(expected),
+        _ => None,
+    }
+}
+
+fn describe_actual(actual: &Actual) -> String {
+    match actual {
+        Actual::Bool(_) => "a boolean".into(),
+        Actual::Unsigned(_) | Actual::Signed(_) => "an integer".into(),
+        Actual::Float(_) => "a fractional number".into(),
+        Actual::Str(_) | Actual::Char(_) => "a string".into(),
+        Actual::Map => "a table".into(),
+        Actual::Seq => "an array".into(),
+        other => other.to_string(),
+    }
+}
+
+fn describe_expected(key: &str, expected: &str) -> String {
+    let integer = matches!(
+        expected,
+        "u8" | "u16" | "u32" | "u64" | "usize" | "i8" | "i16" | "i32" | "i64" | "isize"
+    );
+    if let Some(s) = spec(key) {
+        let unit = if s.unit.is_empty() {
+            String::new()
+        } else {
+            format!(" {}", s.unit)
+        };
+        let kind = if integer {
+            "a whole number"
+        } else {
+            "a number"
+        };
+        return format!("{kind} from {} to {}{unit}", s.min, s.max);
+    }
+    if let Some(v) = variants(key) {
+        return format!("one of {}", quoted_list(v));
+    }
+    match expected {
+        "f64" | "f32" => "a number".into(),
+        e if integer => format!("a whole number ({e})"),
+        "a boolean" => "true or false".into(),
+        "a string" => "a string (quoted in TOML)".into(),
+        e if e.starts_with("struct ") => "a table of settings".into(),
+        e => e.into(),
+    }
+}
+
+fn quoted_list(items: &[&str]) -> String {
+    items
+        .iter()
+        .map(|v| format!("{v:?}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// A value as the user wrote it (TOML-ish).
+fn render(value: &Value) -> String {
+    match value {
+        Value::String(_, s) => format!("{s:?}"),
+        Value::Char(_, c) => format!("{:?}", c.to_string()),
+        Value::Bool(_, b) => b.to_string(),
+        Value::Num(..) => value
+            .to_i128()
+            .map(|i| i.to_string())
+            .or_else(|| value.to_f64().map(|f| f.to_string()))
+            .unwrap_or_else(|| "a number".into()),
+        Value::Empty(..) => "nothing".into(),
+        Value::Dict(..) => "a table".into(),
+        Value::Array(_, a) => format!("[{}]", a.iter().map(render).collect::<Vec<_>>().join(", ")),
+    }
+}
+
+fn remove(data: &mut Dict, key: &str) {
+    match key.split_once('.') {
+        None => {
+            data.remove(key);
+        }
+        Some((section, field)) => {
+            if let Some(Value::Dict(_, fields)) = data.get_mut(section) {
+                fields.remove(field);
+                if fields.is_empty() {
+                    data.remove(section);
+                }
+            }
+        }
+    }
+}
+
+/// An error from figment itself (not expected once every leaf has been checked), mapped to
+/// its key and origin.
+fn figment_error(layers: &[Layer], e: figment::Error) -> ConfigError {
+    let key = e.path.join(".");
+    let origin = if key.is_empty() {
+        Origin::Default
+    } else {
+        origin_of(layers, &key)
+    };
+    ConfigError::Value {
+        issue: ConfigIssue::Invalid {
+            key: if key.is_empty() { "config".into() } else { key },
+            message: e.kind.to_string(),
+        },
+        origins: Origins(vec![origin]),
+    }
+}
+
+/// Every key that the config knows, sorted (for suggestions and tests).
+pub(crate) fn known_keys() -> Vec<String> {
+    let mut keys = all_keys();
+    keys.sort();
+    keys
+}
