@@ -28,6 +28,9 @@ pub struct ArmConfig {
     pub drive_repeat_ms: u32,
     pub backoff_initial_s: f64,
     pub backoff_max_s: f64,
+    /// The link counts as lost when no valid frame arrived for this long, ms (the board sends
+    /// a sensor frame every 50 ms).
+    pub link_timeout_ms: u32,
 }
 
 impl Default for ArmConfig {
@@ -42,6 +45,7 @@ impl Default for ArmConfig {
             drive_repeat_ms: 50,
             backoff_initial_s: 0.2,
             backoff_max_s: 5.0,
+            link_timeout_ms: 500,
         }
     }
 }
@@ -93,6 +97,14 @@ pub(super) const SPECS: &[ParamSpec] = &[
         max: 600.0,
         unit: "s",
         doc: "longest reconnect delay",
+        live: false,
+    },
+    ParamSpec {
+        key: "arm.link_timeout_ms",
+        min: 60.0,
+        max: 10_000.0,
+        unit: "ms",
+        doc: "link lost after this long without a valid frame from the board",
         live: false,
     },
 ];
