@@ -56,6 +56,11 @@ pub struct LaserConfig {
     pub backoff_initial_s: f64,
     /// Longest reconnect delay, s.
     pub backoff_max_s: f64,
+    /// Poll mode: time between two `sRN LMDscandata` requests, s (a TiM scans at 15 Hz).
+    pub poll_interval_s: f64,
+    /// Streaming: a scan is stale (reported, and the stream restarted) after this long
+    /// without a new one, s.
+    pub stale_after_s: f64,
 }
 
 impl Default for LaserConfig {
@@ -72,6 +77,8 @@ impl Default for LaserConfig {
             reply_timeout_s: 1.0,
             backoff_initial_s: 0.2,
             backoff_max_s: 5.0,
+            poll_interval_s: 1.0 / 15.0,
+            stale_after_s: 0.5,
         }
     }
 }
@@ -115,6 +122,22 @@ pub(super) const SPECS: &[ParamSpec] = &[
         max: 600.0,
         unit: "s",
         doc: "longest reconnect delay",
+        live: false,
+    },
+    ParamSpec {
+        key: "laser.poll_interval_s",
+        min: 0.01,
+        max: 10.0,
+        unit: "s",
+        doc: "poll mode: time between two scan requests",
+        live: false,
+    },
+    ParamSpec {
+        key: "laser.stale_after_s",
+        min: 0.05,
+        max: 60.0,
+        unit: "s",
+        doc: "a scan older than this is stale; the stream is restarted",
         live: false,
     },
 ];
