@@ -36,9 +36,20 @@ fn rig(config: Config) -> Rig {
         drive_tx,
         trace_tx,
     );
-    senders.link_health.send_modify(|h| h.state = LinkState::Connected);
-    senders.laser_health.send_modify(|h| h.state = LinkState::Connected);
-    Rig { senders, bus, estop: controls.estop, token, tracker, handle }
+    senders
+        .link_health
+        .send_modify(|h| h.state = LinkState::Connected);
+    senders
+        .laser_health
+        .send_modify(|h| h.state = LinkState::Connected);
+    Rig {
+        senders,
+        bus,
+        estop: controls.estop,
+        token,
+        tracker,
+        handle,
+    }
 }
 
 impl Rig {
@@ -48,7 +59,9 @@ impl Rig {
         self.senders.scan.send_replace(Some(free_scan(now)));
         self.senders.sensors.send_replace(Some(sensors(now)));
         self.senders.goal.send_replace(seeking(0.0, 10.0, now));
-        self.senders.avoidance.send_replace(Some(avoidance(0.0, 0.5, None, now)));
+        self.senders
+            .avoidance
+            .send_replace(Some(avoidance(0.0, 0.5, None, now)));
     }
 
     async fn drive_for(&self, periods: usize) {
@@ -87,20 +100,32 @@ async fn stale_scan_stops_within_the_configured_age() {
         let tick = 1.0 / c.arbiter.tick_hz;
         let r = rig(c);
         r.drive_for(30).await;
-        assert!(r.bus.drive.borrow().linear.0 > 0.4, "{:?}", *r.bus.drive.borrow());
+        assert!(
+            r.bus.drive.borrow().linear.0 > 0.4,
+            "{:?}",
+            *r.bus.drive.borrow()
+        );
         let last_scan = r.senders.scan.borrow().as_ref().map(|s| s.stamp).unwrap();
         // The laser falls silent; the board keeps talking.
         let stopped_at = loop {
             sleep(Duration::from_millis(5)).await;
-            r.senders.sensors.send_replace(Some(sensors(Instant::now())));
+            r.senders
+                .sensors
+                .send_replace(Some(sensors(Instant::now())));
             if r.bus.drive.borrow().is_stop() {
                 break Instant::now();
             }
-            assert!(Instant::now() - last_scan < Duration::from_secs(2), "never stopped");
+            assert!(
+                Instant::now() - last_scan < Duration::from_secs(2),
+                "never stopped"
+            );
         };
         let age = (stopped_at - last_scan).as_secs_f64();
         assert!(age > limit - 1e-3, "not before the limit: {age}");
-        assert!(age <= limit + tick + 0.006, "within one tick of the limit: {age}");
+        assert!(
+            age <= limit + tick + 0.006,
+            "within one tick of the limit: {age}"
+        );
         assert_eq!(r.bus.trace.borrow().behaviour, Behaviour::SafetyStop);
         r.token.cancel();
     }
@@ -136,11 +161,17 @@ async fn link_loss_stops_at_once() {
     let t = Instant::now();
     let mut drive = r.bus.drive.clone();
     drive.borrow_and_update();
-    r.senders.link_health.send_modify(|h| h.state = LinkState::Backoff);
+    r.senders
+        .link_health
+        .send_modify(|h| h.state = LinkState::Backoff);
     drive.changed().await.unwrap();
     assert!(drive.borrow().is_stop());
     assert_eq!(Instant::now(), t);
-    assert!(r.bus.trace.borrow().reason.contains("link"), "{:?}", *r.bus.trace.borrow());
+    assert!(
+        r.bus.trace.borrow().reason.contains("link"),
+        "{:?}",
+        *r.bus.trace.borrow()
+    );
 }
 
 #[tokio::test(start_paused = true)]
@@ -169,8 +200,12 @@ async fn live_config_is_taken() {
         senders.drive.clone(),
         senders.trace.clone(),
     );
-    senders.link_health.send_modify(|h| h.state = LinkState::Connected);
-    senders.laser_health.send_modify(|h| h.state = LinkState::Connected);
+    senders
+        .link_health
+        .send_modify(|h| h.state = LinkState::Connected);
+    senders
+        .laser_health
+        .send_modify(|h| h.state = LinkState::Connected);
     let mut c = config(NavMode::Full);
     c.speed.turn_rate_dps = 20.0;
     controls.config.send_replace(std::sync::Arc::new(c));
@@ -179,9 +214,12 @@ async fn live_config_is_taken() {
         senders.scan.send_replace(Some(free_scan(now)));
         senders.sensors.send_replace(Some(sensors(now)));
         senders.goal.send_replace(seeking(0.0, 10.0, now));
-        senders
-            .avoidance
-            .send_replace(Some(avoidance(0.0, 0.0, Some(scout_types::Turn::Left), now)));
+        senders.avoidance.send_replace(Some(avoidance(
+            0.0,
+            0.0,
+            Some(scout_types::Turn::Left),
+            now,
+        )));
         sleep(Duration::from_millis(66)).await;
     }
     let w = bus.drive.borrow().angular.0;

@@ -167,3 +167,169 @@ pub fn clearance(fp: &Footprint, pose: Pose, post: &Post) -> f64 {
 pub fn integrate(pose: Pose, v: f64, w: f64, dt: f64) -> Pose {
     pose.compose(Pose::arc(v * dt, w * dt))
 }
+
+/// The seed's navigator (spec §3–§4) in a few lines, so closed-loop tests of the core need
+/// not depend on `scout-fuzzy`.
+#[derive(Debug, Default)]
+pub struct MiniFuzzy {
+    rotating: Option<Turn>,
+}
+
+impl MiniFuzzy {
+    pub fn step(&mut self, c: &Config, s: &Scan) -> Avoidance {
+        let (mut x, mut y) = (0.0, 0.0);
+        let mut dto: Option<f64> = None;
+        let half_fov = (c.fuzzy.fov_deg / 2.0).to_radians();
+        for (i, &r) in s.ranges_m.iter().enumerate() {
+            let phi = s.angle(i).0;
+            let r = f64::from(r);
+            let hit = r > 0.0 && r.is_finite();
+            if phi.abs() <= half_fov + 1e-9 {
+                let mm = if hit {
+                    r * 1000.0
+                } else {
+                    s.max_range.0 * 1000.0
+                };
+                let mu_a = 1.0 - c.fuzzy.k_a * phi * phi;
+                let mu_b = (c.fuzzy.k_b * (mm - c.fuzzy.d_mm)).atan() / std::f64::consts::PI + 0.5;
+                x += phi.sin() * mu_a * mu_b;
+                y += phi.cos() * mu_a * mu_b;
+            }
+            if hit && phi.cos() > 0.0 && (r * phi.sin()).abs() < c.speed.street_width_m / 2.0 {
+                let d = r * phi.cos();
+                dto = Some(dto.map_or(d, |o: f64| o.min(d)));
+            }
+        }
+        let gamma = x.atan2(y);
+        let blocked = dto.is_some_and(|d| d < c.speed.dto_min_m);
+        let rotate = if blocked {
+            Some(
+                *self
+                    .rotating
+                    .get_or_insert(if gamma < 0.0 { Turn::Right } else { Turn::Left }),
+            )
+        } else {
+            self.rotating = None;
+            None
+        };
+        let speed = if blocked {
+            0.0
+        } else {
+            c.speed.v_max_mps * dto.map_or(1.0, |d| (d / c.speed.dto_max_m).min(1.0))
+        };
+        Avoidance {
+            stamp: s.stamp,
+            gamma: Radians(gamma),
+            speed: MetersPerSecond(speed),
+            rotate,
+            dto: dto.map(Meters),
+            scan_counter: 0,
+        }
+    }
+}
+
+/// Outcome of a closed-loop run.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    pub reached: bool,
+    pub min_clearance: f64,
+    pub time_s: f64,
+    pub behaviours: Vec<scout_types::Behaviour>,
+    pub pose: Pose,
+    pub last_reason: String,
+}
+
+/// A closed loop: posts in a world, the robot's true pose, scans by ray casting, the mini
+/// fuzzy navigator, the goal as distance and relative angle, and the arbiter under test.
+/// The robot moves exactly as commanded (unicycle), checked for contact every 2 ms.
+pub fn closed_loop(
+    config: &Config,
+    posts: &[Post],
+    start: Pose,
+    goal: Point,
+    timeout_s: f64,
+) -> Outcome {
+    let mut arb = Arbiter::new(config);
+    let fp = arb.footprint();
+    let laser = Point::new(config.robot.laser_x_m, config.robot.laser_y_m);
+    let mut fuzzy = MiniFuzzy::default();
+    let t0 = Stamp::now();
+    let mut pose = start;
+    let mut min_clear = f64::INFINITY;
+    let mut behaviours = Vec::new();
+    let period = 1.0 / 15.0;
+    let mut cmd = (0.0, 0.0);
+    let mut last_reason = String::new();
+    let mut k = 0u64;
+    loop {
+        let t_s = k as f64 * period;
+        if t_s > timeout_s {
+            return Outcome {
+                reached: false,
+                min_clearance: min_clear,
+                time_s: t_s,
+                behaviours,
+                pose,
+                last_reason,
+            };
+        }
+        let now = t0 + Duration::from_secs_f64(t_s);
+        let ranges = ray_cast(pose, laser, posts, 4.0);
+        let s = scan(ranges, now);
+        let av = fuzzy.step(config, &s);
+        let (dx, dy) = (goal.x - pose.x, goal.y - pose.y);
+        let dist = dx.hypot(dy);
+        let goal_state = if dist < 0.5 {
+            GoalState::Reached
+        } else {
+            GoalState::Seeking {
+                waypoint: 0,
+                relative: Radians(scout_types::angle::wrap_pi(dy.atan2(dx) - pose.theta)),
+                bearing_deg: 0.0,
+                distance: Meters(dist),
+            }
+        };
+        if matches!(goal_state, GoalState::Reached) {
+            return Outcome {
+                reached: true,
+                min_clearance: min_clear,
+                time_s: t_s,
+                behaviours,
+                pose,
+                last_reason,
+            };
+        }
+        let inputs = ArbiterInputs {
+            scan: Some(s),
+            avoidance: Some(av),
+            goal: GoalDirection {
+                stamp: now,
+                state: goal_state,
+            },
+            sensors: Some(sensors(now)),
+            link: LinkState::Connected,
+            laser: LinkState::Connected,
+            estop: EStop::default(),
+        };
+        // A decision on the scan, then one tick half a period later.
+        for half in 0..2 {
+            let at = now + Duration::from_secs_f64(half as f64 * period / 2.0);
+            let (c, trace) = arb.step(&inputs, at);
+            cmd = (c.linear.0, c.angular.0);
+            if behaviours.last() != Some(&c.behaviour) {
+                behaviours.push(c.behaviour);
+            }
+            last_reason = trace.reason;
+            let sub = 0.002;
+            let n = ((period / 2.0) / sub).round() as usize;
+            for _ in 0..n {
+                pose = integrate(pose, cmd.0, cmd.1, sub);
+                for p in posts {
+                    min_clear = min_clear.min(clearance(&fp, pose, p));
+                }
+            }
+        }
+        let _ = cmd;
+        k += 1;
+    }
+}
