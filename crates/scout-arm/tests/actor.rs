@@ -1,0 +1,529 @@
+//! The link actor against a scripted board (byte-exact) and against the emulator, on paused
+//! time: handshake, refusal, sensors in SI, NMEA, drive at once and repeated, link drop and
+//! reconnect, silence, stop at shutdown, the board's watchdog, the connect timeout.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap
+
+use scout_arm::emulator::{
+    BoardInputs, EmulatorOptions, LinkFault, WheelCause, WheelCommand, serve_with,
+};
+use scout_arm::{ArmHandle, LinkEvent, probe};
+use scout_link::{
+    BoardToHost, Drive, FirmwareVersion, FrameAccumulator, Hello, HostToBoard, MAX_FRAME_LEN,
+    PROTOCOL_VERSION, encode,
+};
+use scout_types::config::Config;
+use scout_types::health::{LinkHealth, LinkState};
+use scout_types::io::{BoxDuplex, ChannelConnector, Connector, TcpConnector};
+use scout_types::{Behaviour, DriveCommand, MetersPerSecond, NmeaChunk, Sensors, Stamp};
+use std::io;
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::sync::{mpsc, watch};
+use tokio::time::{Instant, sleep};
+use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
+
+fn frame<M: scout_link::Message>(msg: &M) -> Vec<u8> {
+    let mut buf = [0u8; MAX_FRAME_LEN];
+    encode(msg, &mut buf).unwrap().to_vec()
+}
+
+fn moving(left: f64, right: f64) -> DriveCommand {
+    let mut c = DriveCommand::stop(Stamp::now(), Behaviour::Avoidance);
+    c.left = MetersPerSecond(left);
+    c.right = MetersPerSecond(right);
+    c
+}
+
+/// The actor's channels.
+struct Stack {
+    tracker: TaskTracker,
+    token: CancellationToken,
+    drive: watch::Sender<DriveCommand>,
+    sensors: watch::Receiver<Option<Sensors>>,
+    health: watch::Receiver<LinkHealth>,
+    nmea: mpsc::Receiver<NmeaChunk>,
+    _config: watch::Sender<Arc<Config>>,
+}
+
+fn start(connector: impl Connector, drive: DriveCommand, config: Config) -> Stack {
+    let tracker = TaskTracker::new();
+    let token = CancellationToken::new();
+    let (config_tx, config_rx) = watch::channel(Arc::new(config));
+    let (drive_tx, drive_rx) = watch::channel(drive);
+    let (sensors_tx, sensors) = watch::channel(None);
+    let (health_tx, health) = watch::channel(LinkHealth::default());
+    let (nmea_tx, nmea) = mpsc::channel(8);
+    ArmHandle::spawn(
+        &tracker,
+        token.clone(),
+        connector,
+        config_rx,
+        drive_rx,
+        sensors_tx,
+        health_tx,
+        nmea_tx,
+    );
+    Stack {
+        tracker,
+        token,
+        drive: drive_tx,
+        sensors,
+        health,
+        nmea,
+        _config: config_tx,
+    }
+}
+
+impl Stack {
+    async fn stop(&self) {
+        self.token.cancel();
+        self.tracker.close();
+        tokio::time::timeout(Duration::from_secs(5), self.tracker.wait())
+            .await
+            .expect("actor ends after cancellation");
+    }
+
+    async fn wait_state(&mut self, state: LinkState) -> LinkHealth {
+        let last = self.health.clone();
+        tokio::time::timeout(
+            Duration::from_secs(30),
+            self.health.wait_for(|h| h.state == state),
+        )
+        .await
+        .unwrap_or_else(|_| panic!("never reached {state:?}: {:?}", *last.borrow()))
+        .unwrap()
+        .clone()
+    }
+}
+
+/// An emulated board behind a `ChannelConnector`, serving one connection after another.
+struct Board {
+    inputs: watch::Sender<BoardInputs>,
+    nmea: mpsc::Sender<Vec<u8>>,
+    wheels: watch::Receiver<WheelCommand>,
+    connections: watch::Receiver<u32>,
+}
+
+fn board(opts: EmulatorOptions) -> (ChannelConnector, Board) {
+    let (connector, plug) = ChannelConnector::new("arm");
+    let (inputs_tx, mut inputs) = watch::channel(BoardInputs::default());
+    let (nmea_tx, mut nmea) = mpsc::channel(16);
+    let (wheels_tx, wheels) = watch::channel(WheelCommand::default());
+    let (conn_tx, connections) = watch::channel(0u32);
+    tokio::spawn(async move {
+        loop {
+            let _ = inputs
+                .wait_for(|i| i.fault != Some(LinkFault::DropLink))
+                .await;
+            let (host, board) = tokio::io::duplex(4096);
+            if plug.send(Box::new(host)).await.is_err() {
+                return;
+            }
+            conn_tx.send_modify(|n| *n += 1);
+            let _ = serve_with(Box::new(board), &mut inputs, &mut nmea, &wheels_tx, &opts).await;
+        }
+    });
+    (
+        connector,
+        Board {
+            inputs: inputs_tx,
+            nmea: nmea_tx,
+            wheels,
+            connections,
+        },
+    )
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_scripted_session_is_byte_exact() {
+    let hello = BoardToHost::Hello(Hello {
+        protocol: PROTOCOL_VERSION,
+        firmware: FirmwareVersion {
+            major: 1,
+            minor: 4,
+            patch: 2,
+        },
+    });
+    let drive = |seq| {
+        frame(&HostToBoard::Drive(Drive {
+            seq,
+            left_mm_s: 300,
+            right_mm_s: 250,
+            ttl_ms: 250,
+        }))
+    };
+    let mock = tokio_test::io::Builder::new()
+        .write(&[0x00]) // resync the board's receiver
+        .write(&[0x07, 0x02, 0x01, 0x3f, 0xc4, 0x4f, 0x24, 0x00]) // Heartbeat { protocol: 1 }
+        .read(&frame(&hello))
+        .write(&drive(1)) // the current command, at once
+        .write(&drive(2)) // repeated at 50 ms
+        .write(&drive(3)) // and at 100 ms
+        .write(&[0x06, 0x01, 0x52, 0xd0, 0x16, 0xa0, 0x00]) // Stop at shutdown (120 ms)
+        .build();
+    let (connector, plug) = ChannelConnector::new("mock");
+    plug.send(Box::new(mock) as BoxDuplex).await.unwrap();
+    let mut s = start(connector, moving(0.3, 0.25), Config::default());
+    let h = s.wait_state(LinkState::Connected).await;
+    assert_eq!(
+        h.board.as_deref(),
+        Some("ARM board firmware 1.4.2 (protocol 1)")
+    );
+    sleep(Duration::from_millis(120)).await;
+    s.stop().await;
+    let h = s.health.borrow().clone();
+    assert_eq!(h.state, LinkState::Closed);
+    assert_eq!(h.drive_frames_sent, 4);
+    assert_eq!(h.frames_good, 1);
+}
+
+#[tokio::test(start_paused = true)]
+async fn an_incompatible_board_is_refused_and_never_driven() {
+    let (connector, b) = board(EmulatorOptions {
+        protocol: PROTOCOL_VERSION + 1,
+        ..EmulatorOptions::default()
+    });
+    let mut s = start(connector, moving(0.5, 0.5), Config::default());
+    let h = s.wait_state(LinkState::Refused).await;
+    let msg = h.errors.last_message.clone().unwrap();
+    assert!(
+        msg.contains("speaks protocol 2, this host speaks protocol 1"),
+        "{msg}"
+    );
+    assert_eq!(h.errors.counts.get("refused"), Some(&1));
+    assert_eq!(h.drive_frames_sent, 0);
+    assert_eq!(b.wheels.borrow().cause, WheelCause::Idle);
+    // Refusal waits the longest backoff before trying again, and stays refused.
+    sleep(Duration::from_secs(1)).await;
+    assert_eq!(s.health.borrow().state, LinkState::Refused);
+    s.stop().await;
+}
+
+#[tokio::test(start_paused = true)]
+async fn sensors_arrive_in_si_and_nmea_is_forwarded() {
+    let (connector, b) = board(EmulatorOptions::default());
+    b.inputs.send_modify(|i| {
+        i.compass_deg = Some(273.45);
+        i.ultrasonic_m = [Some(0.42), None, Some(1.5)];
+        i.electronics_a = 0.75;
+        i.motors_a = 2.5;
+        i.battery_v = 12.25;
+    });
+    let mut s = start(
+        connector,
+        DriveCommand::stop(Stamp::now(), Behaviour::Idle),
+        Config::default(),
+    );
+    s.wait_state(LinkState::Connected).await;
+    b.nmea
+        .send(b"$GPGGA,120000.00,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*4B\r\n".to_vec())
+        .await
+        .unwrap();
+    let chunk = tokio::time::timeout(Duration::from_secs(1), s.nmea.recv())
+        .await
+        .unwrap()
+        .unwrap();
+    assert!(chunk.bytes.starts_with(b"$GPGGA,120000.00"));
+    sleep(Duration::from_millis(500)).await;
+    let got = (*s.sensors.borrow()).unwrap();
+    assert_eq!(got.heading.map(|h| h.magnetic_deg), Some(273.45));
+    assert_eq!(got.ultrasonic.ranges[0].map(|m| m.0), Some(0.42));
+    assert_eq!(got.ultrasonic.ranges[1], None);
+    assert_eq!(got.currents.electronics.0, 0.75);
+    assert_eq!(got.currents.motors.0, 2.5);
+    assert_eq!(got.battery.0, 12.25);
+    let h = s.health.borrow().clone();
+    // 20 Hz for ~0.5 s, no errors.
+    assert!(h.frames_good >= 10, "{h:?}");
+    assert_eq!(h.frames_bad, 0, "{h:?}");
+    s.stop().await;
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_new_command_goes_out_at_once_and_the_latest_repeats_every_50_ms() {
+    let (connector, mut b) = board(EmulatorOptions::default());
+    let mut s = start(
+        connector,
+        DriveCommand::stop(Stamp::now(), Behaviour::Idle),
+        Config::default(),
+    );
+    s.wait_state(LinkState::Connected).await;
+    sleep(Duration::from_millis(20)).await;
+    let t0 = Instant::now();
+    b.wheels.borrow_and_update();
+    s.drive.send_replace(moving(0.4, 0.2));
+    b.wheels.changed().await.unwrap();
+    assert_eq!(Instant::now() - t0, Duration::ZERO, "sent at once");
+    assert_eq!(b.wheels.borrow().left.0, 0.4);
+    let mut times = Vec::new();
+    for _ in 0..10 {
+        b.wheels.changed().await.unwrap();
+        times.push(Instant::now() - t0);
+        assert!(matches!(b.wheels.borrow().cause, WheelCause::Drive { .. }));
+    }
+    for (i, t) in times.iter().enumerate() {
+        assert_eq!(*t, Duration::from_millis(50 * (i as u64 + 1)), "{times:?}");
+    }
+    s.stop().await;
+}
+
+#[tokio::test(start_paused = true)]
+async fn stop_reaches_the_board_at_shutdown() {
+    let (connector, b) = board(EmulatorOptions::default());
+    let mut s = start(connector, moving(0.5, 0.5), Config::default());
+    s.wait_state(LinkState::Connected).await;
+    sleep(Duration::from_millis(200)).await;
+    assert!(!b.wheels.borrow().is_stopped());
+    s.stop().await;
+    // The stop was written before the actor ended; give the board a moment to read it.
+    sleep(Duration::from_millis(1)).await;
+    let w = *b.wheels.borrow();
+    assert!(w.is_stopped());
+    assert_eq!(
+        w.cause,
+        WheelCause::Stop,
+        "stopped by command, not by the watchdog"
+    );
+    assert_eq!(s.health.borrow().state, LinkState::Closed);
+}
+
+#[tokio::test(start_paused = true)]
+async fn the_board_drops_the_link_and_the_actor_reconnects() {
+    let (connector, b) = board(EmulatorOptions::default());
+    let mut s = start(connector, moving(0.3, 0.3), Config::default());
+    s.wait_state(LinkState::Connected).await;
+    sleep(Duration::from_millis(300)).await;
+    b.inputs
+        .send_modify(|i| i.fault = Some(LinkFault::DropLink));
+    let t0 = Instant::now();
+    s.health
+        .wait_for(|h| h.state != LinkState::Connected)
+        .await
+        .unwrap();
+    assert!(
+        Instant::now() - t0 < Duration::from_millis(5),
+        "link loss reported at once"
+    );
+    // The board's watchdog stops the wheels within the TTL.
+    sleep(Duration::from_millis(260)).await;
+    assert_eq!(b.wheels.borrow().cause, WheelCause::Watchdog);
+    b.inputs.send_modify(|i| i.fault = None);
+    let h = s.wait_state(LinkState::Connected).await;
+    assert_eq!(h.reconnects, 1);
+    assert_eq!(*b.connections.borrow(), 2);
+    sleep(Duration::from_millis(100)).await;
+    assert!(
+        matches!(b.wheels.borrow().cause, WheelCause::Drive { .. }),
+        "driving again"
+    );
+    s.stop().await;
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_silent_board_counts_as_lost_and_its_watchdog_stops_the_motors() {
+    let (connector, b) = board(EmulatorOptions::default());
+    let mut s = start(connector, moving(0.3, 0.3), Config::default());
+    s.wait_state(LinkState::Connected).await;
+    sleep(Duration::from_millis(100)).await;
+    b.inputs.send_modify(|i| i.fault = Some(LinkFault::Silent));
+    let t0 = Instant::now();
+    // The hung board ignores the repeats: its watchdog stops the wheels one TTL after the
+    // last command it obeyed.
+    sleep(Duration::from_millis(300)).await;
+    assert!(b.wheels.borrow().is_stopped());
+    assert_eq!(b.wheels.borrow().cause, WheelCause::Watchdog);
+    assert_eq!(s.health.borrow().state, LinkState::Connected);
+    let h = s.wait_state(LinkState::Backoff).await;
+    let lost_after = Instant::now() - t0;
+    assert!(
+        lost_after >= Duration::from_millis(450) && lost_after <= Duration::from_millis(500),
+        "{lost_after:?}"
+    );
+    assert_eq!(h.errors.counts.get("silent"), Some(&1));
+    assert!(h.errors.last_message.unwrap().contains("silent for 500ms"));
+    s.stop().await;
+}
+
+#[tokio::test(start_paused = true)]
+async fn garbled_bytes_are_counted_and_the_link_survives() {
+    let (connector, b) = board(EmulatorOptions::default());
+    let mut s = start(
+        connector,
+        DriveCommand::stop(Stamp::now(), Behaviour::Idle),
+        Config::default(),
+    );
+    s.wait_state(LinkState::Connected).await;
+    b.inputs.send_modify(|i| i.fault = Some(LinkFault::Garble));
+    sleep(Duration::from_secs(2)).await;
+    b.inputs.send_modify(|i| i.fault = None);
+    sleep(Duration::from_millis(200)).await;
+    let h = s.health.borrow().clone();
+    assert!(h.frames_bad > 5, "{h:?}");
+    assert!(h.errors.counts.contains_key("crc") || h.errors.counts.contains_key("cobs"));
+    assert_eq!(h.state, LinkState::Connected);
+    assert_eq!(h.reconnects, 0, "{h:?}");
+    s.stop().await;
+}
+
+#[tokio::test(start_paused = true)]
+async fn the_board_watchdog_stops_the_motors_when_commands_stop() {
+    // Drive the emulator directly: one command, then nothing.
+    let (host, board_end) = tokio::io::duplex(4096);
+    let (_inputs_tx, mut inputs) = watch::channel(BoardInputs::default());
+    let (_nmea_tx, mut nmea) = mpsc::channel(1);
+    let (wheels_tx, mut wheels) = watch::channel(WheelCommand::default());
+    let opts = EmulatorOptions::default();
+    tokio::spawn(async move {
+        serve_with(
+            Box::new(board_end),
+            &mut inputs,
+            &mut nmea,
+            &wheels_tx,
+            &opts,
+        )
+        .await
+    });
+    let (mut rd, mut wr) = tokio::io::split(host);
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let drive = HostToBoard::Drive(Drive {
+        seq: 9,
+        left_mm_s: 200,
+        right_mm_s: 200,
+        ttl_ms: 250,
+    });
+    wr.write_all(&frame(&drive)).await.unwrap();
+    let t0 = Instant::now();
+    wheels
+        .wait_for(|w| w.cause == WheelCause::Drive { seq: 9 })
+        .await
+        .unwrap();
+    wheels.wait_for(|w| w.is_stopped()).await.unwrap();
+    assert_eq!(Instant::now() - t0, Duration::from_millis(250));
+    assert_eq!(wheels.borrow().cause, WheelCause::Watchdog);
+    // ... and says so.
+    let mut acc = FrameAccumulator::new();
+    let mut seen = Vec::new();
+    let mut buf = [0u8; 512];
+    while !seen.iter().any(|m| matches!(m, BoardToHost::Fault(_))) {
+        let n = rd.read(&mut buf).await.unwrap();
+        seen.extend(
+            acc.feed_all::<BoardToHost>(&buf[..n])
+                .into_iter()
+                .map(Result::unwrap),
+        );
+    }
+    assert!(
+        seen.contains(&BoardToHost::Fault(scout_link::Fault::WatchdogStop {
+            last_seq: 9
+        }))
+    );
+}
+
+/// Never completes (a board that does not answer the SYN).
+struct NeverConnects;
+
+impl Connector for NeverConnects {
+    async fn connect(&self) -> io::Result<BoxDuplex> {
+        std::future::pending().await
+    }
+    fn describe(&self) -> String {
+        "never".into()
+    }
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_connect_that_never_completes_gives_up_at_the_timeout_and_backs_off() {
+    let mut s = start(
+        NeverConnects,
+        DriveCommand::stop(Stamp::now(), Behaviour::Idle),
+        Config::default(),
+    );
+    let t0 = Instant::now();
+    let h = s.wait_state(LinkState::Backoff).await;
+    assert_eq!(
+        Instant::now() - t0,
+        Duration::from_secs(2),
+        "default connect timeout"
+    );
+    assert_eq!(h.errors.counts.get("connect-timeout"), Some(&1));
+    assert!(
+        h.errors
+            .last_message
+            .unwrap()
+            .contains("did not connect within 2s")
+    );
+    // Backoff 0.2 s, then the next attempt times out again.
+    s.wait_state(LinkState::Connecting).await;
+    assert_eq!(Instant::now() - t0, Duration::from_millis(2200));
+    s.stop().await;
+}
+
+#[tokio::test]
+async fn tcp_connect_to_a_port_that_never_answers_gives_up_within_the_timeout() {
+    // A loopback listener whose accept queue is full never completes further handshakes
+    // (the kernel drops the SYN). Only loopback is ever targeted.
+    let listener = tokio::net::TcpSocket::new_v4().unwrap();
+    listener.bind("127.0.0.1:0".parse().unwrap()).unwrap();
+    let listener = listener.listen(1).unwrap();
+    let addr = listener.local_addr().unwrap();
+    let mut fill = Vec::new();
+    for _ in 0..8 {
+        if let Ok(Ok(c)) = tokio::time::timeout(
+            Duration::from_millis(100),
+            tokio::net::TcpStream::connect(addr),
+        )
+        .await
+        {
+            fill.push(c);
+        }
+    }
+    let c = TcpConnector {
+        addr: addr.to_string(),
+        timeout: Duration::from_millis(300),
+    };
+    let t0 = std::time::Instant::now();
+    // The handshake (no hello ever comes) is bounded by the same timeout.
+    let r = probe(&c, Duration::from_millis(300)).await;
+    assert!(r.is_err());
+    assert!(
+        t0.elapsed() < Duration::from_millis(1500),
+        "{:?}",
+        t0.elapsed()
+    );
+    drop((listener, fill));
+}
+
+#[tokio::test(start_paused = true)]
+async fn probe_handshakes_and_streams_frames() {
+    let (connector, _b) = board(EmulatorOptions {
+        firmware: FirmwareVersion {
+            major: 3,
+            minor: 1,
+            patch: 4,
+        },
+        ..EmulatorOptions::default()
+    });
+    let mut p = probe(&connector, Duration::from_secs(2)).await.unwrap();
+    assert_eq!(p.board.firmware.to_string(), "3.1.4");
+    let mut seqs = Vec::new();
+    while seqs.len() < 3 {
+        if let LinkEvent::Sensors(s) = p.next_event().await.unwrap() {
+            seqs.push(s.seq);
+        }
+    }
+    assert_eq!(seqs, vec![0, 1, 2]);
+    p.close().await;
+}
+
+#[tokio::test(start_paused = true)]
+async fn probe_refuses_an_incompatible_board_with_a_clear_error() {
+    let (connector, _b) = board(EmulatorOptions {
+        protocol: 7,
+        ..EmulatorOptions::default()
+    });
+    let e = probe(&connector, Duration::from_secs(2)).await.unwrap_err();
+    assert_eq!(e.kind(), "refused");
+    assert!(e.to_string().contains("protocol 7"), "{e}");
+}
