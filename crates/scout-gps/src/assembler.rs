@@ -18,10 +18,10 @@
 //! per-constellation ones.
 
 use chrono::{NaiveTime, Timelike};
-use nmea::ParseResult;
 use nmea::sentences::gsa::GsaMode2;
 use nmea::sentences::rmc::RmcStatusOfFix;
 use nmea::sentences::{FaaMode, FixType};
+use nmea::{ParseResult, SentenceType};
 use scout_types::{FixQuality, GeoPoint, GpsFix, Meters, MetersPerSecond, Stamp};
 
 /// One knot in m/s.
@@ -59,13 +59,8 @@ pub struct Epoch {
     pub flags: EpochFlags,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Kind {
-    Gga,
-    Rmc,
-    Gll,
-    Gns,
-}
+/// A sentence's type and talker.
+type Key = (SentenceType, [u8; 2]);
 
 #[derive(Debug, Clone, Default)]
 struct Gga {
@@ -82,9 +77,8 @@ struct Current {
     stamp: Option<Stamp>,
     /// Time of day in seconds, `None` until a timed sentence with a time arrives.
     time: Option<f64>,
-    /// Timed sentences seen: (kind, talker).
-    seen: Vec<(Kind, [u8; 2])>,
-    last: Option<(Kind, [u8; 2])>,
+    /// Every sentence of the epoch so far, in order.
+    seen: Vec<Key>,
     gga: Option<Gga>,
     /// Satellites summed over per-constellation GGAs (SiRF: GPGGA + GLGGA).
     gga_other_sats: u32,
@@ -108,7 +102,8 @@ struct Current {
 pub struct FixAssembler {
     cur: Current,
     /// The sentence that closed the previous epoch: when it comes again, the epoch is complete.
-    end_of_cycle: Option<(Kind, [u8; 2])>,
+    /// With how many of that sentence it ended (u-blox sends one GN GSA per constellation).
+    end_of_cycle: Option<(Key, usize)>,
 }
 
 impl FixAssembler {
@@ -119,14 +114,17 @@ impl FixAssembler {
     /// Takes one parsed sentence; `emit` gets each epoch it completes (the previous one, when
     /// this sentence opens a new epoch, and the current one at its learned end).
     pub fn push(&mut self, s: Parsed<'_>, mut emit: impl FnMut(Epoch)) {
-        let timed = timed(s.data);
-        if let Some((kind, time)) = timed {
-            let key = (kind, s.talker);
+        let key = (SentenceType::from(s.data), s.talker);
+        if let Some(time) = timed(s.data) {
             let new_time = matches!((time, self.cur.time), (Some(a), Some(b)) if a != b);
             let repeat = self.cur.seen.contains(&key);
             if self.cur.any && (new_time || repeat) {
                 // The previous epoch ended with the last sentence we saw.
-                self.end_of_cycle = self.cur.last;
+                self.end_of_cycle = self
+                    .cur
+                    .seen
+                    .last()
+                    .map(|&last| (last, self.cur.seen.iter().filter(|&&k| k == last).count()));
                 if let Some(e) = self.close() {
                     emit(e);
                 }
@@ -134,15 +132,15 @@ impl FixAssembler {
             if self.cur.time.is_none() {
                 self.cur.time = time;
             }
-            self.cur.seen.push(key);
-            self.cur.last = Some(key);
         }
+        self.cur.seen.push(key);
         self.merge(s.talker, s.data);
         self.cur.any = true;
         self.cur.stamp = Some(s.stamp);
-        if let Some((kind, _)) = timed
-            && !self.cur.emitted
-            && self.end_of_cycle == Some((kind, s.talker))
+        if !self.cur.emitted
+            && let Some((end, n)) = self.end_of_cycle
+            && end == key
+            && self.cur.seen.iter().filter(|&&k| k == key).count() == n
         {
             // Report now; later sentences of this epoch still merge but do not repeat it.
             self.cur.emitted = true;
@@ -328,12 +326,13 @@ fn faa_invalid(m: FaaMode) -> bool {
     )
 }
 
-fn timed(data: &ParseResult) -> Option<(Kind, Option<f64>)> {
+/// The UTC time of a sentence that carries one (`Some(None)`: the field is empty).
+fn timed(data: &ParseResult) -> Option<Option<f64>> {
     match data {
-        ParseResult::GGA(g) => Some((Kind::Gga, g.fix_time.map(seconds))),
-        ParseResult::RMC(r) => Some((Kind::Rmc, r.fix_time.map(seconds))),
-        ParseResult::GLL(g) => Some((Kind::Gll, g.fix_time.map(seconds))),
-        ParseResult::GNS(g) => Some((Kind::Gns, g.fix_time.map(seconds))),
+        ParseResult::GGA(g) => Some(g.fix_time.map(seconds)),
+        ParseResult::RMC(r) => Some(r.fix_time.map(seconds)),
+        ParseResult::GLL(g) => Some(g.fix_time.map(seconds)),
+        ParseResult::GNS(g) => Some(g.fix_time.map(seconds)),
         _ => None,
     }
 }
@@ -484,6 +483,33 @@ mod tests {
             assert!(!e.flags.valid_position);
             assert_eq!(e.fix.hdop, Some(99.99f32 as f64));
         }
+    }
+
+    #[test]
+    fn sentences_after_the_timed_ones_stay_in_their_epoch() {
+        // GGA then four GN GSAs (one per constellation): the learned end is the fourth GSA.
+        let mut lines = Vec::new();
+        for t in ["120000.00", "120001.00", "120002.00"] {
+            lines.push(format!(
+                "$GNGGA,{t},5100.0,N,00700.0,E,1,05,1.0,50.0,M,0.0,M,,*00"
+            ));
+            for sys in 1..=4 {
+                lines.push(format!(
+                    "$GNGSA,A,3,0{sys},1{sys},2{sys},,,,,,,,,,1.5,1.0,1.2,{sys}*00"
+                ));
+            }
+        }
+        let lines = fixed(&lines.iter().map(String::as_str).collect::<Vec<_>>());
+        let lines: Vec<&str> = lines.iter().map(String::as_str).collect();
+        let mut asm = FixAssembler::new();
+        let out = feed(&mut asm, &lines);
+        // The first closes at the second GGA, the second at its fourth GSA, the third likewise.
+        assert_eq!(out.len(), 3);
+        for e in &out {
+            assert_eq!(e.flags.gsa_mode, Some(3));
+            assert_eq!(e.fix.satellites, Some(12));
+        }
+        assert!(asm.flush().is_none());
     }
 
     #[test]

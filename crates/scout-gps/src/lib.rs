@@ -1,19 +1,31 @@
 //! NMEA ingestion, fix acceptance and the GPS goal navigator (spec §5).
 //!
 //! # Layout
-//! - [`geodesy`]: bearing and distance on the WGS84 ellipsoid or a local east-north plane.
-//! - [`navigator`]: [`GoalNavigator`], the sans-I/O goal seeker over an ordered waypoint list.
+//! Sans-I/O cores (no channels, sockets or clocks; the actor, the CLI, the fuzz target and the
+//! benchmarks all call these):
 //! - [`framer`]: [`NmeaFramer`], bytes to checksummed sentences, errors with their position.
 //! - [`assembler`]: [`FixAssembler`], parsed sentences of any talker to epochs.
 //! - [`acceptance`]: [`FixAcceptance`], the trust rules, hysteresis and jump rejection.
+//! - [`ingest`]: [`GpsIngest`], the three above plus `nmea::parse_str`, with the counters.
+//! - [`geodesy`]: bearing and distance on the WGS84 ellipsoid or a local east-north plane.
+//! - [`navigator`]: [`GoalNavigator`], the goal seeker over an ordered waypoint list.
+//! - [`check`]: `scout nmea check` and `scout nav goal` as library functions.
+//!
+//! The crate's error type is [`GpsError`] (module `error`).
 
 pub mod acceptance;
 pub mod assembler;
+pub mod check;
+pub mod error;
 pub mod framer;
 pub mod geodesy;
+pub mod ingest;
 pub mod navigator;
 
 pub use acceptance::{FixAcceptance, Rejection};
 pub use assembler::{Epoch, EpochFlags, FixAssembler};
+pub use check::{GoalReport, NmeaSummary, check_bytes, check_file, goal};
+pub use error::GpsError;
 pub use framer::{FrameError, FrameErrorKind, Framed, NmeaFramer};
+pub use ingest::{GpsIngest, IngestEvent};
 pub use navigator::{GoalNavigator, HeadingReading};

@@ -1,0 +1,278 @@
+//! The logic of `scout nmea check` and `scout nav goal`, as library functions (the CLI modules
+//! only parse arguments and print).
+
+use crate::GpsError;
+use crate::acceptance::hms;
+use crate::geodesy;
+use crate::ingest::{GpsIngest, IngestEvent};
+use scout_types::angle::{bearing_to_robot_rad, true_heading_deg};
+use scout_types::config::{Config, GpsParams};
+use scout_types::{GeoPoint, Stamp};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::Path;
+
+/// What one log replay found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NmeaSummary {
+    pub file: String,
+    /// Lines in the file (`\n`-terminated, plus a last unterminated one).
+    pub lines: u64,
+    /// Sentences with a good checksum that `nmea::parse_str` read.
+    pub sentences: u64,
+    /// Rejected input by kind (`checksum`, `non_ascii`, `too_long`, `truncated`,
+    /// `no_checksum`, `parse`).
+    pub errors: BTreeMap<String, u64>,
+    /// Good-checksum sentences of types the parser does not know (proprietary): not errors.
+    pub ignored: u64,
+    /// Distinct epochs (UTC time stamps) with a valid position from a good-checksum sentence.
+    pub fixes: u64,
+    /// Fixes that also passed acceptance and the hysteresis.
+    pub trusted: u64,
+    /// Highest number of fixes within one UTC second.
+    pub max_rate_hz: f64,
+    /// UTC time of the first and last trusted fix, `hh:mm:ss.ss`.
+    pub first_trusted: Option<String>,
+    pub last_trusted: Option<String>,
+    /// Fixes not trusted, by reason (`quality`, `hdop`, `hysteresis`, `jump`, ...).
+    pub rejected: BTreeMap<String, u64>,
+}
+
+impl fmt::Display for NmeaSummary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "{}", self.file)?;
+        writeln!(f, "  lines:        {}", self.lines)?;
+        writeln!(
+            f,
+            "  sentences:    {} parsed, {} ignored (unknown type)",
+            self.sentences, self.ignored
+        )?;
+        let total: u64 = self.errors.values().sum();
+        write!(f, "  errors:       {total}")?;
+        if total > 0 {
+            let kinds: Vec<String> = self
+                .errors
+                .iter()
+                .map(|(k, n)| format!("{k} {n}"))
+                .collect();
+            write!(f, " ({})", kinds.join(", "))?;
+        }
+        writeln!(f)?;
+        writeln!(f, "  fixes:        {}", self.fixes)?;
+        write!(f, "  trusted:      {}", self.trusted)?;
+        if let (Some(a), Some(b)) = (&self.first_trusted, &self.last_trusted) {
+            write!(f, " (first {a}, last {b})")?;
+        }
+        writeln!(f)?;
+        if !self.rejected.is_empty() {
+            let kinds: Vec<String> = self
+                .rejected
+                .iter()
+                .map(|(k, n)| format!("{k} {n}"))
+                .collect();
+            writeln!(f, "  not trusted:  {}", kinds.join(", "))?;
+        }
+        write!(f, "  max rate:     {} Hz", self.max_rate_hz)
+    }
+}
+
+/// Replays one log file through the ingestion of the GPS actor.
+pub fn check_file(path: &Path, config: &Config) -> Result<NmeaSummary, GpsError> {
+    let bytes = std::fs::read(path).map_err(|source| GpsError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    Ok(check_bytes(
+        &path.display().to_string(),
+        &bytes,
+        &config.gps,
+    ))
+}
+
+/// Replays a log held in memory.
+pub fn check_bytes(name: &str, bytes: &[u8], params: &GpsParams) -> NmeaSummary {
+    let mut ing = GpsIngest::new(params);
+    let mut tally = Tally::default();
+    // One stamp for the whole replay: acceptance runs on the receiver's UTC time, not on
+    // arrival time, so a log replays the same at any speed.
+    let stamp = Stamp::now();
+    ing.feed(bytes, stamp, |e| tally.event(e));
+    ing.flush(|e| tally.event(e));
+    let health = ing.health();
+    let newlines = bytes.iter().filter(|&&b| b == b'\n').count() as u64;
+    let lines = newlines + u64::from(bytes.last().is_some_and(|&b| b != b'\n'));
+    NmeaSummary {
+        file: name.to_owned(),
+        lines,
+        sentences: health.sentences,
+        errors: health.errors.counts.clone(),
+        ignored: ing.ignored(),
+        fixes: tally.fixes,
+        trusted: tally.trusted,
+        max_rate_hz: f64::from(tally.max_per_second),
+        first_trusted: tally.first_trusted.map(hms),
+        last_trusted: tally.last_trusted.map(hms),
+        rejected: health.rejected.counts.clone(),
+    }
+}
+
+#[derive(Debug, Default)]
+struct Tally {
+    fixes: u64,
+    trusted: u64,
+    last_time: Option<f64>,
+    second: Option<i64>,
+    in_second: u32,
+    max_per_second: u32,
+    first_trusted: Option<f64>,
+    last_trusted: Option<f64>,
+}
+
+impl Tally {
+    fn event(&mut self, e: IngestEvent<'_>) {
+        let IngestEvent::Fix { fix, flags, .. } = e else {
+            return;
+        };
+        let Some(t) = fix.utc_time_s else { return };
+        if !flags.valid_position || self.last_time == Some(t) {
+            return;
+        }
+        self.last_time = Some(t);
+        self.fixes += 1;
+        let second = t.floor() as i64;
+        if self.second == Some(second) {
+            self.in_second += 1;
+        } else {
+            self.second = Some(second);
+            self.in_second = 1;
+        }
+        self.max_per_second = self.max_per_second.max(self.in_second);
+        if fix.trusted {
+            self.trusted += 1;
+            self.first_trusted.get_or_insert(t);
+            self.last_trusted = Some(t);
+        }
+    }
+}
+
+/// Output of `scout nav goal`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct GoalReport {
+    /// Clockwise from true north, [0, 360).
+    pub bearing_deg: f64,
+    pub distance_m: f64,
+    /// Goal direction in the robot frame, counter-clockwise positive (right is negative),
+    /// (−180, 180].
+    pub relative_deg: f64,
+}
+
+/// Bearing, distance and robot-relative direction from `from` to `to` for a compass reading
+/// `heading_deg` (magnetic), with `gps.declination_deg`, `gps.mount_offset_deg` and
+/// `gps.geodesy` of the config: the same computation as the navigator's.
+pub fn goal(from: GeoPoint, to: GeoPoint, heading_deg: f64, config: &Config) -> GoalReport {
+    let p = &config.gps;
+    let bd = geodesy::inverse(from, to, p.geodesy);
+    let heading = true_heading_deg(heading_deg, p.declination_deg, p.mount_offset_deg);
+    GoalReport {
+        bearing_deg: bd.bearing_deg,
+        distance_m: bd.distance_m,
+        relative_deg: bearing_to_robot_rad(bd.bearing_deg, heading).to_degrees(),
+    }
+}
+
+/// Parses `LAT,LON` in decimal degrees.
+pub fn parse_point(s: &str) -> Result<GeoPoint, String> {
+    let (lat, lon) = s
+        .split_once(',')
+        .ok_or_else(|| format!("{s:?}: expected LAT,LON in decimal degrees"))?;
+    let lat: f64 = lat
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?}: latitude {lat:?} is not a number"))?;
+    let lon: f64 = lon
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?}: longitude {lon:?} is not a number"))?;
+    GeoPoint::new(lat, lon)
+        .ok_or_else(|| format!("{s:?}: latitude must be in [-90, 90] and longitude in [-180, 180]"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn goal_report_conventions() {
+        let mut config = Config::default();
+        let from = GeoPoint::new(51.0, 7.0).unwrap();
+        let to = geodesy::offset(from, 100.0, 0.0);
+        // Facing magnetic north with 0 declination: the goal due east is 90° to the right.
+        let r = goal(from, to, 0.0, &config);
+        // (The geodesic starts a hair north of east: 6e-4° over 100 m at 51°N.)
+        assert!((r.bearing_deg - 90.0).abs() < 1e-3);
+        assert!((r.distance_m - 100.0).abs() < 0.01);
+        assert!((r.relative_deg + r.bearing_deg).abs() < 1e-9);
+        // Declination 90° east: the compass's north is true east, the goal is ahead.
+        config.gps.declination_deg = 90.0;
+        assert!(goal(from, to, 0.0, &config).relative_deg.abs() < 1e-3);
+        // Behind is +180, never −180.
+        config.gps.declination_deg = 0.0;
+        config.gps.geodesy = scout_types::config::Geodesy::Plane;
+        assert_eq!(goal(from, to, 270.0, &config).relative_deg, 180.0);
+    }
+
+    #[test]
+    fn points() {
+        assert_eq!(
+            parse_point("51.5, -0.1").unwrap(),
+            GeoPoint {
+                lat_deg: 51.5,
+                lon_deg: -0.1
+            }
+        );
+        assert!(parse_point("91,0").is_err());
+        assert!(parse_point("51.5").is_err());
+        assert!(parse_point("x,1").unwrap_err().contains("latitude"));
+    }
+
+    #[test]
+    fn summary_counts_distinct_epochs_and_rate() {
+        let mut log = String::from("# comment\n");
+        for i in 0..40 {
+            let t = 36000.0 + f64::from(i) * 0.1;
+            let (h, m, s) = ((t / 3600.0) as u32, (t / 60.0) as u32 % 60, t % 60.0);
+            let body = format!(
+                "GNGGA,{h:02}{m:02}{s:05.2},5100.0000,N,00700.0000,E,4,12,0.7,60.0,M,47.0,M,1.0,0001"
+            );
+            let cs = body.bytes().fold(0u8, |c, b| c ^ b);
+            log += &format!("${body}*{cs:02X}\r\n");
+        }
+        // A good checksum on a malformed GGA, and a bad checksum.
+        log += "$GNGGA,garbage*11\r\n$GNGGA,garbage*12\r\n";
+        let s = check_bytes("x.log", log.as_bytes(), &GpsParams::default());
+        assert_eq!(s.lines, 43);
+        assert_eq!(s.sentences, 40);
+        assert_eq!(s.fixes, 40);
+        assert_eq!(s.max_rate_hz, 10.0);
+        // trust_after_s = 3 at 10 Hz: epochs 30..39 are trusted.
+        assert_eq!(s.trusted, 10);
+        assert_eq!(s.first_trusted.as_deref(), Some("10:00:03.00"));
+        assert_eq!(s.last_trusted.as_deref(), Some("10:00:03.90"));
+        assert_eq!(s.errors.get("checksum"), Some(&1));
+        assert_eq!(s.errors.get("parse"), Some(&1));
+        let json = serde_json::to_value(&s).unwrap();
+        for key in [
+            "file",
+            "lines",
+            "sentences",
+            "errors",
+            "fixes",
+            "trusted",
+            "max_rate_hz",
+        ] {
+            assert!(json.get(key).is_some(), "{key}");
+        }
+        assert!(s.to_string().contains("checksum 1"));
+    }
+}

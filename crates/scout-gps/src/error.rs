@@ -1,0 +1,48 @@
+//! The error type of the crate.
+
+use crate::framer::{FrameError, Position};
+
+/// Everything that can go wrong in GPS ingestion. Input errors (`Frame`, `Parse`) are counted
+/// in `GpsHealth.errors` under [`GpsError::kind`] and never stop ingestion.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum GpsError {
+    /// A chunk the framer rejected (binary, over-long, cut off, bad checksum).
+    #[error("{0}")]
+    Frame(FrameError),
+    /// A sentence with a good checksum that the `nmea` crate could not read.
+    #[error("{at}: cannot parse {sentence:?}…: {message}")]
+    Parse {
+        at: Position,
+        /// The start of the sentence.
+        sentence: String,
+        message: String,
+    },
+    /// A log file or serial port could not be read.
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The receiver's serial port could not be opened.
+    #[error("cannot open GPS serial port {path} at {baud} baud: {source}")]
+    Serial {
+        path: String,
+        baud: u32,
+        #[source]
+        source: tokio_serial::Error,
+    },
+}
+
+impl GpsError {
+    /// A short name for counters: the frame error kinds, `parse`, `io`, `serial`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::Frame(e) => e.kind.name(),
+            Self::Parse { .. } => "parse",
+            Self::Io { .. } => "io",
+            Self::Serial { .. } => "serial",
+        }
+    }
+}
