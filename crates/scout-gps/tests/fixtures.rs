@@ -1,6 +1,7 @@
 //! Every real log in `shared/fixtures/nmea` through the same ingestion as the actor
 //! (docs/nmea.md §5.6, issue 4).
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap
 use scout_gps::framer::Framed;
 use scout_gps::{GpsIngest, IngestEvent, NmeaFramer, NmeaSummary, check_bytes};
 use scout_types::config::GpsParams;
