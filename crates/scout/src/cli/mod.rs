@@ -1,0 +1,18 @@
+//! The command-line tools of the `scout` binary, one module per subcommand. Each is a thin
+//! shell over library functions of the crate that owns the logic (`scout_laser`,
+//! `scout_gps`, ...), so that tests and the tools run the same code.
+//!
+//! # Layout
+//! - `config`: `scout config check|show` (layered loading lives in `scout-config`).
+//! - `tim`: `scout tim decode|probe|stream` (SICK TiM3xx).
+//! - `arm`: `scout arm probe` (the ARM board link).
+//! - `nmea`: `scout nmea check` (NMEA logs through the GPS ingestion).
+//! - `nav_avoid`: `scout nav avoid` (the fuzzy navigator on scans from a file).
+//! - `nav_goal`: `scout nav goal` (bearing, distance and goal direction).
+
+pub mod arm;
+pub mod config;
+pub mod nav_avoid;
+pub mod nav_goal;
+pub mod nmea;
+pub mod tim;
