@@ -74,7 +74,10 @@ fn annotate(config: &Config, loaded: Option<&Loaded>) -> String {
             .map(toml::Value::to_string)
             .unwrap_or_default();
         describe(&mut out, &key, &default);
-        if let Some(l) = loaded {
+        // Where a value came from, when it is not the default (a file that repeats every
+        // default, like config/scout.toml, would otherwise annotate every line).
+        let changed = line.split_once(" = ").is_some_and(|(_, v)| v != default);
+        if let Some(l) = loaded.filter(|_| changed) {
             let origin = l.origin(&key);
             if origin != Origin::Default {
                 out.push_str(&format!("# set by {origin}\n"));
