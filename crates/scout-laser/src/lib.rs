@@ -9,18 +9,30 @@
 //!   to a robot-frame [`scout_types::Scan`].
 //! - [`session`]: the device session as a state machine (identify, firmware check, stream
 //!   or poll, timeouts, resync, stop), bytes and time in, [`session::Event`]s out.
+//! - [`actor`]: [`LaserHandle`], the actor that runs the session over a
+//!   [`scout_types::io::Connector`], publishes scans and [`scout_types::health::LaserHealth`],
+//!   reconnects with backoff; and [`probe`].
+//! - [`usb`]: [`UsbConnector`] (nusb) for a TiM3xx on USB.
+//! - [`emulator`]: a TiM device model ([`emulator::TimEmulator`], sans-I/O) and
+//!   [`emulator::serve`] / [`emulator::serve_at_rate`] to put it on a byte stream.
 //! - [`error`]: [`DecodeError`], [`FrameError`], [`LaserError`].
 //!
 //! Everything above is sans-I/O: plain functions over bytes, used alike by the driver, the
 //! emulator, `scout tim decode`, the fuzz targets and the benchmarks.
 
+pub mod actor;
 pub mod cola;
+pub mod emulator;
 pub mod error;
 pub mod scandata;
 pub mod session;
 pub mod telegram;
+pub mod usb;
 
+pub use actor::{LaserHandle, probe, probe_with};
 pub use cola::{Dialect, Frame, Framer};
 pub use error::{DecodeError, FrameError, LaserError};
 pub use scandata::{LmdScanData, ScanOptions, decode_scan};
+pub use session::DeviceIdentity;
 pub use telegram::{Arg, SopasError, Telegram};
+pub use usb::UsbConnector;

@@ -647,6 +647,9 @@ pub fn encode(
         Dialect::A => {
             let mut s = String::new();
             for a in args {
+                if matches!(a, Arg::Raw(b) if b.is_empty()) {
+                    continue;
+                }
                 s.push(' ');
                 push_arg_a(&mut s, a);
             }
