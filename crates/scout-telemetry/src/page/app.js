@@ -1,0 +1,589 @@
+"use strict";
+// Scout dashboard: plain canvas drawing of the state messages from /ws (schema in
+// docs/telemetry.md). No libraries, no build step; served inline by the robot itself.
+
+const TOKEN = new URLSearchParams(location.search).get("token");
+const $ = (id) => document.getElementById(id);
+
+// Counters for the browser test (tests/browser) and for anyone debugging the page.
+const dbg = (window.scoutDebug = {
+  states: 0, scanDraws: 0, scanPoints: 0, graphDraws: 0, graphSamples: 0, trackDraws: 0,
+  lines: { red: 0, blue: 0, yellow: 0, green: 0 }, acks: 0, errors: 0, replies: [],
+  connected: false, last: null,
+});
+
+let ws = null;
+let retryMs = 1000;
+let state = null;
+let configRev = -1;
+const currents = []; // {t, e, m}
+let track = [];      // [lat, lon, trusted]
+let world = null;
+const rateWindow = [];
+
+function authHeaders(extra) {
+  const h = Object.assign({}, extra || {});
+  if (TOKEN) h["Authorization"] = "Bearer " + TOKEN;
+  return h;
+}
+
+async function api(path, opts) {
+  const r = await fetch(path, Object.assign({}, opts, { headers: authHeaders(opts && opts.headers) }));
+  if (!r.ok && r.status === 401) throw new Error("401: wrong or missing token");
+  return r.json();
+}
+
+function connect() {
+  const proto = location.protocol === "https:" ? "wss" : "ws";
+  const url = `${proto}://${location.host}/ws` + (TOKEN ? `?token=${encodeURIComponent(TOKEN)}` : "");
+  ws = new WebSocket(url);
+  ws.onopen = () => {
+    retryMs = 1000;
+    dbg.connected = true;
+    setConn(true);
+    loadParams();
+    loadTrack();
+  };
+  ws.onclose = () => {
+    dbg.connected = false;
+    setConn(false);
+    setTimeout(connect, retryMs);
+    retryMs = Math.min(retryMs * 2, 5000);
+  };
+  ws.onmessage = (ev) => {
+    let msg;
+    try { msg = JSON.parse(ev.data); } catch (e) { return; }
+    if (msg.type === "state") onState(msg);
+    else if (msg.type === "ack" || msg.type === "error") onReply(msg);
+  };
+}
+
+function setConn(on) {
+  const el = $("conn");
+  el.textContent = on ? "live" : "disconnected";
+  el.className = "pill " + (on ? "on" : "off");
+}
+
+function send(cmd) {
+  if (!ws || ws.readyState !== WebSocket.OPEN) {
+    onReply({ type: "error", cmd: cmd.cmd, message: "not connected" });
+    return;
+  }
+  ws.send(JSON.stringify(cmd));
+}
+
+function onReply(msg) {
+  dbg.replies.push(msg);
+  if (msg.type === "ack") dbg.acks++; else dbg.errors++;
+  const li = document.createElement("li");
+  li.className = msg.type === "ack" ? "" : "error";
+  const t = new Date().toLocaleTimeString();
+  if (msg.type === "ack") {
+    const detail = Object.entries(msg).filter(([k]) => !["type", "cmd", "id"].includes(k))
+      .map(([k, v]) => `${k}=${JSON.stringify(v)}`).join(" ");
+    li.textContent = `${t} ✓ ${msg.cmd} ${detail}`;
+  } else {
+    li.textContent = `${t} ✗ ${msg.cmd || "command"}: ${msg.message}`;
+  }
+  const ul = $("replies");
+  ul.prepend(li);
+  while (ul.children.length > 30) ul.lastChild.remove();
+  if (msg.cmd === "set_param") loadParams();
+}
+
+// ---------------------------------------------------------------------------------------
+// state
+
+function onState(s) {
+  state = s;
+  dbg.states++;
+  dbg.last = s;
+  const now = performance.now();
+  rateWindow.push(now);
+  while (rateWindow.length && now - rateWindow[0] > 2000) rateWindow.shift();
+  if (s.currents_a) {
+    currents.push({ t: now, e: s.currents_a.electronics, m: s.currents_a.motors });
+    dbg.graphSamples = currents.length;
+  }
+  while (currents.length && now - currents[0].t > 30000) currents.shift();
+  if (s.gps) {
+    const last = track[track.length - 1];
+    if (!last || distM(last[0], last[1], s.gps.lat, s.gps.lon) > 0.3) track.push([s.gps.lat, s.gps.lon, s.gps.trusted]);
+    if (track.length > 5000) track.shift();
+  }
+  if (s.config_rev !== configRev && configRev !== -1) loadParams();
+  updateStatus(s);
+  updateValues(s);
+}
+
+function fmt(v, digits, unit) {
+  if (v === null || v === undefined || Number.isNaN(v)) return "–";
+  if (typeof v === "number") return v.toFixed(digits === undefined ? 2 : digits) + (unit ? " " + unit : "");
+  return String(v) + (unit ? " " + unit : "");
+}
+
+function stateClass(st) {
+  return st === "connected" ? "ok" : st === "refused" || st === "closed" ? "bad" : "warn";
+}
+
+function updateStatus(s) {
+  const b = $("st-behaviour");
+  b.textContent = s.behaviour.replace(/_/g, " ");
+  b.className = /stop|boxed/.test(s.behaviour) ? "bad" : s.behaviour === "idle" ? "" : "ok";
+  const f = $("st-fix");
+  if (s.gps) {
+    f.textContent = `${s.gps.quality.replace(/_/g, " ")}${s.gps.trusted ? " (trusted)" : " (untrusted)"}`;
+    f.className = s.gps.trusted ? "ok" : "warn";
+  } else { f.textContent = "none"; f.className = "bad"; }
+  const h = s.health || {};
+  const link = h.link || {}, laser = h.laser || {};
+  $("st-link").textContent = (link.state || "?") + (link.errors && totalErrors(link.errors) ? ` · ${totalErrors(link.errors)} err` : "");
+  $("st-link").className = stateClass(link.state);
+  $("st-laser").textContent = (laser.state || "?") + (laser.errors && totalErrors(laser.errors) ? ` · ${totalErrors(laser.errors)} err` : "");
+  $("st-laser").className = stateClass(laser.state);
+  $("st-reason").textContent = s.reason || "";
+  $("estop-banner").classList.toggle("hidden", !s.estop);
+  $("schema").textContent = s.schema;
+  $("seq").textContent = s.seq;
+  $("rate").textContent = (rateWindow.length / 2).toFixed(0);
+  const m = s.mission || { waypoints: [] };
+  $("mission").textContent = m.waypoints.length
+    ? `mission: ${m.waypoints.length} waypoint(s), active #${m.active === null || m.active === undefined ? "–" : m.active + 1}, goal ${s.goal_state.replace(/_/g, " ")}`
+    : "no goal set";
+}
+
+function totalErrors(e) {
+  return Object.values(e.counts || {}).reduce((a, b) => a + b, 0);
+}
+
+const valueRows = new Map();
+function setRow(group, key, text) {
+  const tbody = $("values").tBodies[0];
+  if (!valueRows.has(group)) {
+    const tr = document.createElement("tr");
+    tr.className = "group";
+    tr.innerHTML = `<td colspan="2"></td>`;
+    tr.firstChild.textContent = group;
+    tbody.appendChild(tr);
+    valueRows.set(group, tr);
+  }
+  const id = group + "/" + key;
+  let td = valueRows.get(id);
+  if (!td) {
+    const tr = document.createElement("tr");
+    const k = document.createElement("td");
+    k.textContent = key;
+    td = document.createElement("td");
+    tr.append(k, td);
+    tbody.appendChild(tr);
+    valueRows.set(id, td);
+  }
+  td.textContent = text;
+}
+
+function updateValues(s) {
+  const g = s.gps;
+  setRow("GPS", "position", g ? `${g.lat.toFixed(7)}, ${g.lon.toFixed(7)}` : "–");
+  setRow("GPS", "quality", g ? `${g.quality}${g.trusted ? "" : " · " + (g.distrust || "untrusted")}` : "no fix");
+  setRow("GPS", "satellites / HDOP", g ? `${fmt(g.satellites, 0)} / ${fmt(g.hdop, 1)}` : "–");
+  setRow("GPS", "altitude", fmt(g && g.altitude_m, 1, "m"));
+  setRow("GPS", "course / speed", g ? `${fmt(g.course_deg, 0, "°")} / ${fmt(g.speed_mps, 2, "m/s")}` : "–");
+  setRow("Compass", "magnetic", fmt(s.heading_magnetic_deg, 1, "°"));
+  setRow("Compass", "true heading", fmt(s.heading_deg, 1, "°"));
+  const us = s.ultrasonic_m || [];
+  setRow("Ultrasonic", "front-left", us[0] === null ? "no echo" : fmt(us[0], 2, "m"));
+  setRow("Ultrasonic", "front", us[1] === null ? "no echo" : fmt(us[1], 2, "m"));
+  setRow("Ultrasonic", "front-right", us[2] === null ? "no echo" : fmt(us[2], 2, "m"));
+  setRow("Power", "electronics", fmt(s.currents_a && s.currents_a.electronics, 2, "A"));
+  setRow("Power", "motors", fmt(s.currents_a && s.currents_a.motors, 2, "A"));
+  setRow("Power", "battery", fmt(s.battery_v, 2, "V"));
+  $("cur-e").textContent = fmt(s.currents_a && s.currents_a.electronics, 2, "A");
+  $("cur-m").textContent = fmt(s.currents_a && s.currents_a.motors, 2, "A");
+  const a = s.avoidance;
+  setRow("Avoidance", "γ", fmt(a && a.gamma_deg, 1, "°"));
+  setRow("Avoidance", "street speed", fmt(a && a.speed_mps, 2, "m/s"));
+  setRow("Avoidance", "obstacle on street", a ? (a.dto_m === null ? "free" : fmt(a.dto_m, 2, "m")) : "–");
+  setRow("Avoidance", "rotate", a && a.rotate ? a.rotate : "–");
+  const goal = s.goal;
+  setRow("Goal", "state", s.goal_state.replace(/_/g, " "));
+  setRow("Goal", "direction (robot)", fmt(goal && goal.relative_deg, 1, "°"));
+  setRow("Goal", "bearing", fmt(goal && goal.bearing_deg, 1, "°"));
+  setRow("Goal", "distance", fmt(goal && goal.distance_m, 1, "m"));
+  const d = s.drive;
+  setRow("Drive", "behaviour", d.behaviour.replace(/_/g, " "));
+  setRow("Drive", "linear / angular", `${fmt(d.linear_mps, 2, "m/s")} / ${fmt(d.angular_dps, 1, "°/s")}`);
+  setRow("Drive", "left / right", `${fmt(d.left_mps, 2)} / ${fmt(d.right_mps, 2, "m/s")}`);
+  const sc = s.scan;
+  setRow("Laser", "beams", sc ? `${sc.ranges_m.length} from ${sc.angle_min_deg.toFixed(0)}° by ${sc.angle_step_deg.toFixed(2)}°` : "–");
+  setRow("Laser", "scan age", fmt(sc && sc.age_s, 3, "s"));
+  const h = s.health || {};
+  setRow("Health", "laser scans / gaps", h.laser ? `${h.laser.scans} / ${h.laser.counter_gaps}` : "–");
+  setRow("Health", "link frames good / bad", h.link ? `${h.link.frames_good} / ${h.link.frames_bad}` : "–");
+  setRow("Health", "GPS sentences / errors", h.gps ? `${h.gps.sentences} / ${totalErrors(h.gps.errors)}` : "–");
+  const tl = h.telemetry;
+  setRow("Health", "clients / refused cmds", tl ? `${tl.clients} / ${totalErrors(tl.commands_refused)}` : "–");
+  setRow("Health", "dropped states", tl ? String(tl.dropped_states) : "–");
+}
+
+// ---------------------------------------------------------------------------------------
+// drawing
+
+function line(ctx, x0, y0, x1, y1, colour, width, dash) {
+  ctx.save();
+  ctx.strokeStyle = colour;
+  ctx.lineWidth = width;
+  ctx.setLineDash(dash || []);
+  ctx.beginPath();
+  ctx.moveTo(x0, y0);
+  ctx.lineTo(x1, y1);
+  ctx.stroke();
+  ctx.restore();
+}
+
+// Robot frame (x ahead, y left, angles CCW) to the screen: ahead is up, left is left.
+function toScreen(cx, cy, scale, angleDeg, r) {
+  const a = angleDeg * Math.PI / 180;
+  return [cx - Math.sin(a) * r * scale, cy - Math.cos(a) * r * scale];
+}
+
+function drawScan() {
+  const c = $("scan");
+  const ctx = c.getContext("2d");
+  const W = c.width, H = c.height, cx = W / 2, cy = H / 2;
+  ctx.clearRect(0, 0, W, H);
+  const s = state;
+  const maxR = (s && s.scan && s.scan.max_range_m) || 4;
+  const scale = (Math.min(W, H) / 2 - 14) / maxR;
+  // range rings
+  ctx.font = "11px system-ui, sans-serif";
+  for (let r = 1; r <= Math.floor(maxR); r++) {
+    ctx.strokeStyle = "rgba(148,163,184,.22)";
+    ctx.lineWidth = 1;
+    ctx.beginPath();
+    ctx.arc(cx, cy, r * scale, 0, 2 * Math.PI);
+    ctx.stroke();
+    ctx.fillStyle = "rgba(148,163,184,.7)";
+    ctx.fillText(`${r} m`, cx + 3, cy - r * scale - 3);
+  }
+  line(ctx, cx, 8, cx, H - 8, "rgba(148,163,184,.12)", 1);
+  line(ctx, 8, cy, W - 8, cy, "rgba(148,163,184,.12)", 1);
+  if (!s) { drawRobot(ctx, cx, cy, scale); return; }
+  // the scanner's field of view
+  if (s.scan) {
+    const sc = s.scan;
+    const n = sc.ranges_m.length;
+    const a0 = sc.angle_min_deg, a1 = sc.angle_min_deg + sc.angle_step_deg * (n - 1);
+    ctx.fillStyle = "rgba(56,189,248,.05)";
+    ctx.beginPath();
+    ctx.moveTo(cx, cy);
+    for (let a = Math.min(a0, a1); a <= Math.max(a0, a1); a += 5) {
+      const [x, y] = toScreen(cx, cy, scale, a, maxR);
+      ctx.lineTo(x, y);
+    }
+    ctx.closePath();
+    ctx.fill();
+    let drawn = 0;
+    ctx.fillStyle = "#e2e8f0";
+    for (let i = 0; i < n; i++) {
+      const r = sc.ranges_m[i];
+      if (!(r > 0)) continue; // 0 = no echo
+      const [x, y] = toScreen(cx, cy, scale, a0 + sc.angle_step_deg * i, Math.min(r, maxR));
+      ctx.fillRect(x - 2, y - 2, 4, 4);
+      drawn++;
+    }
+    dbg.scanPoints = drawn;
+    dbg.scanDraws++;
+  }
+  // ultrasonic: three yellow lines along the sensor axes, as long as the range
+  const us = s.ultrasonic_m || [];
+  const axes = s.ultrasonic_axes_deg || [30, 0, -30];
+  for (let i = 0; i < 3; i++) {
+    const r = us[i];
+    const [x0, y0] = toScreen(cx, cy, scale, axes[i], 0.28);
+    if (r === null || r === undefined) {
+      const [x1, y1] = toScreen(cx, cy, scale, axes[i], maxR);
+      line(ctx, x0, y0, x1, y1, "rgba(250,204,21,.6)", 2, [5, 6]);
+    } else {
+      const [x1, y1] = toScreen(cx, cy, scale, axes[i], Math.min(r, maxR));
+      line(ctx, x0, y0, x1, y1, "#facc15", 3);
+      ctx.fillStyle = "#facc15";
+      ctx.beginPath(); ctx.arc(x1, y1, 4, 0, 2 * Math.PI); ctx.fill();
+    }
+    dbg.lines.yellow++;
+  }
+  // north (blue), goal (green), avoidance (red): drawn last so they stay visible
+  if (s.north_deg !== null && s.north_deg !== undefined) {
+    arrow(ctx, cx, cy, scale, s.north_deg, maxR * 0.55, "#3b82f6", "N");
+    dbg.lines.blue++;
+  }
+  if (s.goal) {
+    arrow(ctx, cx, cy, scale, s.goal.relative_deg, maxR * 0.9, "#22c55e", `${s.goal.distance_m.toFixed(0)} m`);
+    dbg.lines.green++;
+  }
+  if (s.avoidance) {
+    arrow(ctx, cx, cy, scale, s.avoidance.gamma_deg, maxR * 0.75, "#ef4444", "γ");
+    dbg.lines.red++;
+  }
+  drawRobot(ctx, cx, cy, scale);
+  if (s.estop) {
+    ctx.fillStyle = "rgba(220,38,38,.85)";
+    ctx.font = "bold 16px system-ui, sans-serif";
+    ctx.fillText("E-STOP", 12, 24);
+  }
+}
+
+function arrow(ctx, cx, cy, scale, deg, len, colour, label) {
+  const [x1, y1] = toScreen(cx, cy, scale, deg, len);
+  line(ctx, cx, cy, x1, y1, colour, 3);
+  const a = Math.atan2(y1 - cy, x1 - cx);
+  ctx.fillStyle = colour;
+  ctx.beginPath();
+  ctx.moveTo(x1, y1);
+  ctx.lineTo(x1 - 12 * Math.cos(a - 0.4), y1 - 12 * Math.sin(a - 0.4));
+  ctx.lineTo(x1 - 12 * Math.cos(a + 0.4), y1 - 12 * Math.sin(a + 0.4));
+  ctx.closePath();
+  ctx.fill();
+  if (label) {
+    ctx.font = "bold 12px system-ui, sans-serif";
+    ctx.fillText(label, x1 + 6 * Math.cos(a) + 4, y1 + 6 * Math.sin(a) + 4);
+  }
+}
+
+// A six-wheeled rover, about 0.5 m x 0.4 m, facing up.
+function drawRobot(ctx, cx, cy, scale) {
+  const w = 0.4 * scale, l = 0.55 * scale;
+  ctx.save();
+  ctx.translate(cx, cy);
+  ctx.fillStyle = "#475569";
+  for (const fy of [-0.36, 0, 0.36]) {
+    for (const fx of [-1, 1]) {
+      ctx.fillRect(fx * (w / 2 + 1) - (fx < 0 ? 0.1 * scale : 0), fy * l - 0.06 * scale, 0.1 * scale, 0.12 * scale);
+    }
+  }
+  ctx.fillStyle = "#94a3b8";
+  ctx.strokeStyle = "#e2e8f0";
+  ctx.lineWidth = 1.5;
+  ctx.beginPath();
+  ctx.rect(-w / 2, -l / 2, w, l);
+  ctx.fill();
+  ctx.stroke();
+  ctx.fillStyle = "#0f172a";
+  ctx.beginPath();
+  ctx.moveTo(0, -l / 2 + 4);
+  ctx.lineTo(-w / 4, -l / 2 + w / 2.2);
+  ctx.lineTo(w / 4, -l / 2 + w / 2.2);
+  ctx.closePath();
+  ctx.fill();
+  ctx.fillStyle = "#38bdf8"; // the scanner
+  ctx.beginPath(); ctx.arc(0, 0, 0.06 * scale, 0, 2 * Math.PI); ctx.fill();
+  ctx.restore();
+}
+
+function drawGraph() {
+  const c = $("graph");
+  const ctx = c.getContext("2d");
+  const W = c.width, H = c.height, L = 40, R = 8, T = 8, B = 20;
+  ctx.clearRect(0, 0, W, H);
+  const now = performance.now();
+  let maxA = 1;
+  for (const p of currents) maxA = Math.max(maxA, p.e, p.m);
+  maxA = Math.ceil(maxA * 1.15);
+  ctx.font = "11px system-ui, sans-serif";
+  ctx.fillStyle = "#64748b";
+  const steps = 4;
+  for (let i = 0; i <= steps; i++) {
+    const v = (maxA * i) / steps;
+    const y = H - B - ((H - T - B) * i) / steps;
+    line(ctx, L, y, W - R, y, "#e5e9ef", 1);
+    ctx.fillText(`${v.toFixed(v < 10 ? 1 : 0)} A`, 2, y + 4);
+  }
+  for (let s = 0; s <= 30; s += 10) {
+    const x = W - R - ((W - L - R) * s) / 30;
+    ctx.fillText(s ? `-${s} s` : "now", x - 14, H - 5);
+  }
+  const X = (t) => W - R - ((W - L - R) * (now - t)) / 30000;
+  const Y = (a) => H - B - ((H - T - B) * a) / maxA;
+  for (const [key, colour] of [["e", "#111111"], ["m", "#2563eb"]]) {
+    if (currents.length < 2) break;
+    ctx.strokeStyle = colour;
+    ctx.lineWidth = 2;
+    ctx.beginPath();
+    currents.forEach((p, i) => (i ? ctx.lineTo(X(p.t), Y(p[key])) : ctx.moveTo(X(p.t), Y(p[key]))));
+    ctx.stroke();
+  }
+  if (currents.length >= 2) dbg.graphDraws++;
+}
+
+function distM(lat1, lon1, lat2, lon2) {
+  const R = 6371008.8, rad = Math.PI / 180;
+  const x = (lon2 - lon1) * rad * Math.cos(((lat1 + lat2) / 2) * rad);
+  const y = (lat2 - lat1) * rad;
+  return R * Math.hypot(x, y);
+}
+
+function drawTrack() {
+  const c = $("track");
+  const ctx = c.getContext("2d");
+  const W = c.width, H = c.height;
+  ctx.clearRect(0, 0, W, H);
+  const s = state;
+  const goals = (s && s.mission && s.mission.waypoints) || [];
+  const pts = track.slice();
+  const origin = world && world.origin ? [world.origin.lat_deg, world.origin.lon_deg]
+    : pts.length ? [pts[0][0], pts[0][1]] : goals.length ? goals[0] : null;
+  if (!origin) {
+    ctx.fillStyle = "#94a3b8";
+    ctx.font = "13px system-ui, sans-serif";
+    ctx.fillText("waiting for a GPS fix…", 16, 24);
+    return;
+  }
+  const R = 6371008.8, rad = Math.PI / 180, k = Math.cos(origin[0] * rad);
+  const en = (lat, lon) => [(lon - origin[1]) * rad * k * R, (lat - origin[0]) * rad * R];
+  const xy = pts.map((p) => en(p[0], p[1]));
+  const gxy = goals.map((g) => en(g[0], g[1]));
+  const all = xy.concat(gxy);
+  if (world && world.obstacles) for (const poly of world.obstacles) for (const q of poly) all.push(q);
+  let minX = -5, maxX = 5, minY = -5, maxY = 5;
+  for (const [x, y] of all) { minX = Math.min(minX, x); maxX = Math.max(maxX, x); minY = Math.min(minY, y); maxY = Math.max(maxY, y); }
+  const pad = 24, scale = Math.min((W - 2 * pad) / (maxX - minX), (H - 2 * pad) / (maxY - minY));
+  const ox = W / 2 - ((minX + maxX) / 2) * scale, oy = H / 2 + ((minY + maxY) / 2) * scale;
+  const S = ([x, y]) => [ox + x * scale, oy - y * scale];
+  // grid: a scale bar and north arrow
+  const bar = niceStep(60 / scale);
+  ctx.fillStyle = "#64748b";
+  ctx.font = "11px system-ui, sans-serif";
+  line(ctx, 12, H - 12, 12 + bar * scale, H - 12, "#64748b", 2);
+  ctx.fillText(`${bar} m`, 14, H - 17);
+  ctx.fillText("N ↑", W - 30, 16);
+  if (world && world.obstacles) {
+    ctx.fillStyle = "#cbd5e1";
+    for (const poly of world.obstacles) {
+      ctx.beginPath();
+      poly.forEach((q, i) => { const [x, y] = S(q); i ? ctx.lineTo(x, y) : ctx.moveTo(x, y); });
+      ctx.closePath();
+      ctx.fill();
+    }
+  }
+  if (xy.length > 1) {
+    ctx.strokeStyle = "#0ea5e9";
+    ctx.lineWidth = 2;
+    ctx.beginPath();
+    xy.forEach((p, i) => { const [x, y] = S(p); i ? ctx.lineTo(x, y) : ctx.moveTo(x, y); });
+    ctx.stroke();
+  }
+  // waypoints, the active one filled
+  const active = s && s.mission ? s.mission.active : null;
+  gxy.forEach((g, i) => {
+    const [x, y] = S(g);
+    ctx.strokeStyle = "#16a34a";
+    ctx.fillStyle = i === active ? "#22c55e" : "#ffffff";
+    ctx.lineWidth = 2;
+    ctx.beginPath(); ctx.arc(x, y, 7, 0, 2 * Math.PI); ctx.fill(); ctx.stroke();
+    ctx.fillStyle = "#166534";
+    ctx.fillText(String(i + 1), x + 9, y - 8);
+  });
+  if (s && s.gps) {
+    const [x, y] = S(en(s.gps.lat, s.gps.lon));
+    ctx.fillStyle = s.gps.trusted ? "#0f172a" : "#d97706";
+    ctx.beginPath(); ctx.arc(x, y, 5, 0, 2 * Math.PI); ctx.fill();
+    if (s.heading_deg !== null && s.heading_deg !== undefined) {
+      const a = s.heading_deg * rad;
+      line(ctx, x, y, x + Math.sin(a) * 18, y - Math.cos(a) * 18, "#0f172a", 2);
+    }
+    $("track-info").textContent = `${pts.length} points` + (s.goal ? ` · goal ${s.goal.distance_m.toFixed(1)} m` : "");
+  }
+  dbg.trackDraws++;
+}
+
+function niceStep(x) {
+  const p = Math.pow(10, Math.floor(Math.log10(x)));
+  for (const m of [1, 2, 5, 10]) if (m * p >= x) return m * p;
+  return 10 * p;
+}
+
+function frame() {
+  try { drawScan(); drawGraph(); drawTrack(); } catch (e) { console.error(e); }
+  requestAnimationFrame(frame);
+}
+
+// ---------------------------------------------------------------------------------------
+// parameters, goal, e-stop
+
+async function loadParams() {
+  let data;
+  try { data = await api("/api/params"); } catch (e) { return; }
+  configRev = data.config_rev;
+  const tbody = $("params").tBodies[0];
+  for (const p of data.params) {
+    let tr = tbody.querySelector(`tr[data-key="${p.key}"]`);
+    if (!tr) {
+      tr = document.createElement("tr");
+      tr.dataset.key = p.key;
+      tr.innerHTML = `<td class="key"></td><td><input type="number" step="any"></td><td class="range"></td><td><button type="button">Set</button></td>`;
+      tr.children[0].textContent = p.key;
+      const doc = document.createElement("span");
+      doc.textContent = p.doc;
+      tr.children[0].appendChild(doc);
+      const input = tr.querySelector("input");
+      input.min = p.min; input.max = p.max;
+      tr.children[2].textContent = `${p.min} … ${p.max}${p.unit ? " " + p.unit : ""}`;
+      const submit = () => {
+        const v = Number(input.value);
+        if (input.value === "" || !Number.isFinite(v)) { tr.classList.add("bad"); return; }
+        tr.classList.remove("bad");
+        send({ cmd: "set_param", key: p.key, value: v });
+      };
+      tr.querySelector("button").onclick = submit;
+      input.addEventListener("keydown", (e) => { if (e.key === "Enter") submit(); });
+      input.addEventListener("input", () => {
+        const v = Number(input.value);
+        tr.classList.toggle("bad", !(v >= p.min && v <= p.max));
+      });
+      tbody.appendChild(tr);
+    }
+    const input = tr.querySelector("input");
+    if (document.activeElement !== input) input.value = p.value;
+  }
+}
+
+async function loadTrack() {
+  try {
+    const data = await api("/api/track");
+    world = data.world;
+    if (data.points.length) track = data.points;
+  } catch (e) { /* the track fills from live fixes anyway */ }
+}
+
+$("goal-form").addEventListener("submit", (e) => {
+  e.preventDefault();
+  send({ cmd: "set_goal", lat: Number($("goal-lat").value), lon: Number($("goal-lon").value) });
+});
+
+$("wp-form").addEventListener("submit", (e) => {
+  e.preventDefault();
+  const points = [];
+  const lines = $("wp-list").value.split("\n").map((l) => l.trim()).filter(Boolean);
+  for (const [i, l] of lines.entries()) {
+    const parts = l.split(/[,;\s]+/).filter(Boolean).map(Number);
+    if (parts.length !== 2 || !parts.every(Number.isFinite)) {
+      onReply({ type: "error", cmd: "set_waypoints", message: `line ${i + 1}: expected “lat, lon”, got “${l}”` });
+      return;
+    }
+    points.push(parts);
+  }
+  send({ cmd: "set_waypoints", points });
+});
+
+$("wp-clear").addEventListener("click", () => send({ cmd: "set_waypoints", points: [] }));
+$("btn-estop").addEventListener("click", () => send({ cmd: "estop" }));
+$("btn-resume").addEventListener("click", () => send({ cmd: "resume" }));
+// Space bar = emergency stop, unless typing in a field.
+document.addEventListener("keydown", (e) => {
+  if (e.code === "Space" && !["INPUT", "TEXTAREA", "BUTTON"].includes(document.activeElement.tagName)) {
+    e.preventDefault();
+    send({ cmd: "estop" });
+  }
+});
+
+connect();
+requestAnimationFrame(frame);

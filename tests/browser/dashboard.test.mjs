@@ -1,0 +1,128 @@
+// Headless Chromium test of the Scout dashboard: live data arrives, the scan, the four kinds
+// of lines and the currents graph are drawn, a goal set through the form makes the robot
+// turn toward it, and a screenshot is saved. Run through ./run.sh (it starts a server).
+import { chromium } from "playwright-core";
+import { mkdtempSync, mkdirSync, rmSync } from "node:fs";
+import { tmpdir } from "node:os";
+import { dirname, join } from "node:path";
+
+const url = process.env.SCOUT_URL;
+const shot = process.env.SCOUT_SCREENSHOT || "target/browser/dashboard.png";
+const turnTimeoutMs = Number(process.env.SCOUT_TURN_TIMEOUT_MS || 20000);
+if (!url) {
+  console.error("SCOUT_URL is not set (run ./run.sh)");
+  process.exit(2);
+}
+
+const failures = [];
+function check(ok, what) {
+  console.log(`${ok ? "ok  " : "FAIL"} ${what}`);
+  if (!ok) failures.push(what);
+}
+
+const userDataDir = mkdtempSync(join(tmpdir(), "scout-chromium-"));
+const context = await chromium.launchPersistentContext(userDataDir, {
+  executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
+  headless: true,
+  viewport: { width: 1600, height: 1000 },
+  args: [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+  ],
+});
+const t0 = Date.now();
+try {
+  const page = context.pages()[0] || (await context.newPage());
+  const consoleErrors = [];
+  page.on("console", (m) => { if (m.type() === "error") consoleErrors.push(m.text()); });
+  page.on("pageerror", (e) => consoleErrors.push(String(e)));
+
+  await page.goto(url, { waitUntil: "load" });
+  await page.waitForFunction(() => window.scoutDebug && window.scoutDebug.connected, null, { timeout: 15000 });
+  check(true, "WebSocket connected");
+  await page.waitForFunction(() => window.scoutDebug.states >= 10 && window.scoutDebug.last.scan, null, { timeout: 15000 });
+  const first = await page.evaluate(() => window.scoutDebug.last);
+  check(first.type === "state" && first.schema >= 1, `state messages arrive (schema ${first.schema})`);
+  check(first.scan.ranges_m.length === 271, `scan has ${first.scan.ranges_m.length} ranges (271 expected)`);
+
+  // Let the graph gather a few samples, then read what was drawn.
+  await page.waitForFunction(() => window.scoutDebug.graphSamples > 40 && window.scoutDebug.scanDraws > 5, null, { timeout: 15000 });
+  const d = await page.evaluate(() => {
+    const count = (id, pred) => {
+      const c = document.getElementById(id);
+      const px = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+      let n = 0;
+      for (let i = 0; i < px.length; i += 4) if (px[i + 3] > 120 && pred(px[i], px[i + 1], px[i + 2])) n++;
+      return n;
+    };
+    const dbg = window.scoutDebug;
+    return {
+      scanPoints: dbg.scanPoints,
+      lines: dbg.lines,
+      light: count("scan", (r, g, b) => r > 200 && g > 200 && b > 200),
+      red: count("scan", (r, g, b) => r > 200 && g < 100 && b < 100),
+      yellow: count("scan", (r, g, b) => r > 200 && g > 170 && b < 80),
+      blue: count("scan", (r, g, b) => b > 200 && r < 100 && g > 90 && g < 160),
+      graphBlack: count("graph", (r, g, b) => r < 40 && g < 40 && b < 40),
+      graphBlue: count("graph", (r, g, b) => b > 200 && r < 60 && g < 120),
+      rows: document.querySelectorAll("#values tr").length,
+      params: document.querySelectorAll("#params tbody tr").length,
+    };
+  });
+  console.log("drawn:", JSON.stringify(d));
+  check(d.scanPoints > 20 && d.light > 100, `laser points drawn (${d.scanPoints} points, ${d.light} light pixels)`);
+  check(d.lines.red > 0 && d.red > 30, `red avoidance line drawn (${d.red} px)`);
+  check(d.lines.yellow > 0 && d.yellow > 30, `yellow ultrasonic lines drawn (${d.yellow} px)`);
+  check(d.lines.blue > 0 && d.blue > 30, `blue north line drawn (${d.blue} px)`);
+  check(d.graphBlack > 50, `currents graph: electronics drawn in black (${d.graphBlack} px)`);
+  check(d.graphBlue > 50, `currents graph: motors drawn in blue (${d.graphBlue} px)`);
+  check(d.rows > 20, `sensor value panel has ${d.rows} rows`);
+  check(d.params > 5, `${d.params} live parameters listed`);
+
+  // A goal 15 m to the robot's right: the green line appears and the robot turns toward it.
+  const s = await page.evaluate(() => window.scoutDebug.last);
+  if (!s.gps || s.heading_deg === null) throw new Error("no GPS fix or heading in the state: cannot place a goal");
+  const R = 6371008.8, rad = Math.PI / 180;
+  const b = (s.heading_deg + 90) % 360; // bearings turn clockwise: +90° is to the right
+  const lat = s.gps.lat + ((15 * Math.cos(b * rad)) / R) / rad;
+  const lon = s.gps.lon + ((15 * Math.sin(b * rad)) / (R * Math.cos(s.gps.lat * rad))) / rad;
+  await page.fill("#goal-lat", lat.toFixed(8));
+  await page.fill("#goal-lon", lon.toFixed(8));
+  const acksBefore = await page.evaluate(() => window.scoutDebug.acks);
+  await page.click("#goal-form button[type=submit]");
+  await page.waitForFunction((n) => window.scoutDebug.acks > n, acksBefore, { timeout: 5000 });
+  const ack = await page.evaluate(() => window.scoutDebug.replies[window.scoutDebug.replies.length - 1]);
+  check(ack.type === "ack" && ack.cmd === "set_goal", `goal form acknowledged: ${JSON.stringify(ack)}`);
+  await page.waitForFunction(() => window.scoutDebug.last.goal, null, { timeout: 10000 });
+  const g0 = await page.evaluate(() => ({ rel: window.scoutDebug.last.goal.relative_deg, heading: window.scoutDebug.last.heading_deg }));
+  console.log(`goal seen at ${g0.rel.toFixed(1)}° (robot frame), heading ${g0.heading.toFixed(1)}°`);
+  check(g0.rel < -45, `the new goal is to the right (${g0.rel.toFixed(1)}°)`);
+  const turned = await page
+    .waitForFunction(
+      (start) => {
+        const s = window.scoutDebug.last;
+        return s.goal && Math.abs(s.goal.relative_deg) < Math.abs(start) - 30 && s.behaviour !== "idle";
+      },
+      g0.rel,
+      { timeout: turnTimeoutMs, polling: 200 },
+    )
+    .then(() => true, () => false);
+  const g1 = await page.evaluate(() => ({ rel: window.scoutDebug.last.goal && window.scoutDebug.last.goal.relative_deg, heading: window.scoutDebug.last.heading_deg, behaviour: window.scoutDebug.last.behaviour }));
+  check(turned, `robot turned toward the goal: ${g0.rel.toFixed(1)}° → ${g1.rel === null ? "–" : g1.rel.toFixed(1)}°, heading ${g0.heading.toFixed(0)}° → ${g1.heading.toFixed(0)}°, behaviour ${g1.behaviour}`);
+  const green = await page.evaluate(() => window.scoutDebug.lines.green);
+  check(green > 0, "green goal line drawn");
+
+  mkdirSync(dirname(shot), { recursive: true });
+  await page.screenshot({ path: shot, fullPage: true });
+  console.log(`screenshot: ${shot}`);
+  const errors = consoleErrors.filter((e) => !/favicon/.test(e));
+  check(errors.length === 0, `no console errors${errors.length ? ": " + errors.join(" | ") : ""}`);
+} catch (e) {
+  failures.push(String(e));
+  console.error("FAIL", e);
+} finally {
+  await context.close();
+  rmSync(userDataDir, { recursive: true, force: true });
+}
+console.log(`${failures.length ? "FAILED" : "passed"} in ${((Date.now() - t0) / 1000).toFixed(1)} s`);
+process.exit(failures.length ? 1 : 0);
