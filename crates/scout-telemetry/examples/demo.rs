@@ -221,7 +221,7 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
             battery: Volts(12.6 - t * 0.0005),
         }));
         senders.link_health.send_modify(|h| h.frames_good += 1);
-        if n % 3 == 0 {
+        if n.is_multiple_of(3) {
             senders.fix.send_replace(Some(GpsFix {
                 stamp: now,
                 utc_time_s: Some(t),
