@@ -45,6 +45,8 @@ const LEAVE_GAIN_M: f64 = 0.2;
 const ESCAPE_SPEED: f64 = 0.6;
 /// Beyond this heading error the boundary follower turns in place, rad.
 const FOLLOW_TURN_RAD: f64 = 0.6;
+/// A side counts as free for a rotation in place only with this much room to turn, rad.
+const ROOM_TO_TURN_RAD: f64 = std::f64::consts::FRAC_PI_4;
 /// Ultrasonic cone: the axis and this much either side, rad.
 const ULTRASONIC_HALF_CONE: f64 = 0.13;
 
@@ -1017,35 +1019,7 @@ impl Arbiter {
         if d.v.abs() < V_EPS {
             let dir = if d.w > 0.0 { Turn::Left } else { Turn::Right };
             let rate = d.w.abs();
-            let r = self.check(0.0, d.w);
-            if r.is_free() {
-                self.backoff_from = None;
-                return (d, false);
-            }
-            self.refused = Some((dir, now));
-            let other = flip(dir);
-            if self.check(0.0, other.sign() * rate).is_free() {
-                self.backoff_from = None;
-                self.committed = Some(other);
-                let reason = format!(
-                    "{}; turning {} would touch {}: turning {}",
-                    d.reason,
-                    turn_name(dir),
-                    describe(r.blocker),
-                    turn_name(other)
-                );
-                return (
-                    Desire {
-                        v: 0.0,
-                        w: other.sign() * rate,
-                        behaviour: Behaviour::Safety,
-                        reason,
-                    },
-                    true,
-                );
-            }
-            let why = format!("rotation blocked both ways ({})", describe(r.blocker));
-            return (self.fallback(&d, why), true);
+            return self.guard_rotation(&d, dir, rate, now, "");
         }
         let r = self.check(d.v, d.w);
         if r.is_free() {
@@ -1080,80 +1054,146 @@ impl Arbiter {
         } else {
             self.committed.or(self.gamma_hint).unwrap_or(Turn::Left)
         };
-        for side in [preferred, flip(preferred)] {
-            if self.check(0.0, side.sign() * rate).is_free() {
-                self.backoff_from = None;
-                self.committed = Some(side);
-                let reason = format!(
-                    "{}; path blocked by {}: turning {} in place",
-                    d.reason,
-                    describe(r.blocker),
-                    turn_name(side)
-                );
-                return (
-                    Desire {
-                        v: 0.0,
-                        w: side.sign() * rate,
-                        behaviour: Behaviour::Safety,
-                        reason,
-                    },
-                    true,
-                );
-            }
-            self.refused = Some((side, now));
-        }
-        let why = format!(
-            "path blocked by {} and rotation blocked both ways",
-            describe(r.blocker)
-        );
-        (self.fallback(&d, why), true)
+        let context = format!("path blocked by {}; ", describe(r.blocker));
+        let (out, _) = self.guard_rotation(&d, preferred, rate, now, &context);
+        (out, true)
     }
 
-    /// Neither side free: back away slowly if the region behind is clear (scan up to ±135°
-    /// plus the memory), else stop boxed in.
-    fn fallback(&mut self, d: &Desire, why: String) -> Desire {
-        let pose = self.odom.pose();
-        let from = *self.backoff_from.get_or_insert(pose);
-        let backed = (pose.x - from.x).hypot(pose.y - from.y);
-        let s = &self.config.safety;
-        let b = finite_or(s.backoff_speed_mps, 0.0).abs();
-        let max = finite_or(s.backoff_max_m, 0.0).max(0.0);
-        let memory_known = finite_or(s.memory_s, 0.0) > 0.0
+    /// The sweep a rotation toward `dir` must have free to count as room to turn: at least
+    /// [`ROOM_TO_TURN_RAD`], and never less than its own horizon.
+    fn room_sweep(&self, dir: Turn, rate: f64) -> Sweep {
+        let horizon = self.horizon(0.0, dir.sign() * rate.max(W_EPS));
+        Sweep {
+            s: 0.0,
+            theta: dir.sign() * horizon.theta.abs().max(ROOM_TO_TURN_RAD),
+        }
+    }
+
+    fn check_sweep(&mut self, sweep: Sweep) -> SweepResult {
+        let fp = self.footprint;
+        self.checker
+            .check(&self.points, &fp, self.config.safety.margin_m, sweep)
+    }
+
+    /// A rotation in place toward `dir`, as the layer allows it. A side counts as free only
+    /// with room for a real turn, so that a post inside the corner circle (where neither
+    /// side can turn far) makes the robot back away instead of swinging between the two
+    /// limits.
+    fn guard_rotation(
+        &mut self,
+        d: &Desire,
+        dir: Turn,
+        rate: f64,
+        now: Stamp,
+        context: &str,
+    ) -> (Desire, bool) {
+        let unchanged = d.v.abs() < V_EPS && d.w.abs() > W_EPS && d.w.signum() == dir.sign();
+        let room = self.room_sweep(dir, rate);
+        let r = self.check_sweep(room);
+        let turn = |side: Turn, behaviour, reason: String| Desire {
+            v: 0.0,
+            w: side.sign() * rate,
+            behaviour,
+            reason,
+        };
+        if r.is_free() {
+            self.backoff_from = None;
+            if unchanged {
+                return (d.clone(), false);
+            }
+            self.committed = Some(dir);
+            let reason = format!("{}; {context}turning {} in place", d.reason, turn_name(dir));
+            return (turn(dir, Behaviour::Safety, reason), true);
+        }
+        self.refused = Some((dir, now));
+        let other = flip(dir);
+        let room_other = self.room_sweep(other, rate);
+        if self.check_sweep(room_other).is_free() {
+            self.backoff_from = None;
+            self.committed = Some(other);
+            let reason = format!(
+                "{}; {context}turning {} would touch {}: turning {}",
+                d.reason,
+                turn_name(dir),
+                describe(r.blocker),
+                turn_name(other)
+            );
+            return (turn(other, Behaviour::Safety, reason), true);
+        }
+        let why = format!(
+            "{context}no room to turn either way ({})",
+            describe(r.blocker)
+        );
+        if let Some(back) = self.try_backoff(d, &why) {
+            return (back, true);
+        }
+        // Nothing behind either: turn as far as it safely goes.
+        for side in [dir, other] {
+            if self.check(0.0, side.sign() * rate).is_free() {
+                let reason = format!(
+                    "{}; {why}: turning {} as far as it goes",
+                    d.reason,
+                    turn_name(side)
+                );
+                return (turn(side, Behaviour::Safety, reason), true);
+            }
+        }
+        let behind = self.behind_reason();
+        (
+            Desire::stop(Behaviour::BoxedIn, format!("boxed in: {why}; {behind}")),
+            true,
+        )
+    }
+
+    fn memory_known(&self) -> bool {
+        finite_or(self.config.safety.memory_s, 0.0) > 0.0
             && self
                 .odom
                 .running_for(self.last_step.unwrap_or_else(Stamp::now))
                 .as_secs_f64()
-                >= MEMORY_WARM_S;
-        if b > V_MIN && backed < max && memory_known {
-            let fp = self.footprint;
-            let margin = s.margin_m;
-            for w in [0.0, BACKOFF_TURN, -BACKOFF_TURN] {
-                let mut sweep = self.horizon(-b, w);
-                let extra = (sweep.s.abs() + BACKOFF_LOOK_M) / sweep.s.abs().max(1e-6);
-                sweep.s *= extra;
-                sweep.theta *= extra;
-                if self
-                    .checker
-                    .check(&self.points, &fp, margin, sweep)
-                    .is_free()
-                {
-                    return Desire {
-                        v: -b,
-                        w,
-                        behaviour: Behaviour::BackOff,
-                        reason: format!("{}; {why}: backing away ({backed:.2} m so far)", d.reason),
-                    };
-                }
+                >= MEMORY_WARM_S
+    }
+
+    fn backed_so_far(&mut self) -> f64 {
+        let pose = self.odom.pose();
+        let from = *self.backoff_from.get_or_insert(pose);
+        (pose.x - from.x).hypot(pose.y - from.y)
+    }
+
+    /// Backs away slowly if the region behind is clear (scan up to ±135° plus the memory).
+    fn try_backoff(&mut self, d: &Desire, why: &str) -> Option<Desire> {
+        let backed = self.backed_so_far();
+        let b = finite_or(self.config.safety.backoff_speed_mps, 0.0).abs();
+        let max = finite_or(self.config.safety.backoff_max_m, 0.0).max(0.0);
+        if b <= V_MIN || backed >= max || !self.memory_known() {
+            return None;
+        }
+        for w in [0.0, BACKOFF_TURN, -BACKOFF_TURN] {
+            let mut sweep = self.horizon(-b, w);
+            let extra = (sweep.s.abs() + BACKOFF_LOOK_M) / sweep.s.abs().max(1e-6);
+            sweep.s *= extra;
+            sweep.theta *= extra;
+            if self.check_sweep(sweep).is_free() {
+                return Some(Desire {
+                    v: -b,
+                    w,
+                    behaviour: Behaviour::BackOff,
+                    reason: format!("{}; {why}: backing away ({backed:.2} m so far)", d.reason),
+                });
             }
         }
-        let behind = if !memory_known {
+        None
+    }
+
+    fn behind_reason(&mut self) -> &'static str {
+        let backed = self.backed_so_far();
+        if !self.memory_known() {
             "region behind unknown"
-        } else if backed >= max {
+        } else if backed >= finite_or(self.config.safety.backoff_max_m, 0.0) {
             "backed away as far as allowed"
         } else {
             "behind blocked too"
-        };
-        Desire::stop(Behaviour::BoxedIn, format!("boxed in: {why}; {behind}"))
+        }
     }
 }
 

@@ -1,0 +1,112 @@
+//! Closed-loop runs of the core with the seed's navigator (a compact copy in `common`), ray
+//! cast scans and exact kinematics: the issue-8 scenarios at core level. The full-stack
+//! versions (real fuzzy crate, emulated devices, virtual time) live in the workspace `tests/`.
+
+mod common;
+
+use common::*;
+use scout_arbiter::geometry::{Point, Pose};
+use scout_types::Behaviour;
+use scout_types::config::NavMode;
+
+fn wall(from: (f64, f64), to: (f64, f64), r: f64) -> Vec<Post> {
+    let (dx, dy) = (to.0 - from.0, to.1 - from.1);
+    let n = ((dx.hypot(dy) / (r * 1.5)).ceil() as usize).max(1);
+    (0..=n)
+        .map(|i| {
+            let u = i as f64 / n as f64;
+            Post {
+                x: from.0 + u * dx,
+                y: from.1 + u * dy,
+                r,
+            }
+        })
+        .collect()
+}
+
+fn report(name: &str, mode: NavMode, o: &Outcome) {
+    println!(
+        "{name} {mode:?}: reached={} t={:.1}s min_clear={:.3} pose=({:.2},{:.2}) switches={} behaviours={:?} last={}",
+        o.reached,
+        o.time_s,
+        o.min_clearance,
+        o.pose.x,
+        o.pose.y,
+        o.behaviours.len(),
+        &o.behaviours[..o.behaviours.len().min(12)],
+        o.last_reason
+    );
+}
+
+fn scenario(name: &str, posts: &[Post], goal: Point, timeout: f64) -> Outcome {
+    let seed = closed_loop(
+        &config(NavMode::Seed),
+        posts,
+        Pose::default(),
+        goal,
+        timeout,
+    );
+    report(name, NavMode::Seed, &seed);
+    let full = closed_loop(
+        &config(NavMode::Full),
+        posts,
+        Pose::default(),
+        goal,
+        timeout,
+    );
+    report(name, NavMode::Full, &full);
+    full
+}
+
+#[test]
+fn post_at_the_corner_while_turning() {
+    // The goal is to the left; a post stands just off the front-left corner.
+    let posts = [Post {
+        x: 0.32,
+        y: 0.17,
+        r: 0.05,
+    }];
+    let o = scenario("corner post", &posts, Point::new(0.0, 3.0), 60.0);
+    assert!(o.min_clearance > 0.0, "{o:?}");
+    assert!(o.reached, "{o:?}");
+}
+
+#[test]
+fn corridor_just_wider_than_the_robot() {
+    let half = 0.215 + 0.12;
+    let mut posts = wall((0.6, half + 0.05), (4.0, half + 0.05), 0.05);
+    posts.extend(wall((0.6, -half - 0.05), (4.0, -half - 0.05), 0.05));
+    let o = scenario("corridor", &posts, Point::new(6.0, 0.0), 60.0);
+    assert!(o.min_clearance > 0.0, "{o:?}");
+    assert!(o.reached, "{o:?}");
+}
+
+#[test]
+fn symmetric_pair_of_obstacles() {
+    let posts = [
+        Post {
+            x: 1.5,
+            y: 0.35,
+            r: 0.1,
+        },
+        Post {
+            x: 1.5,
+            y: -0.35,
+            r: 0.1,
+        },
+    ];
+    let o = scenario("symmetric pair", &posts, Point::new(4.0, 0.0), 60.0);
+    assert!(o.min_clearance > 0.0, "{o:?}");
+    assert!(o.reached, "{o:?}");
+}
+
+#[test]
+fn u_shaped_pocket_in_front_of_the_goal() {
+    let mut posts = wall((2.5, -1.0), (2.5, 1.0), 0.05);
+    posts.extend(wall((1.0, 1.0), (2.5, 1.0), 0.05));
+    posts.extend(wall((1.0, -1.0), (2.5, -1.0), 0.05));
+    let o = scenario("pocket", &posts, Point::new(5.0, 0.0), 120.0);
+    assert!(o.min_clearance > 0.0, "{o:?}");
+    assert!(o.reached, "the pocket must be left: {o:?}");
+    assert!(o.behaviours.contains(&Behaviour::Escape) || o.reached);
+}
