@@ -11,9 +11,12 @@
 //! - [`navigator`]: [`GoalNavigator`], the goal seeker over an ordered waypoint list.
 //! - [`check`]: `scout nmea check` and `scout nav goal` as library functions.
 //!
+//! The actor shell: [`actor`], [`GpsHandle::spawn`] and [`serial_source`].
+//!
 //! The crate's error type is [`GpsError`] (module `error`).
 
 pub mod acceptance;
+pub mod actor;
 pub mod assembler;
 pub mod check;
 pub mod error;
@@ -23,6 +26,7 @@ pub mod ingest;
 pub mod navigator;
 
 pub use acceptance::{FixAcceptance, Rejection};
+pub use actor::{GpsHandle, serial_source};
 pub use assembler::{Epoch, EpochFlags, FixAssembler};
 pub use check::{GoalReport, NmeaSummary, check_bytes, check_file, goal};
 pub use error::GpsError;
