@@ -149,6 +149,25 @@ struct Progress {
     best_at: Stamp,
 }
 
+/// What a scan covers: the beam angles (less one beam at each end) and the range, from
+/// the laser mount.
+#[derive(Debug, Clone, Copy)]
+struct Fov {
+    lo: f64,
+    hi: f64,
+    range: f64,
+    laser: Point,
+}
+
+impl Fov {
+    /// Whether a point (robot frame at the scan) is where the scanner looks.
+    fn sees(&self, p: Point) -> bool {
+        let (dx, dy) = (p.x - self.laser.x, p.y - self.laser.y);
+        let a = dy.atan2(dx);
+        a > self.lo && a < self.hi && dx.hypot(dy) < self.range
+    }
+}
+
 /// Where a scan's beams point: cos/sin per beam, recomputed only when the geometry changes.
 #[derive(Debug, Default)]
 struct BeamTrig {
@@ -188,6 +207,9 @@ pub struct Arbiter {
     points: Vec<Point>,
     trig: BeamTrig,
     remembered_scan: Option<Stamp>,
+    /// The previous scan's hits in the odometry frame, and when it was taken.
+    previous_scan: Vec<Point>,
+    previous_scan_seen: Option<Stamp>,
     last_step: Option<Stamp>,
     last_avoidance: Option<Stamp>,
     handover: Handover,
@@ -215,6 +237,8 @@ impl Arbiter {
             points: Vec::with_capacity(512),
             trig: BeamTrig::default(),
             remembered_scan: None,
+            previous_scan: Vec::with_capacity(512),
+            previous_scan_seen: None,
             last_step: None,
             last_avoidance: None,
             handover: Handover::GoalSeeking,
@@ -372,28 +396,57 @@ impl Arbiter {
             .filter(|s| now.saturating_duration_since(s.stamp).as_secs_f64() <= limit)
     }
 
-    /// Collects the obstacle points of this step in the current robot frame, and remembers
-    /// a new scan's hits in the odometry frame.
+    /// Collects the obstacle points of this step in the current robot frame: the latest
+    /// scan (moved by the odometry since it was taken), the ultrasonic ranges, and the
+    /// remembered points in what the scanner cannot see. On a new scan, the memory forgets
+    /// what the scan can see and takes what the previous scan saw that is now out of view.
     fn perceive(&mut self, inputs: &ArbiterInputs, now: Stamp) {
         self.points.clear();
         let cur = self.odom.pose();
-        let cur_inv = cur.inverse();
+        let cur_inv = cur.inverse().transform();
         let memory_s = finite_or(self.config.safety.memory_s, 0.0).clamp(0.0, 3600.0);
         let memory_on = memory_s > 0.0;
         let laser = Point::new(
             finite_or(self.config.robot.laser_x_m, 0.0),
             finite_or(self.config.robot.laser_y_m, 0.0),
         );
-        let mut fov: Option<(f64, f64, f64)> = None;
         if let Some(scan) = inputs.scan.as_deref() {
             let at = self.odom.pose_at(scan.stamp);
             // Scan frame to the current robot frame: the robot may have moved since.
-            let rel = cur_inv.compose(at);
-            let remember = memory_on && self.remembered_scan != Some(scan.stamp);
-            if remember {
-                self.remembered_scan = Some(scan.stamp);
-            }
+            let rel = cur.inverse().compose(at).transform();
+            let to_odom = at.transform();
+            let new_scan = self.remembered_scan != Some(scan.stamp);
             let max_range = finite_or(scan.max_range.0, 4.0).max(0.0);
+            let fov = scan.ranges_m.len().checked_sub(1).and_then(|last| {
+                let a0 = scan.angle(0).0;
+                let a1 = scan.angle(last).0;
+                let step = scan.angle_step.0.abs();
+                let (lo, hi) = (a0.min(a1) + step, a0.max(a1) - step);
+                (lo.is_finite() && hi.is_finite() && lo < hi).then_some(Fov {
+                    lo,
+                    hi,
+                    range: max_range * 0.95,
+                    laser,
+                })
+            });
+            if new_scan && memory_on {
+                self.remembered_scan = Some(scan.stamp);
+                let at_inv = at.inverse().transform();
+                let keep = Duration::from_secs_f64(memory_s);
+                let in_view = |p: Point| fov.is_some_and(|f| f.sees(at_inv.apply(p)));
+                self.memory.retain(|m| {
+                    scan.stamp.saturating_duration_since(m.seen) <= keep && !in_view(m.point)
+                });
+                if let Some(seen) = self.previous_scan_seen {
+                    for &p in &self.previous_scan {
+                        if !in_view(p) {
+                            self.memory.insert(p, seen);
+                        }
+                    }
+                }
+                self.previous_scan.clear();
+                self.previous_scan_seen = Some(scan.stamp);
+            }
             let table = self.trig.update(scan);
             for (&r, &(c, s)) in scan.ranges_m.iter().zip(table) {
                 let r = f64::from(r);
@@ -404,17 +457,8 @@ impl Arbiter {
                 if r < RELEVANT_M {
                     self.points.push(rel.apply(p));
                 }
-                if remember && r < REMEMBER_M {
-                    self.memory.insert(at.apply(p), scan.stamp);
-                }
-            }
-            if let Some(last) = scan.ranges_m.len().checked_sub(1) {
-                let a0 = scan.angle(0).0;
-                let a1 = scan.angle(last).0;
-                let step = scan.angle_step.0.abs();
-                let (lo, hi) = (a0.min(a1) + step, a0.max(a1) - step);
-                if lo.is_finite() && hi.is_finite() && lo < hi {
-                    fov = Some((lo, hi, max_range * 0.95));
+                if new_scan && memory_on && r < REMEMBER_M {
+                    self.previous_scan.push(to_odom.apply(p));
                 }
             }
         }
@@ -422,24 +466,14 @@ impl Arbiter {
             self.push_ultrasonic(&s.ultrasonic);
         }
         if memory_on {
-            self.memory
-                .prune(now, Duration::from_secs_f64(memory_s.min(3600.0)));
             for m in self.memory.iter() {
                 let p = cur_inv.apply(m.point);
-                if !p.is_finite() || p.norm_sq() > RELEVANT_M * RELEVANT_M {
-                    continue;
-                }
-                // Where the scanner looks now, the current scan is the truth: memory only
-                // fills the blind sector behind (and what is beyond its range).
-                let visible = fov.is_some_and(|(lo, hi, range)| {
-                    let (dx, dy) = (p.x - laser.x, p.y - laser.y);
-                    let a = dy.atan2(dx);
-                    a > lo && a < hi && dx.hypot(dy) < range
-                });
-                if !visible {
+                if p.is_finite() && p.norm_sq() <= RELEVANT_M * RELEVANT_M {
                     self.points.push(p);
                 }
             }
+        } else {
+            self.memory.clear();
         }
     }
 

@@ -57,6 +57,17 @@ impl Pose {
         Point::new(self.x + c * p.x - s * p.y, self.y + s * p.x + c * p.y)
     }
 
+    /// The transform with its sine and cosine computed once, for many points.
+    pub fn transform(&self) -> Transform {
+        let (s, c) = self.theta.sin_cos();
+        Transform {
+            x: self.x,
+            y: self.y,
+            c,
+            s,
+        }
+    }
+
     /// `self ⊕ local`: the pose `local` (in this pose's frame) in the parent frame.
     pub fn compose(&self, local: Pose) -> Pose {
         let p = self.apply(Point::new(local.x, local.y));
@@ -84,6 +95,25 @@ impl Pose {
             let (sn, cs) = theta.sin_cos();
             Pose::new(r * sn, r * (1.0 - cs), theta)
         }
+    }
+}
+
+/// A pose as a ready rigid transform (see [`Pose::transform`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transform {
+    x: f64,
+    y: f64,
+    c: f64,
+    s: f64,
+}
+
+impl Transform {
+    #[inline]
+    pub fn apply(&self, p: Point) -> Point {
+        Point::new(
+            self.x + self.c * p.x - self.s * p.y,
+            self.y + self.s * p.x + self.c * p.y,
+        )
     }
 }
 

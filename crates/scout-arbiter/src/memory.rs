@@ -4,7 +4,9 @@
 //! pose in an odometry frame that starts at the origin; it drifts, which is why points are
 //! only remembered for `safety.memory_s`. [`PointMemory`] keeps recent hits in that frame on a
 //! 5 cm grid (one exact point per cell, the newest), so obstacles beside and behind the robot
-//! stay known while it turns or backs away.
+//! stay known while it turns or backs away. The arbiter keeps in it only what the latest
+//! scan cannot see (the blind sector behind, beyond the range): where the scanner looks, the
+//! scan is the truth, so the memory stays small and moving obstacles leave no ghosts.
 
 use crate::geometry::{Point, Pose};
 use scout_types::Stamp;
@@ -106,6 +108,8 @@ pub struct PointMemory {
 }
 
 const CELL_M: f64 = 0.05;
+/// Most cells remembered at once.
+pub const MEMORY_CAP: usize = 2048;
 
 impl PointMemory {
     pub fn new() -> Self {
@@ -124,9 +128,10 @@ impl PointMemory {
         self.cells.clear();
     }
 
-    /// Remembers `p` (odometry frame) as seen at `seen`.
+    /// Remembers `p` (odometry frame) as seen at `seen`. Beyond [`MEMORY_CAP`] cells new
+    /// points are dropped (bounded cost per step, whatever the scene).
     pub fn insert(&mut self, p: Point, seen: Stamp) {
-        if !p.is_finite() || p.x.abs() > 1e6 || p.y.abs() > 1e6 {
+        if !p.is_finite() || p.x.abs() > 1e6 || p.y.abs() > 1e6 || self.cells.len() >= MEMORY_CAP {
             return;
         }
         let key = ((p.x / CELL_M).floor() as i32, (p.y / CELL_M).floor() as i32);
@@ -137,6 +142,11 @@ impl PointMemory {
     pub fn prune(&mut self, now: Stamp, keep: Duration) {
         self.cells
             .retain(|_, r| now.saturating_duration_since(r.seen) <= keep);
+    }
+
+    /// Keeps only the points for which `keep` is true.
+    pub fn retain(&mut self, mut keep: impl FnMut(&Remembered) -> bool) {
+        self.cells.retain(|_, r| keep(r));
     }
 
     pub fn iter(&self) -> impl Iterator<Item = &Remembered> {
