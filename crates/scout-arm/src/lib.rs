@@ -10,7 +10,7 @@
 //! - [`convert`]: wire units <-> SI (mm -> m, mA -> A, mV -> V, centidegrees -> degrees,
 //!   m/s -> mm/s wheel speeds).
 //! - [`serial`]: [`SerialConnector`] (tokio-serial); TCP is `scout_types::io::TcpConnector`.
-//! - [`probe`]: [`probe()`] for `scout arm probe` and pre-flight checks.
+//! - [`mod@probe`]: [`probe()`] for `scout arm probe` and pre-flight checks.
 //! - [`emulator`]: [`emulator::BoardEmulator`] (sans-I/O board model) and
 //!   [`emulator::serve`] (runs it on any byte stream).
 //! - `link` (private): one open connection, shared by the actor and the probe.

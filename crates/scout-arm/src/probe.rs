@@ -53,11 +53,17 @@ pub async fn probe(connector: &impl Connector, timeout: Duration) -> Result<Prob
 
 impl Probe {
     /// The next thing the board sends (sensor frame, NMEA bytes, fault, hello). Bad frames
-    /// are counted in [`Probe::health`] and skipped. Fails when the board closes the link or
-    /// is silent for the probe's timeout.
+    /// are counted in [`Probe::health`] and skipped. Fails when the board closes the link,
+    /// is silent for the probe's timeout, or now says hello with another protocol.
     pub async fn next_event(&mut self) -> Result<LinkEvent, ArmError> {
         loop {
             if let Some(ev) = self.pending.pop_front() {
+                if let LinkEvent::Incompatible(board) = ev {
+                    return Err(ArmError::Refused {
+                        board,
+                        host: scout_link::PROTOCOL_VERSION,
+                    });
+                }
                 return Ok(ev);
             }
             let silent_since = self.health.last_frame.unwrap_or_else(Instant::now);
