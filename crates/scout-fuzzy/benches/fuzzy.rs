@@ -1,5 +1,5 @@
 //! `cargo bench -p scout-fuzzy`: one navigator step on a TiM310 scan (271 beams, 181 in the
-//! 180° field of view). Target: ≤ 1 µs per step.
+//! 180° field of view). Target: ≤ 1 µs per step (the figure is `step_tim310`).
 
 use divan::{Bencher, black_box};
 use scout_fuzzy::Navigator;
@@ -11,7 +11,9 @@ fn main() {
 }
 
 /// A corridor with a box on the right: a realistic mix of hits, no echoes and street hits.
-fn tim310_scan() -> Scan {
+/// `whole_mm`: ranges in whole millimetres, as every SICK device (and the emulated TiM of the
+/// simulator) delivers them; otherwise arbitrary floats, as from a ray cast.
+fn tim310_scan(whole_mm: bool) -> Scan {
     let ranges_m = (0..271)
         .map(|i| {
             let deg = -135.0 + i as f64;
@@ -21,7 +23,13 @@ fn tim310_scan() -> Scan {
                 d => (1.2 / (d.to_radians().sin().abs() + 0.05)).min(3.9),
             }
         })
-        .map(|r: f64| r as f32)
+        .map(|r: f64| {
+            if whole_mm {
+                ((r * 1000.0).round() / 1000.0) as f32
+            } else {
+                r as f32
+            }
+        })
         .collect();
     Scan {
         stamp: Stamp::now(),
@@ -40,7 +48,20 @@ fn step_tim310(bencher: Bencher, weighting: BeamWeighting) {
         ..FuzzyParams::default()
     };
     let mut nav = Navigator::new(&fuzzy, &SpeedParams::default(), Meters(4.0));
-    let scan = tim310_scan();
+    let scan = tim310_scan(true);
+    nav.step(&scan);
+    bencher.bench_local(|| nav.step(black_box(&scan)));
+}
+
+/// Ranges that are not whole millimetres miss the μB table and pay one `atan` per beam.
+#[divan::bench]
+fn step_tim310_off_grid_ranges(bencher: Bencher) {
+    let mut nav = Navigator::new(
+        &FuzzyParams::default(),
+        &SpeedParams::default(),
+        Meters(4.0),
+    );
+    let scan = tim310_scan(false);
     nav.step(&scan);
     bencher.bench_local(|| nav.step(black_box(&scan)));
 }

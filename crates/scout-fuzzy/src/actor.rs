@@ -93,3 +93,173 @@ async fn run(
     }
     tracing::debug!("fuzzy navigator stopped");
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use scout_types::{Radians, ScanDeviceInfo, Stamp, Turn};
+    use std::time::Duration;
+    use tokio_test::{assert_pending, assert_ready};
+
+    struct Rig {
+        tracker: TaskTracker,
+        token: CancellationToken,
+        config_tx: watch::Sender<Arc<Config>>,
+        scan_tx: watch::Sender<Option<Arc<Scan>>>,
+        avoid_rx: watch::Receiver<Option<Avoidance>>,
+    }
+
+    fn rig() -> Rig {
+        let tracker = TaskTracker::new();
+        let token = CancellationToken::new();
+        let (config_tx, config_rx) = watch::channel(Arc::new(Config::default()));
+        let (scan_tx, scan_rx) = watch::channel(None);
+        let (avoid_tx, avoid_rx) = watch::channel(None);
+        let _handle = FuzzyHandle::spawn(&tracker, token.clone(), config_rx, scan_rx, avoid_tx);
+        Rig {
+            tracker,
+            token,
+            config_tx,
+            scan_tx,
+            avoid_rx,
+        }
+    }
+
+    /// An obstacle on the right at `r` metres, scan counter `n`.
+    fn scan(n: u16, r: f32) -> Arc<Scan> {
+        Arc::new(Scan {
+            stamp: Stamp::now(),
+            angle_min: Radians::from_deg(-135.0),
+            angle_step: Radians::from_deg(1.0),
+            ranges_m: (0..271)
+                .map(|i| if (70..=110).contains(&i) { r } else { 0.0 })
+                .collect(),
+            max_range: Meters(4.0),
+            device: ScanDeviceInfo {
+                scan_counter: n,
+                ..Default::default()
+            },
+        })
+    }
+
+    /// A wall 0.3 m ahead with free space on the left (`left`) or right.
+    fn wall(n: u16, left: bool) -> Arc<Scan> {
+        let mut s = (*scan(n, 0.0)).clone();
+        for (i, r) in s.ranges_m.iter_mut().enumerate() {
+            let deg = i as f64 - 135.0;
+            let open = if left { deg > 40.0 } else { deg < -40.0 };
+            let c = deg.to_radians().cos();
+            if c > 0.2 && !open {
+                *r = (0.3 / c) as f32;
+            }
+        }
+        Arc::new(s)
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn one_output_per_new_scan() {
+        let mut r = rig();
+        // Nothing before the first scan, however long we wait.
+        tokio::time::sleep(Duration::from_secs(1)).await;
+        assert!(!r.avoid_rx.has_changed().unwrap());
+        assert_eq!(*r.avoid_rx.borrow(), None);
+        for n in 1..=5u16 {
+            r.scan_tx.send_replace(Some(scan(n, 0.8)));
+            r.avoid_rx.changed().await.unwrap();
+            let a = r.avoid_rx.borrow_and_update().unwrap();
+            assert_eq!(a.scan_counter, n);
+            assert!(a.gamma.0 > 0.0, "obstacle right: steer left");
+            // No second output for the same scan.
+            tokio::time::sleep(Duration::from_millis(66)).await;
+            assert!(!r.avoid_rx.has_changed().unwrap());
+        }
+        r.token.cancel();
+        r.tracker.close();
+        r.tracker.wait().await;
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn an_output_is_pending_until_a_scan_arrives() {
+        let mut r = rig();
+        let mut changed = tokio_test::task::spawn(r.avoid_rx.changed());
+        assert_pending!(changed.poll());
+        r.scan_tx.send_replace(Some(scan(7, 0.8)));
+        tokio::time::sleep(Duration::from_millis(1)).await;
+        assert!(changed.is_woken());
+        assert_ready!(changed.poll()).unwrap();
+        drop(changed);
+        assert_eq!(r.avoid_rx.borrow().unwrap().scan_counter, 7);
+        r.token.cancel();
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn parameters_are_re_read_on_config_change() {
+        let mut r = rig();
+        r.scan_tx.send_replace(Some(scan(1, 0.8)));
+        r.avoid_rx.changed().await.unwrap();
+        let before = r.avoid_rx.borrow_and_update().unwrap().gamma;
+        // A config change alone produces no output...
+        let mut c = Config::clone(&r.config_tx.borrow());
+        c.fuzzy.d_mm = 2000.0;
+        r.config_tx.send_replace(Arc::new(c));
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        assert!(!r.avoid_rx.has_changed().unwrap());
+        // ...but the next scan is evaluated with it: "free" starts further out, the
+        // obstacle weighs more, γ grows.
+        r.scan_tx.send_replace(Some(scan(2, 0.8)));
+        r.avoid_rx.changed().await.unwrap();
+        let after = r.avoid_rx.borrow_and_update().unwrap();
+        assert_eq!(after.scan_counter, 2);
+        assert!(
+            after.gamma.0 > before.0,
+            "{} -> {}",
+            before.deg(),
+            after.gamma.deg()
+        );
+        r.token.cancel();
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn turn_direction_survives_scans_and_config_changes_until_free() {
+        let mut r = rig();
+        r.scan_tx.send_replace(Some(wall(1, true)));
+        r.avoid_rx.changed().await.unwrap();
+        let a = r.avoid_rx.borrow_and_update().unwrap();
+        assert_eq!((a.speed.0, a.rotate), (0.0, Some(Turn::Left)));
+        let mut c = Config::clone(&r.config_tx.borrow());
+        c.fuzzy.k_a = 1.0;
+        r.config_tx.send_replace(Arc::new(c));
+        r.scan_tx.send_replace(Some(wall(2, false)));
+        r.avoid_rx.changed().await.unwrap();
+        let b = r.avoid_rx.borrow_and_update().unwrap();
+        assert!(b.gamma.0 < 0.0);
+        assert_eq!(b.rotate, Some(Turn::Left), "kept until free");
+        r.scan_tx.send_replace(Some(scan(3, 0.0)));
+        r.avoid_rx.changed().await.unwrap();
+        assert_eq!(r.avoid_rx.borrow_and_update().unwrap().rotate, None);
+        r.token.cancel();
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn ends_on_cancel_and_when_the_scan_sender_goes() {
+        let r = rig();
+        r.token.cancel();
+        r.tracker.close();
+        tokio::time::timeout(Duration::from_secs(1), r.tracker.wait())
+            .await
+            .expect("ends on cancel");
+
+        let r = rig();
+        // Losing the config sender keeps the last config and does not spin.
+        drop(r.config_tx);
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        r.scan_tx.send_replace(Some(scan(1, 0.8)));
+        let mut avoid_rx = r.avoid_rx;
+        avoid_rx.changed().await.unwrap();
+        drop(r.scan_tx);
+        r.tracker.close();
+        tokio::time::timeout(Duration::from_secs(1), r.tracker.wait())
+            .await
+            .expect("ends without a scan source");
+    }
+}

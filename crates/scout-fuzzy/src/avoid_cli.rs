@@ -258,3 +258,207 @@ pub fn avoid_stream<R: BufRead, W: Write>(
     out.flush()?;
     Ok(summary)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(input: &str) -> (Vec<serde_json::Value>, AvoidSummary) {
+        let mut out = Vec::new();
+        let summary =
+            avoid_stream(input.as_bytes(), &mut out, &Config::default(), || false).unwrap();
+        let lines = String::from_utf8(out)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        (lines, summary)
+    }
+
+    #[test]
+    fn separators_and_brackets() {
+        let want = Some(vec![1.0, 2.0, 3.0, 0.0]);
+        for line in [
+            "1,2,3,0",
+            "1, 2, 3, 0",
+            "1 2 3 0",
+            "  [1, 2,3 0]  ",
+            "[1,2,3,0]\r",
+            "\t1 ,2 , 3\t0",
+        ] {
+            assert_eq!(parse_line(line).unwrap(), want, "{line:?}");
+        }
+        assert_eq!(parse_line("   ").unwrap(), None);
+        assert_eq!(parse_line("").unwrap(), None);
+        assert_eq!(parse_line("12.5 7").unwrap(), Some(vec![12.5, 7.0]));
+    }
+
+    #[test]
+    fn malformed_lines_name_the_problem_and_the_place() {
+        let err = |l: &str| parse_line(l).unwrap_err();
+        assert_eq!(
+            err("1, 2, x3, 4"),
+            FuzzyError::BadValue {
+                index: 2,
+                column: 7,
+                text: "x3".into(),
+                reason: "not a number".into()
+            }
+        );
+        assert!(matches!(
+            err("1,,2"),
+            FuzzyError::EmptyValue {
+                index: 1,
+                column: 3
+            }
+        ));
+        assert!(matches!(
+            err(",1,2"),
+            FuzzyError::EmptyValue {
+                index: 0,
+                column: 1
+            }
+        ));
+        assert!(matches!(
+            err("1,2,"),
+            FuzzyError::EmptyValue {
+                index: 2,
+                column: 4
+            }
+        ));
+        assert!(matches!(
+            err("[1,2"),
+            FuzzyError::Brackets { column: 1, .. }
+        ));
+        assert!(matches!(
+            err("1,2]"),
+            FuzzyError::Brackets { column: 4, .. }
+        ));
+        assert!(matches!(
+            err("[1,[2]"),
+            FuzzyError::Brackets { column: 4, .. }
+        ));
+        assert!(matches!(
+            err("1, -5"),
+            FuzzyError::BadValue { index: 1, .. }
+        ));
+        assert!(matches!(
+            err("1, inf"),
+            FuzzyError::BadValue { index: 1, .. }
+        ));
+        assert!(matches!(
+            err("1, NaN"),
+            FuzzyError::BadValue { index: 1, .. }
+        ));
+        assert!(matches!(
+            err("[1500]"),
+            FuzzyError::TooFewBeams { count: 1 }
+        ));
+        assert!(matches!(err("[]"), FuzzyError::TooFewBeams { count: 0 }));
+        // Columns count characters, not bytes.
+        assert!(matches!(
+            err("µ1, 2"),
+            FuzzyError::BadValue { column: 1, .. }
+        ));
+        assert!(matches!(
+            err("1, µ"),
+            FuzzyError::BadValue { column: 4, .. }
+        ));
+    }
+
+    #[test]
+    fn beam_angles_span_minus_135_to_135() {
+        let s = scan_from_mm(&[0.0; 271], Meters(4.0), Stamp::now());
+        assert!((s.angle(0).deg() + 135.0).abs() < 1e-9);
+        assert!(s.angle(135).deg().abs() < 1e-9);
+        assert!((s.angle(270).deg() - 135.0).abs() < 1e-9);
+        let s = scan_from_mm(&[0.0; 811], Meters(4.0), Stamp::now());
+        assert!((s.angle(810).deg() - 135.0).abs() < 1e-9);
+        assert!((s.angle_step.deg() - 1.0 / 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn one_object_per_line_errors_included_and_fresh_state_per_line() {
+        let free = vec!["0"; 271].join(",");
+        // Wall 300 mm ahead with the gap on the right: rotate right...
+        let wall = |open_left: bool| {
+            (0..271)
+                .map(|i| {
+                    let deg = i as f64 - 135.0;
+                    let c = deg.to_radians().cos();
+                    let open = if open_left { deg > 40.0 } else { deg < -40.0 };
+                    if c > 0.2 && !open {
+                        format!("{:.0}", 300.0 / c)
+                    } else {
+                        "0".into()
+                    }
+                })
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        let input = format!(
+            "[{free}]\n{}\n\n1,,2\n{}\n\u{00ff}\n",
+            wall(false),
+            wall(true)
+        );
+        let (out, summary) = run(&input);
+        assert_eq!(
+            summary,
+            AvoidSummary {
+                scans: 3,
+                errors: 2,
+                blank: 1
+            }
+        );
+        assert_eq!(out.len(), 5);
+        assert_eq!(out[4]["line"], 6);
+        assert!(out[4]["error"].as_str().unwrap().contains("not a number"));
+        assert!(out[0]["gamma_deg"].as_f64().unwrap().abs() < 1e-9);
+        assert_eq!(out[0]["speed_mps"], 0.5);
+        assert!(out[0]["rotate"].is_null() && out[0]["dto_m"].is_null());
+        assert_eq!(out[1]["rotate"], "right");
+        assert_eq!(out[1]["speed_mps"], 0.0);
+        assert!((out[1]["dto_m"].as_f64().unwrap() - 0.3).abs() < 1e-3);
+        assert_eq!(out[2]["line"], 4);
+        assert!(
+            out[2]["error"].as_str().unwrap().contains("missing"),
+            "{}",
+            out[2]
+        );
+        // Fresh state: the line before turned right, this one turns left on its own γ.
+        assert_eq!(out[3]["rotate"], "left");
+        let mut keys: Vec<_> = out[3].as_object().unwrap().keys().collect();
+        keys.sort();
+        assert_eq!(keys, ["dto_m", "gamma_deg", "rotate", "speed_mps"]);
+    }
+
+    #[test]
+    fn invalid_utf8_is_an_error_object() {
+        let mut out = Vec::new();
+        let input: &[u8] = b"1,2,3\n\xff\xfe\n4 5\n";
+        let s = avoid_stream(input, &mut out, &Config::default(), || false).unwrap();
+        assert_eq!(
+            s,
+            AvoidSummary {
+                scans: 2,
+                errors: 1,
+                blank: 0
+            }
+        );
+        let text = String::from_utf8(out).unwrap();
+        let second: serde_json::Value = serde_json::from_str(text.lines().nth(1).unwrap()).unwrap();
+        assert_eq!(second["line"], 2);
+        assert!(second["error"].as_str().unwrap().contains("UTF-8"));
+    }
+
+    #[test]
+    fn config_is_honoured() {
+        let line = vec!["1500"; 271].join(",");
+        let mut c = Config::default();
+        let a = evaluate_line(&line, &c).unwrap().unwrap();
+        c.speed.v_max_mps = 1.0;
+        let b = evaluate_line(&line, &c).unwrap().unwrap();
+        assert!((b.speed_mps - 2.0 * a.speed_mps).abs() < 1e-12);
+        assert_eq!(evaluate_line("  ", &c).unwrap(), None);
+    }
+}

@@ -52,20 +52,41 @@ pub fn beam_terms(params: &FuzzyParams, phi: f64, x_mm: f64) -> (f64, f64) {
     (phi.sin() * m, phi.cos() * m)
 }
 
-/// The per-beam constants of one scan geometry.
-#[derive(Debug, Clone, Copy, Default)]
-struct Beam {
-    /// sin φ·μA(φ)·w; 0 outside the field of view.
-    wx: f64,
-    /// cos φ·μA(φ)·w; 0 outside the field of view.
-    wy: f64,
-    sin: f64,
-    cos: f64,
-    /// In the field of view with μA > 0: needs μB.
-    fuzzy: bool,
-    /// cos φ > 0: may lie on the virtual street.
-    ahead: bool,
+/// The per-beam constants of one scan geometry, as structure-of-arrays over two index ranges
+/// so that the step loops are straight runs the compiler can vectorise.
+#[derive(Debug, Clone, Default)]
+struct Table {
+    /// First beam of the field of view; `wx`/`wy` cover beams `fov_start..fov_start + len`.
+    fov_start: usize,
+    /// sin φ·μA(φ)·w per beam of the range (0 for a beam of the range outside the fov).
+    wx: Vec<f64>,
+    /// cos φ·μA(φ)·w.
+    wy: Vec<f64>,
+    /// First beam ahead (cos φ > 0); `sin`/`cos` cover `ahead_start..ahead_start + len`.
+    ahead_start: usize,
+    /// sin φ, or +∞ for a beam of the range that is not ahead (so it never lies on the street).
+    sin: Vec<f64>,
+    cos: Vec<f64>,
 }
+
+/// The smallest and one past the largest index for which `keep` holds (empty: `0..0`).
+fn span(n: usize, keep: impl Fn(usize) -> bool) -> std::ops::Range<usize> {
+    match ((0..n).find(|&i| keep(i)), (0..n).rfind(|&i| keep(i))) {
+        (Some(a), Some(b)) => a..b + 1,
+        _ => 0..0,
+    }
+}
+
+/// Ranges up to this many mm get their μB from a table (160 KB at most).
+const TABLE_MAX_MM: usize = 20_000;
+/// A range within this many mm of a whole millimetre is that millimetre: every SICK range is a
+/// whole mm, and its conversion to an f32 in metres is off by at most 5e-4 mm up to 8 m.
+const WHOLE_MM_TOL: f64 = 1e-3;
+
+/// Beams per pass of the μB loop (a stack buffer; a TiM310's 181 beams take three).
+const CHUNK: usize = 64;
+/// Partial sums of the defuzzification, so the additions do not wait on each other.
+const LANES: usize = 4;
 
 /// What the table was built for: angle_min, angle_step (bit patterns) and the beam count.
 type Geometry = (u64, u64, usize);
@@ -82,10 +103,11 @@ pub struct Navigator {
     max_range: Meters,
     /// μB of a beam with no echo (x = maximum range).
     mu_b_free: f64,
+    /// μB(i mm) for i = 0..=min(max range, 20 m): a step then costs no `atan` (a libm call
+    /// of about 7 ns, which for 181 beams alone is over the 1 µs budget).
+    mu_b_table: Vec<f64>,
     geometry: Option<Geometry>,
-    table: Vec<Beam>,
-    /// Whether any beam of the current geometry looks ahead (cos φ > 0).
-    sees_ahead: bool,
+    table: Table,
     /// The rotation chosen when the street became blocked, kept until it is free (hysteresis).
     turning: Option<Turn>,
     /// X and Y of the last step.
@@ -101,9 +123,9 @@ impl Navigator {
             speed: speed.clone(),
             max_range,
             mu_b_free: 0.0,
+            mu_b_table: Vec::new(),
             geometry: None,
-            table: Vec::new(),
-            sees_ahead: false,
+            table: Table::default(),
             turning: None,
             sums: (0.0, 0.0),
         };
@@ -118,6 +140,10 @@ impl Navigator {
         self.speed = speed.clone();
         self.max_range = max_range;
         self.mu_b_free = mu_b(fuzzy.k_b, fuzzy.d_mm, max_range.mm());
+        let top = (max_range.mm().max(0.0).ceil() as usize).min(TABLE_MAX_MM);
+        self.mu_b_table.clear();
+        self.mu_b_table
+            .extend((0..=top).map(|i| mu_b(fuzzy.k_b, fuzzy.d_mm, i as f64)));
         self.geometry = None;
     }
 
@@ -168,28 +194,71 @@ impl Navigator {
     /// - A scan with no beam ahead at all is blind: v = 0.
     pub fn step(&mut self, scan: &Scan) -> Avoidance {
         self.prepare(scan);
-        let k_b = self.fuzzy.k_b;
-        let d_mm = self.fuzzy.d_mm;
+        let t = &self.table;
+        let (k_b, d_mm, mu_b_free) = (self.fuzzy.k_b, self.fuzzy.d_mm, self.mu_b_free);
+        let lut = self.mu_b_table.as_slice();
         let max_r = self.max_range.0;
         let half_b = self.speed.street_width_m / 2.0;
-        let (mut x, mut y) = (0.0f64, 0.0f64);
-        let mut dto = f64::INFINITY;
-        for (beam, &r) in self.table.iter().zip(&scan.ranges_m) {
-            let r = f64::from(r);
-            // NaN fails both comparisons: no echo, as for 0.
-            let hit = r > 0.0 && r <= max_r;
-            if beam.fuzzy {
-                let mb = if hit {
-                    mu_b(k_b, d_mm, r * 1000.0)
-                } else {
-                    self.mu_b_free
+        // The geometry key includes the beam count, so these ranges lie within the scan.
+        let fov_ranges = scan.ranges_m.get(t.fov_start..t.fov_start + t.wx.len());
+        let ahead_ranges = scan
+            .ranges_m
+            .get(t.ahead_start..t.ahead_start + t.sin.len());
+
+        // Two passes per chunk: μB of every beam into a stack buffer (no reduction, so it
+        // vectorises), then the sums with four partial accumulators (so the additions do not
+        // wait on each other). Summation order differs from a plain loop by rounding only.
+        let mut mb = [0.0f64; CHUNK];
+        let mut xs = [0.0f64; LANES];
+        let mut ys = [0.0f64; LANES];
+        let ranges = fov_ranges.unwrap_or_default();
+        for ((rs, wxs), wys) in ranges
+            .chunks(CHUNK)
+            .zip(t.wx.chunks(CHUNK))
+            .zip(t.wy.chunks(CHUNK))
+        {
+            let mb = &mut mb[..rs.len()];
+            for (m, &r) in mb.iter_mut().zip(rs) {
+                let r = f64::from(r);
+                // NaN fails both comparisons: no echo, as for 0.
+                let hit = r > 0.0 && r <= max_r;
+                let x_mm = r * 1000.0;
+                // Saturating cast: NaN and negatives give 0, and are no echo anyway.
+                let whole = (x_mm + 0.5) as usize;
+                let v = match lut.get(whole) {
+                    Some(&v) if (x_mm - whole as f64).abs() < WHOLE_MM_TOL => v,
+                    _ => mu_b(k_b, d_mm, x_mm),
                 };
-                x += beam.wx * mb;
-                y += beam.wy * mb;
+                *m = if hit { v } else { mu_b_free };
             }
-            if beam.ahead && hit && (r * beam.sin).abs() < half_b {
-                dto = dto.min(r * beam.cos);
+            let mut lanes = mb
+                .chunks_exact(LANES)
+                .zip(wxs.chunks_exact(LANES).zip(wys.chunks_exact(LANES)));
+            for (m, (wx, wy)) in lanes.by_ref() {
+                for l in 0..LANES {
+                    xs[l] += wx[l] * m[l];
+                    ys[l] += wy[l] * m[l];
+                }
             }
+            let tail = mb.len() - mb.len() % LANES;
+            for ((m, wx), wy) in mb[tail..].iter().zip(&wxs[tail..]).zip(&wys[tail..]) {
+                xs[0] += wx * m;
+                ys[0] += wy * m;
+            }
+        }
+        let x = (xs[0] + xs[1]) + (xs[2] + xs[3]);
+        let y = (ys[0] + ys[1]) + (ys[2] + ys[3]);
+        let mut dto = f64::INFINITY;
+        for ((&r, &sin), &cos) in ahead_ranges
+            .unwrap_or_default()
+            .iter()
+            .zip(&t.sin)
+            .zip(&t.cos)
+        {
+            let r = f64::from(r);
+            let on_street = r > 0.0 && r <= max_r && (r * sin).abs() < half_b;
+            let along = r * cos;
+            dto = if on_street && along < dto { along } else { dto };
         }
         self.sums = (x, y);
         let gamma = x.atan2(y).clamp(-FRAC_PI_2, FRAC_PI_2);
@@ -207,7 +276,7 @@ impl Navigator {
                 self.turning = None;
                 let v_max = self.speed.v_max_mps;
                 let v = match dto {
-                    _ if !self.sees_ahead => 0.0,
+                    _ if self.table.sin.is_empty() => 0.0,
                     // Written as a comparison so that dto_max = 0 cannot divide by zero.
                     Some(d) if d < self.speed.dto_max_m => v_max * (d / self.speed.dto_max_m),
                     _ => v_max,
@@ -237,26 +306,38 @@ impl Navigator {
         }
         let half_fov = (self.fuzzy.fov_deg / 2.0).to_radians() + ANGLE_EPS;
         let (k_a, weighting) = (self.fuzzy.k_a, self.fuzzy.weighting);
-        self.table.clear();
-        self.table.extend((0..scan.ranges_m.len()).map(|i| {
-            let phi = wrap_pi(scan.angle(i).0);
-            let (sin, cos) = phi.sin_cos();
-            let m = if phi.abs() <= half_fov {
-                mu_a(k_a, phi) * weight(weighting, phi)
+        let n = scan.ranges_m.len();
+        let phi = |i: usize| wrap_pi(scan.angle(i).0);
+        let membership = |i: usize| {
+            let p = phi(i);
+            if p.abs() <= half_fov {
+                mu_a(k_a, p) * weight(weighting, p)
             } else {
                 0.0
-            };
-            Beam {
-                wx: sin * m,
-                wy: cos * m,
-                sin,
-                cos,
-                fuzzy: m > 0.0,
-                // cos(±π/2) comes out as ±6e-17, not 0: a beam exactly sideways is not ahead.
-                ahead: cos > ANGLE_EPS,
             }
-        }));
-        self.sees_ahead = self.table.iter().any(|b| b.ahead);
+        };
+        // cos(±π/2) comes out as ±6e-17, not 0: a beam exactly sideways is not ahead.
+        let ahead = |i: usize| phi(i).cos() > ANGLE_EPS;
+        let t = &mut self.table;
+        let fov = span(n, |i| membership(i) > 0.0);
+        t.fov_start = fov.start;
+        t.wx.clear();
+        t.wy.clear();
+        for i in fov {
+            let (sin, cos) = phi(i).sin_cos();
+            let m = membership(i);
+            t.wx.push(sin * m);
+            t.wy.push(cos * m);
+        }
+        let street = span(n, ahead);
+        t.ahead_start = street.start;
+        t.sin.clear();
+        t.cos.clear();
+        for i in street {
+            let (sin, cos) = phi(i).sin_cos();
+            t.sin.push(if ahead(i) { sin } else { f64::INFINITY });
+            t.cos.push(cos);
+        }
         self.geometry = Some(geometry);
     }
 }
