@@ -284,10 +284,11 @@ mod tests {
             let official: f64 = f[4].parse().unwrap();
             let w = World::load(&dir.join(format!("worlds/world_{}.txt", f[0]))).unwrap();
             let ours = w.reference_path_m.unwrap();
-            // 8-connected cells are up to 8 % longer than the any-angle path; never shorter
-            // by much.
+            // BARN's A* paths detour more than the shortest path that keeps the 3-cell
+            // clearance (their planner's cost is not the length): ours is a lower bound.
+            eprintln!("world {}: {ours:.2} vs {official:.2}", f[0]);
             assert!(
-                ours > official * 0.9 && ours < official * 1.2,
+                ours > official * 0.75 && ours < official * 1.1,
                 "world {}: {ours} vs {official}",
                 f[0]
             );

@@ -13,6 +13,7 @@
 //! - [`gps`]: the GPS error model and its NMEA sentences.
 //! - [`fault`]: `--fault KIND@T[+DURATION][:ARG]`.
 //! - [`sim`]: [`Simulation`], the actor that runs it all on (virtual) time; [`SimStatus`].
+//! - [`profile`]: robot profiles (`config/robots/*.toml`) laid over a config.
 //! - [`svg`]: a picture of the world and the path driven.
 //!
 //! Everything but [`sim`] is pure (no channels, no clocks); the actor only moves values.
@@ -25,9 +26,12 @@ pub mod geom;
 pub mod gps;
 pub mod index;
 pub mod kinematics;
+pub mod profile;
+pub mod sim;
 pub mod svg;
 pub mod world;
 
 pub use fault::{Fault, FaultKind};
 pub use generate::generate;
+pub use sim::{Outcome, SimDevices, SimHandle, SimStatus, Simulation};
 pub use world::{World, WorldError};

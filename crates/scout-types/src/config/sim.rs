@@ -22,6 +22,8 @@ pub struct SimParams {
     pub gps_noise_m: f64,
     /// GPS epochs per second, Hz.
     pub gps_rate_hz: f64,
+    /// A run that has not reached the goal after this long is a timeout, s.
+    pub timeout_s: f64,
 }
 
 impl Default for SimParams {
@@ -35,6 +37,7 @@ impl Default for SimParams {
             gps_noise: true,
             gps_noise_m: 0.5,
             gps_rate_hz: 5.0,
+            timeout_s: 300.0,
         }
     }
 }
@@ -94,6 +97,14 @@ pub(super) const SPECS: &[ParamSpec] = &[
         max: 20.0,
         unit: "Hz",
         doc: "GPS epochs per second",
+        live: false,
+    },
+    ParamSpec {
+        key: "sim.timeout_s",
+        min: 1.0,
+        max: 1_000_000.0,
+        unit: "s",
+        doc: "a run not at the goal after this long is a timeout",
         live: false,
     },
 ];
