@@ -15,12 +15,14 @@
 //! - [`usb`]: [`UsbConnector`] (nusb) for a TiM3xx on USB.
 //! - [`emulator`]: a TiM device model ([`emulator::TimEmulator`], sans-I/O) and
 //!   [`emulator::serve`] / [`emulator::serve_at_rate`] to put it on a byte stream.
+//! - [`cli`]: the logic of `scout tim decode | probe | stream` ([`cli::decode_files`], ...).
 //! - [`error`]: [`DecodeError`], [`FrameError`], [`LaserError`].
 //!
 //! Everything above is sans-I/O: plain functions over bytes, used alike by the driver, the
 //! emulator, `scout tim decode`, the fuzz targets and the benchmarks.
 
 pub mod actor;
+pub mod cli;
 pub mod cola;
 pub mod emulator;
 pub mod error;
