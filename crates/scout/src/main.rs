@@ -20,7 +20,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
-use tracing::{error, info, warn};
+use tracing::{debug, error, info, warn};
 
 mod cli;
 
@@ -86,7 +86,8 @@ enum Command {
     /// ARM board tools: probe the link
     Arm(pending::Pending),
     /// NMEA tools: check a log through the GPS ingestion
-    Nmea(pending::Pending),
+    #[command(subcommand)]
+    Nmea(cli::nmea::NmeaCmd),
     /// The navigation cores on their own
     #[command(subcommand)]
     Nav(NavCmd),
@@ -100,7 +101,7 @@ enum NavCmd {
     /// The fuzzy navigator on scans from a file: one JSON object per scan
     Avoid(pending::Pending),
     /// Bearing, distance and goal direction between two positions
-    Goal(pending::Pending),
+    Goal(cli::nav_goal::GoalArgs),
 }
 
 /// Stand-ins for subcommands whose module is still being written; each is replaced by the
@@ -143,9 +144,15 @@ fn main() -> ExitCode {
     };
     let config = match scout_config::load(&scout_config::Sources::from_process(file, sets)) {
         Ok(loaded) => {
-            match &loaded.file {
-                Some(f) => info!(file = %f.display(), "configuration loaded"),
-                None => info!("configuration: built-in defaults (no config file)"),
+            let file = loaded.file.as_ref().map_or_else(
+                || "none (built-in defaults)".to_owned(),
+                |f| f.display().to_string(),
+            );
+            // Worth a line for the long-running commands; noise on the tools' stderr.
+            if matches!(command, Command::Run(_) | Command::Sim(_)) {
+                info!(%file, "configuration loaded");
+            } else {
+                debug!(%file, "configuration loaded");
             }
             loaded.config
         }
@@ -208,8 +215,8 @@ async fn supervise(command: Command, config: Config, log_format: LogFormat) -> E
 
 async fn dispatch(
     command: Command,
-    _config: Config,
-    _token: CancellationToken,
+    config: Config,
+    token: CancellationToken,
 ) -> anyhow::Result<ExitCode> {
     match command {
         Command::Run(a) => pending::run("run", a),
@@ -217,9 +224,9 @@ async fn dispatch(
         Command::Bench(a) => pending::run("bench", a),
         Command::Tim(a) => pending::run("tim", a),
         Command::Arm(a) => pending::run("arm", a),
-        Command::Nmea(a) => pending::run("nmea", a),
+        Command::Nmea(cmd) => cli::nmea::run(cmd, config, token).await,
         Command::Nav(NavCmd::Avoid(a)) => pending::run("nav avoid", a),
-        Command::Nav(NavCmd::Goal(a)) => pending::run("nav goal", a),
+        Command::Nav(NavCmd::Goal(args)) => cli::nav_goal::run(args, config, token).await,
         // Handled before the runtime starts (it needs neither a runtime nor a loaded config).
         Command::Config(_) => Ok(ExitCode::SUCCESS),
     }

@@ -1,0 +1,166 @@
+//! The `scout` binary's configuration handling, end to end: exit codes, messages on stderr,
+//! TOML on stdout, and the layers as a user meets them.
+#![allow(clippy::unwrap_used)] // a test crate: helpers outside #[test] fns unwrap too
+
+use std::io::Write as _;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn scout(args: &[&str], env: &[(&str, &str)], cwd: &Path) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_scout"));
+    cmd.args(args).current_dir(cwd).env("RUST_LOG", "warn");
+    // The layers under test only: no SCOUT_ configuration from the caller's environment.
+    for (k, _) in std::env::vars() {
+        if k.starts_with("SCOUT_") && k.contains("__") {
+            cmd.env_remove(k);
+        }
+    }
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    cmd.output().unwrap()
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+fn workspace() -> &'static Path {
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))
+}
+
+#[test]
+fn check_passes_on_the_committed_file() {
+    let out = scout(&["config", "check"], &[], workspace());
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert_eq!(text(&out.stdout).trim(), "ok: config/scout.toml");
+}
+
+#[test]
+fn check_reports_every_problem_with_its_source_and_exits_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.toml");
+    let mut f = std::fs::File::create(&path).unwrap();
+    f.write_all(b"[fuzzy]\nk_a = 9\n[lasr]\nmax_range_m = 4\n")
+        .unwrap();
+    let out = scout(
+        &[
+            "config",
+            "check",
+            path.to_str().unwrap(),
+            "--set",
+            "laser.transport=usbb",
+        ],
+        &[("SCOUT_SPEED__V_MAX_MPS", "9")],
+        dir.path(),
+    );
+    assert_eq!(out.status.code(), Some(2));
+    let err = text(&out.stderr);
+    let p = path.display();
+    assert!(
+        err.contains(&format!(
+            "error: {p}:2: fuzzy.k_a = 9 is out of range: valid is 0 to 4 1/rad²"
+        )),
+        "{err}"
+    );
+    assert!(
+        err.contains(&format!(
+            "error: {p}:4: unknown key lasr.max_range_m (did you mean laser.max_range_m?)"
+        )),
+        "{err}"
+    );
+    assert!(
+        err.contains("error: environment variable SCOUT_SPEED__V_MAX_MPS: speed.v_max_mps = 9"),
+        "{err}"
+    );
+    assert!(
+        err.contains("error: --set laser.transport=usbb: laser.transport: \"usbb\" is not one of"),
+        "{err}"
+    );
+    assert!(err.contains("4 problem(s) found"), "{err}");
+}
+
+#[test]
+fn show_prints_the_merged_config_as_toml() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = scout(
+        &["config", "show", "--set", "fuzzy.k_a=0.5"],
+        &[("SCOUT_GPS__DECLINATION_DEG", "2.5")],
+        dir.path(),
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let shown: scout_types::config::Config = toml::from_str(&text(&out.stdout)).unwrap();
+    assert_eq!(shown.fuzzy.k_a, 0.5);
+    assert_eq!(shown.gps.declination_deg, 2.5);
+    assert_eq!(shown.speed, scout_types::config::Config::default().speed);
+}
+
+#[test]
+fn show_commented_says_where_changed_values_came_from() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = scout(
+        &["config", "show", "--commented", "--set", "fuzzy.k_a=0.5"],
+        &[],
+        dir.path(),
+    );
+    let shown = text(&out.stdout);
+    assert!(
+        shown.contains("# set by --set fuzzy.k_a=0.5\nk_a = 0.5\n"),
+        "{shown}"
+    );
+}
+
+#[test]
+fn show_commented_defaults_is_the_committed_file() {
+    let out = scout(
+        &["config", "show", "--commented", "--defaults"],
+        &[("SCOUT_FUZZY__K_A", "0.9")],
+        workspace(),
+    );
+    let committed = std::fs::read_to_string(workspace().join("config/scout.toml")).unwrap();
+    assert!(
+        text(&out.stdout) == committed,
+        "config/scout.toml is out of date: run `cargo run -- config show --commented --defaults \
+         > config/scout.toml`"
+    );
+}
+
+#[test]
+fn an_invalid_config_stops_other_commands_with_2_and_sim_with_3() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = scout(
+        &[
+            "nav",
+            "goal",
+            "--from",
+            "51,7",
+            "--to",
+            "51.001,7",
+            "--heading",
+            "0",
+            "--set",
+            "gps.arrival_radius_m=0",
+        ],
+        &[],
+        dir.path(),
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("gps.arrival_radius_m = 0 is out of range"));
+    let out = scout(&["sim", "--set", "gps.arrival_radius_m=0"], &[], dir.path());
+    assert_eq!(out.status.code(), Some(3), "{}", text(&out.stderr));
+}
+
+#[test]
+fn bad_arguments_exit_2_and_3_for_sim() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = scout(&["config", "frobnicate"], &[], dir.path());
+    assert_eq!(out.status.code(), Some(2));
+    let out = scout(&["--log-format", "yaml", "config", "show"], &[], dir.path());
+    assert_eq!(out.status.code(), Some(2));
+    let out = scout(
+        &["--set", "a=1", "sim", "--no-such-option"],
+        &[],
+        dir.path(),
+    );
+    assert_eq!(out.status.code(), Some(3), "{}", text(&out.stderr));
+}
