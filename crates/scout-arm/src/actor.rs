@@ -47,6 +47,8 @@ impl ArmHandle {
         health_tx: watch::Sender<LinkHealth>,
         nmea_tx: mpsc::Sender<NmeaChunk>,
     ) -> Self {
+        // A child: `shutdown()` on this handle stops this actor only, not its siblings.
+        let token = token.child_token();
         let target = connector.describe();
         let actor = Actor {
             token: token.clone(),
@@ -68,7 +70,8 @@ impl ArmHandle {
         &self.target
     }
 
-    /// Stops the actor (it sends `Stop` to the board first). Same as cancelling its token.
+    /// Stops this actor (it sends `Stop` to the board first); the token given to `spawn`
+    /// (whose child it runs under) is left alone.
     pub fn shutdown(&self) {
         self.token.cancel();
     }

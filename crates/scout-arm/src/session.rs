@@ -140,23 +140,25 @@ impl HostSession {
             BoardToHost::Hello(h) => LinkEvent::Incompatible(h.into()),
             BoardToHost::Sensors(f) => {
                 if let Some(prev) = self.last_sensor_seq {
-                    let expected = prev.wrapping_add(1);
-                    if f.seq != expected {
-                        let (kind, msg) = if f.seq < prev && prev - f.seq > 1000 {
+                    let step = f.seq.wrapping_sub(prev);
+                    if step != 1 {
+                        // A step "backwards" (in wrapping terms) is a restarted board, not
+                        // four billion lost frames.
+                        let (kind, msg) = if step == 0 || step > u32::MAX / 2 {
                             (
                                 "board-restart",
                                 format!(
-                                    "sensor seq went back from {prev} to {}: board restarted",
+                                    "sensor seq went from {prev} to {}: board restarted",
                                     f.seq
                                 ),
                             )
                         } else {
-                            let lost = f.seq.wrapping_sub(expected);
                             (
                                 "sensor-gap",
                                 format!(
-                                    "sensor seq jumped from {prev} to {} ({lost} frames lost)",
-                                    f.seq
+                                    "sensor seq jumped from {prev} to {} ({} frames lost)",
+                                    f.seq,
+                                    step - 1
                                 ),
                             )
                         };
@@ -260,5 +262,34 @@ mod tests {
         assert_eq!(h.errors.counts.get("cobs"), Some(&1));
         assert_eq!(h.errors.counts.get("sensor-gap"), Some(&1));
         assert_eq!(h.last_frame, Some(now));
+        let mut again = Vec::new();
+        s.receive(&wire(&frame(0)), now, &mut h, &mut again);
+        s.receive(&wire(&frame(u32::MAX)), now, &mut h, &mut again);
+        s.receive(&wire(&frame(0)), now, &mut h, &mut again);
+        assert_eq!(h.errors.counts.get("board-restart"), Some(&2), "{h:?}");
+        assert_eq!(
+            h.errors.counts.get("sensor-gap"),
+            Some(&1),
+            "wrapping is no gap"
+        );
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn arbitrary_bytes_are_counted_never_panic(
+            chunks in proptest::collection::vec(proptest::collection::vec(proptest::prelude::any::<u8>(), 0..300), 0..8)
+        ) {
+            let mut s = HostSession::new(250);
+            let mut h = LinkHealth::default();
+            let mut ev = Vec::new();
+            for c in &chunks {
+                s.receive(c, Stamp::now(), &mut h, &mut ev);
+            }
+            let delimiters = chunks.iter().flatten().filter(|&&b| b == 0).count() as u64;
+            proptest::prop_assert!(h.frames_good + h.frames_bad <= delimiters);
+            proptest::prop_assert_eq!(h.frames_bad, h.errors.counts.iter()
+                .filter(|(k, _)| ["too-long", "cobs", "too-short", "crc", "decode", "trailing-bytes"].contains(&k.as_str()))
+                .map(|(_, n)| *n).sum::<u64>());
+        }
     }
 }
