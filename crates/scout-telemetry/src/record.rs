@@ -12,7 +12,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{SystemTime, UNIX_EPOCH};
 
-/// Uncompressed chunk size: small enough that a crash loses little, big enough to index well.
+/// Largest uncompressed chunk: small enough that a crash loses little, big enough to index
+/// well. Smaller for small rotation sizes, so that rotation keeps close to the limit.
 const CHUNK_BYTES: u64 = 256 * 1024;
 
 /// A file writer that knows how far it has written.
@@ -136,7 +137,7 @@ impl Recorder {
             size: size.clone(),
         };
         let options = McapWriteOptions::new()
-            .chunk_size(Some(CHUNK_BYTES))
+            .chunk_size(Some((self.max_bytes / 4).clamp(16 * 1024, CHUNK_BYTES)))
             .profile("")
             .library(format!("scout {}", env!("CARGO_PKG_VERSION")));
         let handle = self

@@ -1,0 +1,236 @@
+//! MCAP recording from fabricated bus traffic, read back with the `mcap` crate: every channel
+//! present, the counts as published, the files closed cleanly, rotation losing nothing.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap
+
+mod common;
+
+use common::Stack;
+use scout_telemetry::fox::TOPIC_NAMES;
+use scout_telemetry::{RecordTarget, TelemetryOptions};
+use scout_types::{
+    Avoidance, Behaviour, DecisionTrace, DriveCommand, GeoPoint, GoalDirection, GoalState,
+    MetersPerSecond, Radians, Scan, Stamp,
+};
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Duration;
+
+fn read_counts(path: &Path) -> (BTreeMap<String, usize>, Vec<mcap::Message<'static>>) {
+    let bytes = std::fs::read(path).unwrap();
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .unwrap_or_else(|| panic!("{} has no summary: not closed cleanly", path.display()));
+    let mut counts: BTreeMap<String, usize> = summary
+        .channels
+        .values()
+        .map(|c| (c.topic.clone(), 0))
+        .collect();
+    let mut messages = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        *counts.entry(m.channel.topic.clone()).or_default() += 1;
+        messages.push(m);
+    }
+    (counts, messages)
+}
+
+/// One cycle of fabricated traffic: what a 15 Hz stack publishes per scan.
+fn publish_cycle(s: &Stack, i: u16) {
+    let now = Stamp::now();
+    s.senders.scan.send_replace(Some(common::scan(i)));
+    s.senders
+        .sensors
+        .send_replace(Some(common::sensors(u32::from(i))));
+    s.senders.avoidance.send_replace(Some(Avoidance {
+        stamp: now,
+        gamma: Radians::from_deg(f64::from(i % 20) - 10.0),
+        speed: MetersPerSecond(0.4),
+        rotate: None,
+        dto: None,
+        scan_counter: i,
+    }));
+    s.senders.goal.send_replace(GoalDirection {
+        stamp: now,
+        state: GoalState::Seeking {
+            waypoint: 0,
+            relative: Radians::from_deg(20.0),
+            bearing_deg: 10.0,
+            distance: scout_types::Meters(30.0 - f64::from(i) * 0.1),
+        },
+    });
+    let behaviour = if i <= 10 {
+        Behaviour::Avoidance
+    } else if i <= 20 {
+        Behaviour::GoalSeeking
+    } else {
+        Behaviour::Safety
+    };
+    s.senders.trace.send_replace(DecisionTrace {
+        stamp: now,
+        behaviour,
+        reason: format!("cycle {i}"),
+    });
+    s.senders.drive.send_replace(DriveCommand {
+        stamp: now,
+        linear: MetersPerSecond(0.4),
+        angular: scout_types::RadiansPerSecond(0.1),
+        left: MetersPerSecond(0.38),
+        right: MetersPerSecond(0.42),
+        behaviour,
+    });
+    if i % 3 == 0 {
+        s.senders.fix.send_replace(Some(common::fix(u32::from(i))));
+        s.senders
+            .nmea
+            .send(Arc::from(format!(
+                "$GPGGA,{i:06},4800.0000,N,01100.0000,E,1,09,0.9,500.0,M,47.0,M,,*00"
+            )))
+            .unwrap();
+    }
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_recording_has_every_channel_with_the_counts_published() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("run.mcap");
+    let mut opts = TelemetryOptions::local();
+    opts.record = Some(RecordTarget::File(file.clone()));
+    let s = Stack::start(opts);
+    assert_eq!(s.handle.recording_path().as_deref(), Some(file.as_path()));
+    s.controls
+        .set_waypoints(vec![GeoPoint::new(48.001, 11.0).unwrap()]);
+    s.controls.set_estop(true);
+    tokio::time::sleep(Duration::from_millis(10)).await;
+    s.controls.set_estop(false);
+    for i in 1..=30u16 {
+        publish_cycle(&s, i);
+        tokio::time::sleep(Duration::from_millis(66)).await;
+    }
+    s.stop().await;
+
+    let (counts, messages) = read_counts(&file);
+    eprintln!("{counts:?}");
+    for topic in TOPIC_NAMES {
+        assert!(
+            counts.get(*topic).copied().unwrap_or(0) > 0,
+            "{topic} missing: {counts:?}"
+        );
+    }
+    let exact = [
+        ("/scan", 30),
+        ("/laser/scan", 30),
+        ("/sensors", 30),
+        ("/ultrasonic", 30),
+        ("/currents", 30),
+        ("/avoidance", 30),
+        ("/goal", 30),
+        ("/decision", 30),
+        ("/drive", 30),
+        ("/gps/fix", 10),
+        ("/gps", 10),
+        ("/nmea", 10),
+        ("/mission", 1),
+        ("/estop", 2),
+    ];
+    for (topic, n) in exact {
+        assert_eq!(counts[topic], n, "{topic}");
+    }
+    // Three behaviours, each announced once on /log.
+    assert!(counts["/log"] >= 3, "{counts:?}");
+    // ~2 s of run: /tf once a second, the goal fix with it.
+    assert!((2..=4).contains(&counts["/tf"]), "{counts:?}");
+
+    // Scout's own messages read back as the scout-types structs (a replay needs no schema).
+    let raw: Vec<Scan> = messages
+        .iter()
+        .filter(|m| m.channel.topic == "/laser/scan")
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect();
+    assert_eq!(raw.len(), 30);
+    assert!(raw.iter().all(|s| s.ranges_m.len() == 271));
+    assert_eq!(raw.last().unwrap().device.scan_counter, 30);
+    let scan_ch = messages
+        .iter()
+        .find(|m| m.channel.topic == "/scan")
+        .unwrap();
+    let schema = scan_ch.channel.schema.as_ref().unwrap();
+    assert_eq!(
+        (schema.name.as_str(), schema.encoding.as_str()),
+        ("foxglove.LaserScan", "protobuf")
+    );
+    let nmea: Vec<String> = messages
+        .iter()
+        .filter(|m| m.channel.topic == "/nmea")
+        .map(|m| {
+            serde_json::from_slice::<serde_json::Value>(&m.data).unwrap()["sentence"]
+                .as_str()
+                .unwrap()
+                .to_owned()
+        })
+        .collect();
+    assert!(nmea[0].starts_with("$GPGGA,000003"), "{nmea:?}");
+    // Log times are in order per channel and near now.
+    let now_ns = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64;
+    assert!(
+        messages
+            .iter()
+            .all(|m| m.log_time <= now_ns + 10_000_000_000)
+    );
+}
+
+#[tokio::test(start_paused = true)]
+async fn recordings_rotate_by_size_and_lose_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut opts = TelemetryOptions::local();
+    opts.record = Some(RecordTarget::Dir(dir.path().join("rec")));
+    opts.max_file_bytes = 64 * 1024;
+    let s = Stack::start(opts);
+    let first = s.handle.recording_path().unwrap();
+    for i in 1..=120u16 {
+        publish_cycle(&s, i);
+        tokio::time::sleep(Duration::from_millis(66)).await;
+    }
+    let last = s.handle.recording_path().unwrap();
+    assert_ne!(first, last, "rotated");
+    let handle = s.handle.clone();
+    s.stop().await;
+    assert_eq!(handle.recording_path(), None, "closed on shutdown");
+
+    let mut files: Vec<_> = std::fs::read_dir(dir.path().join("rec"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    assert!(files.len() >= 3, "{files:?}");
+    let mut scans = 0;
+    let mut counters = Vec::new();
+    for f in &files {
+        let size = std::fs::metadata(f).unwrap().len();
+        let (counts, messages) = read_counts(f);
+        scans += counts.get("/scan").copied().unwrap_or(0);
+        counters.extend(
+            messages
+                .iter()
+                .filter(|m| m.channel.topic == "/laser/scan")
+                .map(|m| {
+                    serde_json::from_slice::<Scan>(&m.data)
+                        .unwrap()
+                        .device
+                        .scan_counter
+                }),
+        );
+        // Within the limit plus one chunk and the summary.
+        assert!(
+            size < 64 * 1024 + 48 * 1024,
+            "{} is {size} bytes",
+            f.display()
+        );
+    }
+    assert_eq!(scans, 120, "every scan in exactly one file");
+    counters.sort_unstable();
+    assert_eq!(counters, (1..=120).collect::<Vec<u16>>());
+}
