@@ -187,7 +187,27 @@ impl NmeaFramer {
                     i += 1;
                 }
                 State::Sentence => {
-                    let b = bytes[i];
+                    // Fast path: copy the run of ordinary sentence bytes at once.
+                    let rest = &bytes[i..];
+                    let run = rest
+                        .iter()
+                        .position(|&b| b == b'$' || !(0x20..=0x7e).contains(&b))
+                        .unwrap_or(rest.len());
+                    if run > 0 {
+                        let room = MAX_SENTENCE_LEN.saturating_sub(self.buf.len());
+                        let take = run.min(room);
+                        self.buf.extend_from_slice(&rest[..take]);
+                        self.offset += take as u64;
+                        i += take;
+                        if run > room {
+                            emit(Framed::Error(self.error(FrameErrorKind::TooLong)));
+                            self.state = State::Skip;
+                            self.offset += 1;
+                            i += 1;
+                        }
+                        continue;
+                    }
+                    let b = rest[0];
                     match b {
                         b'$' => {
                             if self.buf.len() > 1 {

@@ -310,3 +310,41 @@ async fn read_source_stops_on_cancellation() {
         SourceEnd::Stopped
     );
 }
+
+#[tokio::test]
+async fn serial_source_reads_a_pseudo_terminal() {
+    use tokio::io::AsyncWriteExt;
+    use tokio_serial::SerialPort;
+    let (mut master, slave) = tokio_serial::SerialStream::pair().expect("pty pair");
+    let path = slave.name().expect("pty slave name");
+    // The source opens the port exclusively (flock), so the pair's own slave end must go; the
+    // pty lives on while the master is open.
+    drop(slave);
+    let tracker = TaskTracker::new();
+    let token = CancellationToken::new();
+    let (tx, mut rx) = mpsc::channel(16);
+    scout_gps::serial_source(&tracker, token.clone(), path, 9600, tx);
+    let line = sentence("GNGGA,120000.00,5100.0000,N,00700.0000,E,1,10,0.8,60.0,M,47.0,M,,");
+    // The port may be opened a moment after spawning; write until bytes arrive.
+    let mut got = Vec::new();
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(5);
+    while !got.ends_with(line.as_bytes()) && tokio::time::Instant::now() < deadline {
+        master.write_all(line.as_bytes()).await.unwrap();
+        if let Ok(Some(chunk)) = tokio::time::timeout(Duration::from_millis(200), rx.recv()).await {
+            got.extend_from_slice(&chunk.bytes);
+            while let Ok(more) = rx.try_recv() {
+                got.extend_from_slice(&more.bytes);
+            }
+        }
+    }
+    assert!(
+        got.windows(line.len()).any(|w| w == line.as_bytes()),
+        "{:?}",
+        String::from_utf8_lossy(&got)
+    );
+    token.cancel();
+    tracker.close();
+    tokio::time::timeout(Duration::from_secs(2), tracker.wait())
+        .await
+        .expect("source stops");
+}
