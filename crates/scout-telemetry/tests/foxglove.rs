@@ -61,10 +61,10 @@ async fn next_op(ws: &mut Ws, op: &str) -> Value {
 async fn next_binary(ws: &mut Ws, opcode: u8) -> Vec<u8> {
     tokio::time::timeout(Duration::from_secs(5), async {
         loop {
-            if let Some(Ok(Message::Binary(b))) = ws.next().await {
-                if b.first() == Some(&opcode) {
-                    return b.to_vec();
-                }
+            if let Some(Ok(Message::Binary(b))) = ws.next().await
+                && b.first() == Some(&opcode)
+            {
+                return b.to_vec();
             }
         }
     })
