@@ -135,7 +135,13 @@ fn line_plot(axes: &Axes, series: &[Series], notes: &[String]) -> String {
             pts.join(" ")
         );
         let ly = TOP + 16.0 + 16.0 * k as f64;
-        let lx = LEFT + pw - 210.0;
+        let lx = LEFT + pw - 250.0;
+        let _ = writeln!(
+            s,
+            r#"<rect x="{}" y="{}" width="246" height="16" fill="white" fill-opacity="0.85"/>"#,
+            lx - 4.0,
+            ly - 8.0
+        );
         let _ = writeln!(
             s,
             r#"<line x1="{lx}" y1="{ly}" x2="{}" y2="{ly}" stroke="{}" stroke-width="2"{dash}/><text x="{}" y="{}">{}</text>"#,
@@ -206,16 +212,19 @@ fn contributions(f: &FuzzyParams, scan: &Scan) -> Vec<(f64, f64, f64)> {
 fn scan_view(scan: &Scan, f: &FuzzyParams, s: &SpeedParams) -> String {
     let mut nav = Navigator::new(f, s, scan.max_range);
     let a = nav.step(scan);
-    let (size, scale) = (420.0, 50.0); // px per metre, robot at (210, 300)
-    let (cx, cy) = (size / 2.0, 300.0);
+    let (size, height, scale) = (440.0, 420.0, 48.0); // scale: px per metre
+    let (cx, cy) = (size / 2.0, 250.0);
     // Robot frame x ahead = up, y left = left on the page.
     let px = |x: f64, y: f64| (cx - y * scale, cy - x * scale);
     let mut out = String::new();
     let _ = writeln!(
         out,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{size}" height="340" viewBox="0 0 {size} 340" font-family="sans-serif" font-size="12">"#
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{size}" height="{height}" viewBox="0 0 {size} {height}" font-family="sans-serif" font-size="12">"#
     );
-    let _ = writeln!(out, r#"<rect width="{size}" height="340" fill="white"/>"#);
+    let _ = writeln!(
+        out,
+        r#"<rect width="{size}" height="{height}" fill="white"/>"#
+    );
     let half_b = s.street_width_m / 2.0;
     let (x0, y0) = px(4.0, half_b);
     let _ = writeln!(
@@ -254,13 +263,18 @@ fn scan_view(scan: &Scan, f: &FuzzyParams, s: &SpeedParams) -> String {
         .map_or("street free".to_owned(), |d| format!("dto = {:.2} m", d.0));
     let _ = writeln!(
         out,
-        r#"<text x="10" y="20">γ = {:+.1}° (red), v = {:.2} m/s, {dto}</text>"#,
+        r#"<text x="10" y="20">γ = {:+.1}° (red), v = {:.2} m/s, {dto}{}</text>"#,
         a.gamma.deg(),
-        a.speed.0
+        a.speed.0,
+        match a.rotate {
+            Some(scout_types::Turn::Left) => ", rotate left",
+            Some(scout_types::Turn::Right) => ", rotate right",
+            None => "",
+        }
     );
     let _ = writeln!(
         out,
-        r#"<text x="10" y="36">black: hits; grey: no echo (drawn at 4 m); blue: virtual street b = {} m</text>"#,
+        r#"<text x="10" y="36">black: hits; grey: no echo (at 4 m); blue: street, b = {} m</text>"#,
         s.street_width_m
     );
     out.push_str("</svg>\n");
@@ -285,7 +299,7 @@ fn main() -> std::io::Result<()> {
         line_plot(
             &Axes {
                 title: "Predicate A \"is in driving direction\": μA(φ) = 1 − k_A·φ²",
-                x_label: "beam angle φ (rad; 0 = ahead, left positive)",
+                x_label: "beam angle φ (0 = ahead, left positive; the formula takes φ in rad)",
                 y_label: "μA",
                 x: (-FRAC_PI_2, FRAC_PI_2),
                 y: (0.0, 1.05),

@@ -316,8 +316,10 @@ impl Navigator {
                 0.0
             }
         };
-        // cos(±π/2) comes out as ±6e-17, not 0: a beam exactly sideways is not ahead.
-        let ahead = |i: usize| phi(i).cos() > ANGLE_EPS;
+        // Literally cos φ > 0, as computed: a beam at ±90° has cos = 6e-17 and counts, with
+        // dto ≈ 0 if it hits within b/2 (the obstacle is then beside the robot's own body,
+        // and stopping is right). An independent implementation of the formula gets the same.
+        let ahead = |i: usize| phi(i).cos() > 0.0;
         let t = &mut self.table;
         let fov = span(n, |i| membership(i) > 0.0);
         t.fov_start = fov.start;

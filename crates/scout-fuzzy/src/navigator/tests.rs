@@ -228,7 +228,7 @@ fn only_the_field_of_view_counts() {
     let mut n = nav();
     let _ = n.step(&tim310(|_| 0.0));
     assert_eq!(fuzzy_beams(&n), 181);
-    assert_eq!(n.table.sin.iter().filter(|s| s.is_finite()).count(), 179);
+    assert_eq!(n.table.sin.iter().filter(|s| s.is_finite()).count(), 181);
     // Obstacles behind (|φ| > 90°) change nothing.
     let free = n.step(&tim310(|_| 0.0));
     let behind = n.step(&tim310(|d| if d.abs() > 90.5 { 0.2 } else { 0.0 }));
@@ -288,9 +288,16 @@ fn speed_follows_the_virtual_street() {
     // Beside the street (|r sin φ| ≥ b/2): not an obstacle.
     let beside = n.step(&tim310(|d| if (d - 30.0).abs() < 0.5 { 0.7 } else { 0.0 }));
     assert_eq!(beside.dto, None);
-    // Exactly sideways is not ahead (cos 90° is 0, whatever the float says).
+    // Exactly sideways counts as ahead (cos φ > 0 as computed): a hit within b/2 beside the
+    // robot blocks the street; one further out does not.
     let sideways = n.step(&tim310(|d| if d.abs() == 90.0 { 0.1 } else { 0.0 }));
-    assert_eq!(sideways.dto, None);
+    assert!(sideways.dto.unwrap().0 < 1e-9);
+    assert_eq!(sideways.speed.0, 0.0);
+    let beside = n.step(&tim310(|d| if d.abs() == 90.0 { 0.4 } else { 0.0 }));
+    assert_eq!(beside.dto, None);
+    // Behind (cos φ < 0) never.
+    let behind = n.step(&tim310(|d| if d.abs() == 91.0 { 0.1 } else { 0.0 }));
+    assert_eq!(behind.dto, None);
 }
 
 #[test]
