@@ -79,7 +79,7 @@ fn publish_cycle(s: &Stack, i: u16) {
         right: MetersPerSecond(0.42),
         behaviour,
     });
-    if i % 3 == 0 {
+    if i.is_multiple_of(3) {
         s.senders.fix.send_replace(Some(common::fix(u32::from(i))));
         s.senders
             .nmea
