@@ -13,9 +13,9 @@
 //! - [`FixAssembler::flush`] is called (the actor does so after a quiet gap).
 //!
 //! GGA is the authority for position and quality (RTK kept); RMC fills in where no GGA came,
-//! and gives course and speed (as does VTG); GSA gives the 2D/3D mode and the used PRNs; HDT
-//! a true heading. Any talker counts (GN, GP, GL, GA, GB, BD, QZ, ...); a GN GGA wins over the
-//! per-constellation ones.
+//! and gives speed and course (the course only while moving), as does VTG; GSA gives the
+//! 2D/3D mode and the used PRNs; HDT a true heading. Any talker counts (GN, GP, GL, GA, GB,
+//! BD, QZ, ...); a GN GGA wins over the per-constellation ones.
 
 use chrono::{NaiveTime, Timelike};
 use nmea::sentences::gsa::GsaMode2;
@@ -23,6 +23,9 @@ use nmea::sentences::rmc::RmcStatusOfFix;
 use nmea::sentences::{FaaMode, FixType};
 use nmea::{ParseResult, SentenceType};
 use scout_types::{FixQuality, GeoPoint, GpsFix, Meters, MetersPerSecond, Stamp};
+
+/// Below this speed over ground the course is not reported (m/s).
+pub const MIN_COURSE_SPEED_MPS: f64 = 0.5;
 
 /// One knot in m/s.
 pub const KNOT_MPS: f64 = 1852.0 / 3600.0;
@@ -311,12 +314,14 @@ impl FixAssembler {
 }
 
 fn set_course_speed(c: &mut Current, course: Option<f32>, knots: Option<f32>) {
-    c.course_deg = course
-        .map(f64::from)
-        .filter(|d| d.is_finite() && (0.0..=360.0).contains(d));
     c.speed_mps = knots
         .map(|k| f64::from(k) * KNOT_MPS)
         .filter(|v| v.is_finite() && *v >= 0.0);
+    // Course over ground is noise when standing still: only reported while moving.
+    c.course_deg = course
+        .map(f64::from)
+        .filter(|d| d.is_finite() && (0.0..=360.0).contains(d))
+        .filter(|_| c.speed_mps.is_some_and(|v| v >= MIN_COURSE_SPEED_MPS));
 }
 
 fn faa_invalid(m: FaaMode) -> bool {
@@ -417,7 +422,8 @@ mod tests {
             assert!(e.flags.valid_position && e.flags.rmc_valid == Some(true));
             let sp = e.fix.speed.unwrap().0;
             assert!((sp - 0.148 * KNOT_MPS).abs() < 1e-6);
-            assert!((e.fix.course_deg.unwrap() - 124.888).abs() < 1e-3);
+            // 0.08 m/s: too slow for a meaningful course.
+            assert_eq!(e.fix.course_deg, None);
         }
         assert!(
             (out[0].fix.utc_time_s.unwrap() - (13.0 * 3600.0 + 28.0 * 60.0 + 19.6)).abs() < 1e-6
@@ -463,6 +469,8 @@ mod tests {
         assert_eq!(e.fix.hdop, Some(1.2f32 as f64));
         assert_eq!(e.flags.gsa_mode, Some(3));
         assert!((e.fix.true_heading_deg.unwrap() - 123.4).abs() < 1e-3);
+        // 10 kn: the course counts.
+        assert!((e.fix.course_deg.unwrap() - 90.0).abs() < 1e-6);
     }
 
     #[test]
