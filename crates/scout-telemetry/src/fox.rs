@@ -630,3 +630,57 @@ pub fn services(commander: &Commander) -> Vec<Service> {
         ),
     ]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shipped layout only names topics and services Scout has.
+    #[test]
+    fn layout_refers_to_real_topics_and_services() {
+        let layout: Value =
+            serde_json::from_str(include_str!("../../../docs/foxglove-layout.json")).unwrap();
+        let services = ["/set_goal", "/set_waypoints", "/estop", "/resume"];
+        let mut named = Vec::new();
+        fn walk(v: &Value, out: &mut Vec<String>) {
+            match v {
+                Value::String(s) if s.starts_with('/') => out.push(s.clone()),
+                Value::Array(a) => a.iter().for_each(|x| walk(x, out)),
+                Value::Object(o) => o.iter().for_each(|(k, x)| {
+                    if k.starts_with('/') {
+                        out.push(k.clone());
+                    }
+                    walk(x, out);
+                }),
+                _ => {}
+            }
+        }
+        walk(&layout["configById"], &mut named);
+        assert!(named.len() > 10);
+        for n in named {
+            let topic = n.split('.').next().unwrap_or(&n);
+            assert!(
+                TOPIC_NAMES.contains(&topic) || services.contains(&topic),
+                "layout names {n}, which Scout does not publish"
+            );
+        }
+    }
+
+    #[test]
+    fn no_echo_becomes_infinity_and_angles_span_the_scan() {
+        let scan = Scan {
+            stamp: Stamp::now(),
+            angle_min: scout_types::Radians::from_deg(-135.0),
+            angle_step: scout_types::Radians::from_deg(1.0),
+            ranges_m: (0..271).map(|i| if i == 5 { 0.0 } else { 2.0 }).collect(),
+            max_range: scout_types::Meters(4.0),
+            device: Default::default(),
+        };
+        let ls = laser_scan(&scan, 1_000_000_000);
+        assert_eq!(ls.ranges.len(), 271);
+        assert!(ls.ranges[5].is_infinite());
+        assert_eq!(ls.ranges[6], 2.0);
+        assert!((ls.start_angle.to_degrees() + 135.0).abs() < 1e-9);
+        assert!((ls.end_angle.to_degrees() - 135.0).abs() < 1e-9);
+    }
+}

@@ -14,7 +14,7 @@ use std::time::Duration;
 pub enum RecordTarget {
     /// A folder: one file per run, named by the UTC start time, rotated by size.
     Dir(PathBuf),
-    /// One file (`--record FILE`); rotations continue as `FILE.1.mcap`, `FILE.2.mcap`, ...
+    /// One file (`--record run.mcap`); rotations continue as `run.1.mcap`, `run.2.mcap`, ...
     File(PathBuf),
 }
 
