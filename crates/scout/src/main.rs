@@ -82,9 +82,11 @@ enum Command {
     /// Benchmarks: navigation on the BARN worlds, end-to-end latency
     Bench(pending::Pending),
     /// SICK TiM3xx tools: decode recordings, probe a scanner, stream scans
-    Tim(pending::Pending),
+    #[command(subcommand)]
+    Tim(cli::tim::TimCmd),
     /// ARM board tools: probe the link
-    Arm(pending::Pending),
+    #[command(subcommand)]
+    Arm(cli::arm::ArmCmd),
     /// NMEA tools: check a log through the GPS ingestion
     #[command(subcommand)]
     Nmea(cli::nmea::NmeaCmd),
@@ -99,7 +101,7 @@ enum Command {
 #[derive(Debug, Subcommand)]
 enum NavCmd {
     /// The fuzzy navigator on scans from a file: one JSON object per scan
-    Avoid(pending::Pending),
+    Avoid(cli::nav_avoid::AvoidArgs),
     /// Bearing, distance and goal direction between two positions
     Goal(cli::nav_goal::GoalArgs),
 }
@@ -186,9 +188,12 @@ async fn supervise(command: Command, config: Config, log_format: LogFormat) -> E
     let tracker = TaskTracker::new();
     tokio::spawn(handle_signals(token.clone()));
 
-    let task = tracker.spawn(dispatch(command, config, token.clone()));
+    // Tracked in place rather than spawned: a command's future need not be `Send` (a tool
+    // may hold the stdout lock across an await), and the tracker still waits for it.
+    let result = tracker
+        .track_future(dispatch(command, config, token.clone()))
+        .await;
     tracker.close();
-    let result = task.await;
     token.cancel();
     if tokio::time::timeout(SHUTDOWN_DEADLINE, tracker.wait())
         .await
@@ -198,16 +203,12 @@ async fn supervise(command: Command, config: Config, log_format: LogFormat) -> E
     }
 
     match result {
-        Ok(Ok(code)) => code,
-        Ok(Err(e)) => {
+        Ok(code) => code,
+        Err(e) => {
             match log_format {
                 LogFormat::Text => eprintln!("error: {e:#}"),
                 LogFormat::Json => error!(error = %format!("{e:#}"), "command failed"),
             }
-            ExitCode::FAILURE
-        }
-        Err(join) => {
-            error!("command task failed: {join}");
             ExitCode::FAILURE
         }
     }
@@ -222,10 +223,10 @@ async fn dispatch(
         Command::Run(a) => pending::run("run", a),
         Command::Sim(a) => pending::run("sim", a),
         Command::Bench(a) => pending::run("bench", a),
-        Command::Tim(a) => pending::run("tim", a),
-        Command::Arm(a) => pending::run("arm", a),
+        Command::Tim(cmd) => cli::tim::run(cmd, config, token).await,
+        Command::Arm(cmd) => cli::arm::run(cmd, config, token).await,
         Command::Nmea(cmd) => cli::nmea::run(cmd, config, token).await,
-        Command::Nav(NavCmd::Avoid(a)) => pending::run("nav avoid", a),
+        Command::Nav(NavCmd::Avoid(args)) => cli::nav_avoid::run(args, config, token).await,
         Command::Nav(NavCmd::Goal(args)) => cli::nav_goal::run(args, config, token).await,
         // Handled before the runtime starts (it needs neither a runtime nor a loaded config).
         Command::Config(_) => Ok(ExitCode::SUCCESS),
