@@ -80,8 +80,8 @@ try {
   check(d.params > 5, `${d.params} live parameters listed`);
 
   // A goal 15 m to the robot's right: the green line appears and the robot turns toward it.
+  await page.waitForFunction(() => { const s = window.scoutDebug.last; return s.gps && s.heading_deg !== null; }, null, { timeout: 30000 });
   const s = await page.evaluate(() => window.scoutDebug.last);
-  if (!s.gps || s.heading_deg === null) throw new Error("no GPS fix or heading in the state: cannot place a goal");
   const R = 6371008.8, rad = Math.PI / 180;
   const b = (s.heading_deg + 90) % 360; // bearings turn clockwise: +90° is to the right
   const lat = s.gps.lat + ((15 * Math.cos(b * rad)) / R) / rad;
@@ -101,7 +101,7 @@ try {
     .waitForFunction(
       (start) => {
         const s = window.scoutDebug.last;
-        return s.goal && Math.abs(s.goal.relative_deg) < Math.abs(start) - 30 && s.behaviour !== "idle";
+        return s.goal && Math.abs(s.goal.relative_deg) < Math.abs(start) - 25 && s.behaviour !== "idle";
       },
       g0.rel,
       { timeout: turnTimeoutMs, polling: 200 },

@@ -400,7 +400,9 @@ impl Task {
                     self.topics.log_event(&e, unix_nanos(now, now));
                 }
                 _ = tick.tick() => {
-                    self.app.publish_state(now);
+                    if self.app.has_clients() {
+                        self.app.publish_state(now);
+                    }
                     if directions_dirty {
                         directions_dirty = false;
                         let cfg = bus.config.borrow().clone();

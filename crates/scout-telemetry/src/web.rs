@@ -141,6 +141,12 @@ impl AppState {
         seq
     }
 
+    /// Whether any dashboard client is waiting for states (the task skips building them
+    /// otherwise).
+    pub fn has_clients(&self) -> bool {
+        self.inner.state_tx.receiver_count() > 0
+    }
+
     fn state_json(&self, seq: u64, now: Stamp) -> String {
         let snap = BusSnapshot::take(&self.inner.bus);
         let rev = self.inner.config_rev.load(Ordering::Relaxed);
