@@ -211,3 +211,90 @@ fn corrupted_real_logs_never_panic() {
         assert!(n as u64 >= ing.health().sentences);
     }
 }
+
+mod corrupted {
+    use super::*;
+    use proptest::prelude::*;
+    use std::sync::OnceLock;
+
+    fn all() -> &'static [Vec<u8>] {
+        static LOGS: OnceLock<Vec<Vec<u8>>> = OnceLock::new();
+        LOGS.get_or_init(|| {
+            scout_types::fixtures::dir("nmea")
+                .map(|d| logs(&d).iter().map(|p| std::fs::read(p).unwrap()).collect())
+                .unwrap_or_default()
+        })
+    }
+
+    #[derive(Debug, Clone)]
+    enum Op {
+        Flip(usize, u8),
+        Delete(usize, usize),
+        Insert(usize, Vec<u8>),
+        Duplicate(usize, usize),
+    }
+
+    fn op() -> impl Strategy<Value = Op> {
+        prop_oneof![
+            (any::<usize>(), 0u8..8).prop_map(|(i, b)| Op::Flip(i, b)),
+            (any::<usize>(), 1usize..200).prop_map(|(i, n)| Op::Delete(i, n)),
+            (
+                any::<usize>(),
+                proptest::collection::vec(any::<u8>(), 1..64)
+            )
+                .prop_map(|(i, v)| Op::Insert(i, v)),
+            (any::<usize>(), 1usize..300).prop_map(|(i, n)| Op::Duplicate(i, n)),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn corrupted_logs_never_panic(
+            file in any::<usize>(),
+            ops in proptest::collection::vec(op(), 1..40),
+            chunk in 1usize..512,
+        ) {
+            let logs = all();
+            if logs.is_empty() {
+                return Ok(());
+            }
+            let mut bytes = logs[file % logs.len()].clone();
+            bytes.truncate(100_000);
+            for op in ops {
+                let n = bytes.len().max(1);
+                match op {
+                    Op::Flip(i, b) => if let Some(x) = bytes.get_mut(i % n) { *x ^= 1 << b },
+                    Op::Delete(i, k) => {
+                        let a = (i % n).min(bytes.len());
+                        let e = (a + k).min(bytes.len());
+                        bytes.drain(a..e);
+                    }
+                    Op::Insert(i, v) => {
+                        let a = (i % n).min(bytes.len());
+                        bytes.splice(a..a, v);
+                    }
+                    Op::Duplicate(i, k) => {
+                        let a = (i % n).min(bytes.len());
+                        let e = (a + k).min(bytes.len());
+                        let copy = bytes[a..e].to_vec();
+                        bytes.splice(e..e, copy);
+                    }
+                }
+            }
+            let mut ing = GpsIngest::new(&GpsParams::default());
+            let mut trusted_bad = false;
+            for c in bytes.chunks(chunk) {
+                ing.feed(c, Stamp::now(), |e| {
+                    if let IngestEvent::Fix { fix, .. } = e {
+                        trusted_bad |= fix.trusted && !fix.quality.is_measured();
+                    }
+                });
+            }
+            ing.flush(|_| {});
+            prop_assert!(!trusted_bad, "a fix without a measured quality was trusted");
+            let h = ing.health();
+            prop_assert!(h.trusted_fixes <= h.fixes);
+        }
+    }
+}
