@@ -52,6 +52,7 @@ struct Cli {
 }
 
 #[derive(Debug, clap::Args)]
+#[command(next_help_heading = "Global options")]
 struct GlobalArgs {
     /// Config file [default: config/scout.toml if it exists, else built-in defaults]
     #[arg(long, global = true, value_name = "FILE")]
