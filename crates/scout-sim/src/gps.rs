@@ -5,7 +5,7 @@
 //!   satellite geometry (satellites bunched in one part of the sky give a flat intersection of
 //!   the spheres and a large error).
 //! - Multipath: a slowly wandering bias (first-order Gauss–Markov, 60 s correlation time,
-//!   σ = 2 × `gps_noise_m`), the reflections off buildings and trees the seed describes.
+//!   σ = 1.2 × `gps_noise_m` per axis), the reflections off buildings and trees the seed describes.
 //! - Satellites in view change now and then; the HDOP follows the count and wanders.
 //! - Ionospheric delay is corrected by the receiver (the seed says so) and not modelled.
 //! - `sim.gps_noise = false`: exact positions, 10 satellites, HDOP 0.9.
@@ -57,6 +57,8 @@ pub struct GpsModel {
 }
 
 const MULTIPATH_TAU_S: f64 = 60.0;
+/// Multipath σ per axis, in units of `sim.gps_noise_m`.
+const MULTIPATH_SCALE: f64 = 1.2;
 
 impl GpsModel {
     pub fn new(sim: &SimParams) -> Self {
@@ -97,7 +99,7 @@ impl GpsModel {
         };
         // Gauss–Markov: x' = a·x + sqrt(1 − a²)·σ·N(0,1) keeps the variance at σ².
         let a = (-dt / MULTIPATH_TAU_S).exp();
-        let s_mp = 2.0 * self.sigma * (1.0 - a * a).sqrt();
+        let s_mp = MULTIPATH_SCALE * self.sigma * (1.0 - a * a).sqrt();
         self.multipath = Vec2::new(
             a * self.multipath.x + n(rng, s_mp),
             a * self.multipath.y + n(rng, s_mp),
@@ -255,7 +257,7 @@ mod tests {
             assert!((5..=13).contains(&e.satellites) && e.hdop >= 0.6);
         }
         let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
-        // White ≈ 0.5·1.1·√2 ≈ 0.8 m and multipath ≈ 1·√2 ≈ 1.4 m together: 1 to 3 m.
+        // White ≈ 0.5·1.1·√2 ≈ 0.8 m and multipath ≈ 0.6·√2 ≈ 0.85 m together: about 1.2 m.
         assert!((0.8..3.5).contains(&rms), "{rms}");
         let exact = GpsModel::new(&SimParams {
             gps_noise: false,

@@ -97,6 +97,11 @@ pub enum WorldError {
     },
 }
 
+/// Goal radius of a TOML world without `goal_radius`, m: the stack stops within
+/// `gps.arrival_radius_m` (1.5 m) of where its GPS says the goal is, and a receiver is off by a
+/// metre or two.
+pub const DEFAULT_GOAL_RADIUS_M: f64 = 3.0;
+
 /// The default world's file, embedded in the binary.
 pub const DEFAULT_WORLD_TOML: &str = include_str!("../worlds/default.toml");
 
@@ -314,7 +319,7 @@ impl World {
             });
             spans.push(w.span());
         }
-        let goal_radius = file.goal_radius.unwrap_or(2.0);
+        let goal_radius = file.goal_radius.unwrap_or(DEFAULT_GOAL_RADIUS_M);
         if !(goal_radius > 0.0 && goal_radius.is_finite()) {
             return Err(invalid(
                 None,
