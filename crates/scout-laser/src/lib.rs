@@ -35,6 +35,7 @@ pub use actor::{LaserHandle, probe, probe_with};
 pub use cola::{Dialect, Frame, Framer};
 pub use error::{DecodeError, FrameError, LaserError};
 pub use scandata::{LmdScanData, ScanOptions, decode_scan};
+pub use scout_types::Stamp;
 pub use session::DeviceIdentity;
 pub use telegram::{Arg, SopasError, Telegram};
 pub use usb::UsbConnector;
