@@ -292,3 +292,23 @@ impl FrameAccumulator {
         }
     }
 }
+
+#[cfg(all(test, feature = "std"))]
+mod tests {
+    use super::*;
+    use crate::HostToBoard;
+
+    #[test]
+    fn feed_all_collects_frames_and_errors() {
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        let mut wire = encode(&HostToBoard::Stop, &mut buf).unwrap().to_vec();
+        wire.extend([0x01, 0x00]);
+        let got = FrameAccumulator::new().feed_all::<HostToBoard>(&wire);
+        assert_eq!(got.len(), 2);
+        assert_eq!(got[0], Ok(HostToBoard::Stop));
+        assert_eq!(
+            got[1].as_ref().map_err(|e| e.error.kind()),
+            Err(FrameErrorKind::TooShort)
+        );
+    }
+}

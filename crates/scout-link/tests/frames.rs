@@ -12,6 +12,25 @@ fn enc<M: Message>(msg: &M) -> Vec<u8> {
     encode(msg, &mut buf).unwrap().to_vec()
 }
 
+/// Every outcome of feeding `input` (the crate's `feed_all` needs its `std` feature; these
+/// tests run without it too).
+fn feed_all<M: Message>(acc: &mut FrameAccumulator, mut input: &[u8]) -> Vec<Result<M, BadFrame>> {
+    let mut out = Vec::new();
+    loop {
+        match acc.feed::<M>(input) {
+            Feed::Pending => return out,
+            Feed::Frame { msg, rest } => {
+                out.push(Ok(msg));
+                input = rest;
+            }
+            Feed::Bad { error, rest } => {
+                out.push(Err(error));
+                input = rest;
+            }
+        }
+    }
+}
+
 fn sensors() -> BoardToHost {
     BoardToHost::Sensors(SensorFrame {
         seq: 42,
@@ -94,8 +113,8 @@ fn frames_decode_from_any_split() {
     for split in 0..=SENSORS_WIRE.len() {
         let mut acc = FrameAccumulator::new();
         let (a, b) = SENSORS_WIRE.split_at(split);
-        let mut got = acc.feed_all::<BoardToHost>(a);
-        got.extend(acc.feed_all::<BoardToHost>(b));
+        let mut got = feed_all::<BoardToHost>(&mut acc, a);
+        got.extend(feed_all::<BoardToHost>(&mut acc, b));
         assert_eq!(got, vec![Ok(sensors())], "split at {split}");
     }
 }
@@ -125,7 +144,7 @@ fn each_bad_frame_is_reported_once_with_its_reason_and_offset() {
     wire.push(0); // too long
     wire.extend(&good);
     let mut acc = FrameAccumulator::new();
-    let got = acc.feed_all::<BoardToHost>(&wire);
+    let got = feed_all::<BoardToHost>(&mut acc, &wire);
     let kinds: Vec<_> = got
         .iter()
         .map(|r| {
@@ -161,7 +180,7 @@ fn an_unknown_variant_is_named() {
     let n = cobs::encode(&raw, &mut wire);
     wire.truncate(n);
     wire.push(0);
-    let got = FrameAccumulator::new().feed_all::<BoardToHost>(&wire);
+    let got = feed_all::<BoardToHost>(&mut FrameAccumulator::new(), &wire);
     let Err(e) = &got[0] else { panic!("{got:?}") };
     assert_eq!(
         e.error,
@@ -176,8 +195,11 @@ fn an_unknown_variant_is_named() {
 #[test]
 fn the_longest_message_fits_max_frame_len() {
     let full = BoardToHost::Nmea(NmeaBytes::from_slice(&[0u8; NMEA_CHUNK_MAX]).unwrap());
-    let body = postcard::to_stdvec(&full).unwrap();
-    assert_eq!(body.len(), MAX_MESSAGE_LEN);
+    let mut body = [0u8; 2 * MAX_MESSAGE_LEN];
+    assert_eq!(
+        postcard::to_slice(&full, &mut body).unwrap().len(),
+        MAX_MESSAGE_LEN
+    );
     let wire = enc(&full);
     assert!(
         wire.len() <= MAX_FRAME_LEN,
@@ -185,7 +207,7 @@ fn the_longest_message_fits_max_frame_len() {
         wire.len()
     );
     assert_eq!(
-        FrameAccumulator::new().feed_all::<BoardToHost>(&wire),
+        feed_all::<BoardToHost>(&mut FrameAccumulator::new(), &wire),
         vec![Ok(full)]
     );
     let mut small = [0u8; 8];
@@ -208,7 +230,7 @@ fn an_nmea_chunk_longer_than_the_bound_is_rejected() {
     // The accumulator never holds it (too long for MAX_FRAME_LEN) ...
     let mut stream = wire.clone();
     stream.push(0);
-    let got = FrameAccumulator::new().feed_all::<BoardToHost>(&stream);
+    let got = feed_all::<BoardToHost>(&mut FrameAccumulator::new(), &stream);
     assert!(
         matches!(&got[..], [Err(e)] if e.error.kind() == FrameErrorKind::TooLong),
         "{got:?}"
@@ -247,7 +269,7 @@ async fn frames_read_from_an_async_stream_in_pieces_decode() {
         if n == 0 {
             break;
         }
-        got.extend(acc.feed_all::<BoardToHost>(&buf[..n]));
+        got.extend(feed_all::<BoardToHost>(&mut acc, &buf[..n]));
     }
     assert_eq!(got, vec![Ok(sensors())]);
 }
@@ -294,7 +316,7 @@ proptest! {
         let wire = enc(&msg);
         prop_assert!(wire.len() <= MAX_FRAME_LEN);
         prop_assert_eq!(wire.iter().filter(|&&b| b == 0).count(), 1);
-        prop_assert_eq!(FrameAccumulator::new().feed_all::<BoardToHost>(&wire), vec![Ok(msg)]);
+        prop_assert_eq!(feed_all::<BoardToHost>(&mut FrameAccumulator::new(), &wire), vec![Ok(msg)]);
     }
 
     /// Whatever happens inside one frame (bytes flipped, dropped, inserted, zeros included),
@@ -326,7 +348,7 @@ proptest! {
         let mut acc = FrameAccumulator::new();
         let mut got = Vec::new();
         for c in wire.chunks(chunk) {
-            got.extend(acc.feed_all::<BoardToHost>(c));
+            got.extend(feed_all::<BoardToHost>(&mut acc, c));
         }
         let good: Vec<_> = got.iter().filter_map(|r| r.as_ref().ok().cloned()).collect();
         let bad = got.iter().filter(|r| r.is_err()).count();
@@ -355,7 +377,7 @@ proptest! {
             wire.push(0);
             wire.extend(enc(m));
         }
-        let got = FrameAccumulator::new().feed_all::<BoardToHost>(&wire);
+        let got = feed_all::<BoardToHost>(&mut FrameAccumulator::new(), &wire);
         let good: Vec<_> = got.into_iter().filter_map(Result::ok).collect();
         prop_assert_eq!(good, msgs);
     }
@@ -363,8 +385,8 @@ proptest! {
     #[test]
     fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..600)) {
         let mut acc = FrameAccumulator::new();
-        let _ = acc.feed_all::<BoardToHost>(&bytes);
-        let _ = acc.feed_all::<HostToBoard>(&bytes);
+        let _ = feed_all::<BoardToHost>(&mut acc, &bytes);
+        let _ = feed_all::<HostToBoard>(&mut acc, &bytes);
         prop_assert_eq!(acc.offset(), 2 * bytes.len() as u64);
     }
 }
