@@ -357,9 +357,9 @@ fn wire_sensors(i: &BoardInputs) -> WireSensors {
     }
 }
 
-/// Runs the emulated board on `stream` until the host closes it, the [`LinkFault::DropLink`]
-/// fault is set, or `inputs`' sender is dropped (`Ok(())` in all three cases; `Err` only for
-/// an I/O error).
+/// Runs the emulated board on `stream` until the host closes (or drops) it, the
+/// [`LinkFault::DropLink`] fault is set, or `inputs`' sender is dropped (`Ok(())` in all
+/// these cases; `Err` only for another I/O error).
 ///
 /// Sensor frames go out every `opts.sensor_period` of tokio time (paused time works), with
 /// the values in `inputs` at that moment; every `Vec<u8>` received on `nmea` is passed through
@@ -414,7 +414,7 @@ pub async fn serve_with(
         }
         if !out.is_empty() {
             if let Err(e) = wr.write_all(&out).await {
-                break Err(e);
+                break if host_gone(&e) { Ok(()) } else { Err(e) };
             }
             out.clear();
         }
@@ -428,7 +428,7 @@ pub async fn serve_with(
                         board.receive(&buf[..n], now_ms(), &mut out);
                     }
                 }
-                Err(e) => break Err(e),
+                Err(e) => break if host_gone(&e) { Ok(()) } else { Err(e) },
             },
             _ = sensors.tick() => {
                 let i = *inputs.borrow();
@@ -454,6 +454,18 @@ pub async fn serve_with(
     }
     publish(wheels_tx, board.wheels());
     result
+}
+
+/// The host closed or dropped its end: the link ended, not an emulator failure.
+fn host_gone(e: &io::Error) -> bool {
+    matches!(
+        e.kind(),
+        io::ErrorKind::BrokenPipe
+            | io::ErrorKind::ConnectionReset
+            | io::ErrorKind::ConnectionAborted
+            | io::ErrorKind::NotConnected
+            | io::ErrorKind::UnexpectedEof
+    )
 }
 
 fn publish(tx: &watch::Sender<WheelCommand>, w: WheelCommand) {

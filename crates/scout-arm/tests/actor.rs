@@ -527,3 +527,25 @@ async fn probe_refuses_an_incompatible_board_with_a_clear_error() {
     assert_eq!(e.kind(), "refused");
     assert!(e.to_string().contains("protocol 7"), "{e}");
 }
+
+#[tokio::test(start_paused = true)]
+async fn serve_ends_cleanly_when_the_host_goes_away() {
+    let (host, board_end) = tokio::io::duplex(64);
+    let (_inputs_tx, inputs) = watch::channel(BoardInputs::default());
+    let (_nmea_tx, nmea) = mpsc::channel(1);
+    let (wheels_tx, _wheels) = watch::channel(WheelCommand::default());
+    let served = tokio::spawn(scout_arm::emulator::serve(
+        Box::new(board_end),
+        inputs,
+        nmea,
+        wheels_tx,
+        EmulatorOptions::default(),
+    ));
+    sleep(Duration::from_millis(120)).await;
+    drop(host);
+    let r = tokio::time::timeout(Duration::from_secs(1), served)
+        .await
+        .unwrap()
+        .unwrap();
+    assert!(r.is_ok(), "{r:?}");
+}
