@@ -17,6 +17,7 @@
 //! 2D/3D mode and the used PRNs; HDT a true heading. Any talker counts (GN, GP, GL, GA, GB,
 //! BD, QZ, ...); a GN GGA wins over the per-constellation ones.
 
+use crate::gns::GnsFix;
 use chrono::{NaiveTime, Timelike};
 use nmea::sentences::gsa::GsaMode2;
 use nmea::sentences::rmc::RmcStatusOfFix;
@@ -30,12 +31,20 @@ pub const MIN_COURSE_SPEED_MPS: f64 = 0.5;
 /// One knot in m/s.
 pub const KNOT_MPS: f64 = 1852.0 / 3600.0;
 
+/// What a sentence said: the `nmea` crate's reading, or our own GNS reading where the crate
+/// fails (see [`crate::gns`]).
+#[derive(Debug, Clone, Copy)]
+pub enum Data<'a> {
+    Nmea(&'a ParseResult),
+    Gns(&'a GnsFix),
+}
+
 /// A parsed sentence with its talker, as the assembler takes it.
 #[derive(Debug)]
 pub struct Parsed<'a> {
     /// The two talker characters (`GN`, `GP`, ...).
     pub talker: [u8; 2],
-    pub data: &'a ParseResult,
+    pub data: Data<'a>,
     /// When the host received it.
     pub stamp: Stamp,
 }
@@ -65,7 +74,7 @@ pub struct Epoch {
 /// A sentence's type and talker.
 type Key = (SentenceType, [u8; 2]);
 
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 struct Gga {
     talker: [u8; 2],
     position: Option<GeoPoint>,
@@ -83,6 +92,7 @@ struct Current {
     /// Every sentence of the epoch so far, in order.
     seen: Vec<Key>,
     gga: Option<Gga>,
+    gns: Option<Gga>,
     /// Satellites summed over per-constellation GGAs (SiRF: GPGGA + GLGGA).
     gga_other_sats: u32,
     rmc_position: Option<GeoPoint>,
@@ -117,7 +127,10 @@ impl FixAssembler {
     /// Takes one parsed sentence; `emit` gets each epoch it completes (the previous one, when
     /// this sentence opens a new epoch, and the current one at its learned end).
     pub fn push(&mut self, s: Parsed<'_>, mut emit: impl FnMut(Epoch)) {
-        let key = (SentenceType::from(s.data), s.talker);
+        let key = match s.data {
+            Data::Nmea(r) => (SentenceType::from(r), s.talker),
+            Data::Gns(_) => (SentenceType::GNS, s.talker),
+        };
         if let Some(time) = timed(s.data) {
             let new_time = matches!((time, self.cur.time), (Some(a), Some(b)) if a != b);
             let repeat = self.cur.seen.contains(&key);
@@ -181,9 +194,24 @@ impl FixAssembler {
         out
     }
 
-    fn merge(&mut self, talker: [u8; 2], data: &ParseResult) {
+    fn merge(&mut self, talker: [u8; 2], data: Data<'_>) {
         let c = &mut self.cur;
+        let data = match data {
+            Data::Gns(g) => return merge_gns(c, talker, g),
+            Data::Nmea(r) => r,
+        };
         match data {
+            ParseResult::GNS(g) => {
+                let gns = GnsFix {
+                    time: g.fix_time.map(seconds),
+                    position: point(g.lat, g.lon),
+                    quality: quality(FixType::from(g.faa_modes)),
+                    satellites: Some(u32::from(g.nsattelites)),
+                    hdop: g.hdop.map(f64::from).filter(|h| h.is_finite()),
+                    altitude: g.alt.map(f64::from).filter(|a| a.is_finite()),
+                };
+                merge_gns(c, talker, &gns);
+            }
             ParseResult::GGA(g) => {
                 let gga = Gga {
                     talker,
@@ -246,8 +274,14 @@ impl FixAssembler {
         let stamp = c.stamp?;
         let rmc_valid = c.rmc_status;
         let faa_invalid = c.rmc_faa.is_some_and(faa_invalid);
-        // GGA is the authority on quality; without it, RMC's status and FAA mode stand in.
-        let (position, quality, valid_position) = match &c.gga {
+        // GGA (or GNS: a GN one wins over a per-constellation GGA) is the authority on
+        // quality; without either, RMC's status and FAA mode stand in.
+        let primary = match (&c.gga, &c.gns) {
+            (Some(g), Some(n)) if &g.talker != b"GN" && &n.talker == b"GN" => Some(n),
+            (Some(g), _) => Some(g),
+            (None, n) => n.as_ref(),
+        };
+        let (position, quality, valid_position) = match primary {
             Some(g) => (g.position, g.quality, g.quality != FixQuality::Invalid),
             None if c.rmc_status.is_some() => {
                 let q = match (c.rmc_status, c.rmc_faa) {
@@ -275,11 +309,12 @@ impl FixAssembler {
         };
         let valid_position =
             valid_position && position.is_some_and(|p| p.lat_deg != 0.0 || p.lon_deg != 0.0);
-        let gga_sats = c
-            .gga
-            .as_ref()
-            .and_then(|g| g.satellites)
-            .map(|s| s + c.gga_other_sats);
+        let other = if primary.is_some_and(|p| c.gga.as_ref() == Some(p)) {
+            c.gga_other_sats
+        } else {
+            0
+        };
+        let gga_sats = primary.and_then(|g| g.satellites).map(|s| s + other);
         // Some receivers cap GGA's count at 12; the GSA PRN lists show all used satellites.
         let satellites = match (gga_sats, c.gsa_prns) {
             (Some(s), p) => Some(s.max(p)),
@@ -287,13 +322,13 @@ impl FixAssembler {
             (None, p) => Some(p),
         }
         .map(|s| s.min(u32::from(u8::MAX)) as u8);
-        let hdop = c.gga.as_ref().and_then(|g| g.hdop).or(c.gsa_hdop);
+        let hdop = primary.and_then(|g| g.hdop).or(c.gsa_hdop);
         Some(Epoch {
             fix: GpsFix {
                 stamp,
                 utc_time_s: c.time,
                 position,
-                altitude: c.gga.as_ref().and_then(|g| g.altitude).map(Meters),
+                altitude: primary.and_then(|g| g.altitude).map(Meters),
                 quality,
                 satellites,
                 hdop,
@@ -310,6 +345,22 @@ impl FixAssembler {
                 valid_position,
             },
         })
+    }
+}
+
+fn merge_gns(c: &mut Current, talker: [u8; 2], g: &GnsFix) {
+    let gns = Gga {
+        talker,
+        position: g.position,
+        quality: g.quality,
+        satellites: g.satellites,
+        hdop: g.hdop,
+        altitude: g.altitude,
+    };
+    match &c.gns {
+        None => c.gns = Some(gns),
+        Some(prev) if &talker == b"GN" && &prev.talker != b"GN" => c.gns = Some(gns),
+        Some(_) => {}
     }
 }
 
@@ -332,7 +383,11 @@ fn faa_invalid(m: FaaMode) -> bool {
 }
 
 /// The UTC time of a sentence that carries one (`Some(None)`: the field is empty).
-fn timed(data: &ParseResult) -> Option<Option<f64>> {
+fn timed(data: Data<'_>) -> Option<Option<f64>> {
+    let data = match data {
+        Data::Gns(g) => return Some(g.time),
+        Data::Nmea(r) => r,
+    };
     match data {
         ParseResult::GGA(g) => Some(g.fix_time.map(seconds)),
         ParseResult::RMC(r) => Some(r.fix_time.map(seconds)),
@@ -379,7 +434,7 @@ mod tests {
             asm.push(
                 Parsed {
                     talker: [b[1], b[2]],
-                    data: &data,
+                    data: Data::Nmea(&data),
                     stamp,
                 },
                 |e| out.push(e),

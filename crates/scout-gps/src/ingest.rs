@@ -4,8 +4,9 @@
 
 use crate::GpsError;
 use crate::acceptance::{FixAcceptance, Rejection};
-use crate::assembler::{Epoch, EpochFlags, FixAssembler, Parsed};
+use crate::assembler::{Data, Epoch, EpochFlags, FixAssembler, Parsed};
 use crate::framer::{Framed, NmeaFramer, Position};
+use crate::gns::{GnsFix, parse_gns};
 use nmea::{ParseResult, SentenceType};
 use scout_types::config::GpsParams;
 use scout_types::health::GpsHealth;
@@ -85,8 +86,12 @@ impl GpsIngest {
                 on(IngestEvent::Error(&err));
             }
             Framed::Sentence { text, at } => {
-                let Some(data) = parse(text, at, health, ignored, &mut on) else {
+                let Some(owned) = parse(text, at, health, ignored, &mut on) else {
                     return;
+                };
+                let data = match &owned {
+                    Owned::Nmea(r) => Data::Nmea(r),
+                    Owned::Gns(g) => Data::Gns(g),
                 };
                 on(IngestEvent::Sentence(text));
                 let b = text.as_bytes();
@@ -97,7 +102,7 @@ impl GpsIngest {
                 assembler.push(
                     Parsed {
                         talker,
-                        data: &data,
+                        data,
                         stamp,
                     },
                     |epoch| judge(epoch, acceptance, health, &mut on),
@@ -120,7 +125,7 @@ fn parse(
     health: &mut GpsHealth,
     ignored: &mut u64,
     on: &mut impl FnMut(IngestEvent<'_>),
-) -> Option<ParseResult> {
+) -> Option<Owned> {
     // Sentence types the crate does not know are valid NMEA we do not read, not errors.
     let known = text.get(3..6).is_some_and(|id| {
         SentenceType::try_from(id).is_ok() && text.as_bytes().get(6) == Some(&b',')
@@ -133,7 +138,12 @@ fn parse(
     match nmea::parse_str(text) {
         Ok(data) => {
             health.sentences += 1;
-            Some(data)
+            Some(Owned::Nmea(data))
+        }
+        // The crate's GNS parser fails on real mode fields (docs/nmea.md §2.4 #2).
+        Err(_) if text.get(3..6) == Some("GNS") && parse_gns(text).is_some() => {
+            health.sentences += 1;
+            parse_gns(text).map(Owned::Gns)
         }
         Err(e) => {
             let err = GpsError::Parse {
@@ -146,6 +156,14 @@ fn parse(
             None
         }
     }
+}
+
+/// A sentence as read, by the crate or by us.
+// A stack temporary for one sentence: boxing the big variant would allocate per sentence.
+#[allow(clippy::large_enum_variant)]
+enum Owned {
+    Nmea(ParseResult),
+    Gns(GnsFix),
 }
 
 fn judge(

@@ -5,6 +5,7 @@
 //! benchmarks all call these):
 //! - [`framer`]: [`NmeaFramer`], bytes to checksummed sentences, errors with their position.
 //! - [`assembler`]: [`FixAssembler`], parsed sentences of any talker to epochs.
+//! - [`gns`]: our own GNS reader, where the `nmea` crate fails on real sentences.
 //! - [`acceptance`]: [`FixAcceptance`], the trust rules, hysteresis and jump rejection.
 //! - [`ingest`]: [`GpsIngest`], the three above plus `nmea::parse_str`, with the counters.
 //! - [`geodesy`]: bearing and distance on the WGS84 ellipsoid or a local east-north plane.
@@ -22,6 +23,7 @@ pub mod check;
 pub mod error;
 pub mod framer;
 pub mod geodesy;
+pub mod gns;
 pub mod ingest;
 pub mod navigator;
 

@@ -168,6 +168,18 @@ fn logs_with_binary_or_garbage_still_yield_fixes() {
 }
 
 #[test]
+fn gns_only_receiver_yields_fixes() {
+    let Some(dir) = scout_types::fixtures::dir("nmea") else {
+        return;
+    };
+    // GNS with per-constellation modes ("AANN"), which the nmea crate cannot read, and a
+    // GPGGA only once a minute.
+    let s = summary(&dir, "gpsd/ericsson-gru04-02-70sec.log");
+    assert_eq!(s.errors.get("parse"), None);
+    assert!(s.fixes >= 70 && s.trusted > 60, "{s}");
+}
+
+#[test]
 fn corrupted_real_logs_never_panic() {
     let Some(dir) = scout_types::fixtures::dir("nmea") else {
         return;
