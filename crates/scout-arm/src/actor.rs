@@ -142,14 +142,14 @@ impl<C: Connector> Actor<C> {
                     let refused = matches!(e, ArmError::Refused { .. });
                     self.health.errors.record(e.kind(), e.to_string());
                     if refused {
-                        tracing::error!(target = %self.target, "{e}");
+                        tracing::error!(link = %self.target, "{e}");
                         self.set_state(LinkState::Refused);
                         // Reflashing takes minutes; do not hammer the board.
                         backoff
                             .next_delay()
                             .max(Duration::from_secs_f64(arm.backoff_max_s.max(0.001)))
                     } else {
-                        tracing::warn!(target = %self.target, "arm link: {e}");
+                        tracing::warn!(link = %self.target, "arm link: {e}");
                         self.set_state(LinkState::Backoff);
                         backoff.next_delay()
                     }
@@ -197,7 +197,7 @@ impl<C: Connector> Actor<C> {
         }
         *connected_before = true;
         backoff.reset();
-        tracing::info!(target = %self.target, "arm link: connected to {board}");
+        tracing::info!(link = %self.target, "arm link: connected to {board}");
         self.health.board = Some(board.to_string());
         self.set_state(LinkState::Connected);
         let end = self.serve(&mut link, t, early).await;
@@ -226,9 +226,9 @@ impl<C: Connector> Actor<C> {
                     match link.send(&HostToBoard::Stop).await {
                         Ok(()) => {
                             self.health.drive_frames_sent += 1;
-                            tracing::info!(target = %self.target, "arm link: stop sent, closing");
+                            tracing::info!(link = %self.target, "arm link: stop sent, closing");
                         }
-                        Err(e) => tracing::warn!(target = %self.target, "arm link: could not send stop at shutdown: {e}"),
+                        Err(e) => tracing::warn!(link = %self.target, "arm link: could not send stop at shutdown: {e}"),
                     }
                     return End::Cancelled;
                 }
@@ -305,12 +305,12 @@ impl<C: Connector> Actor<C> {
                     }
                 }
                 LinkEvent::Fault(f) => {
-                    tracing::warn!(target = %self.target, "arm board fault: {f:?}")
+                    tracing::warn!(link = %self.target, "arm board fault: {f:?}")
                 }
                 LinkEvent::Hello(id) => {
                     let now = id.to_string();
                     if self.health.board.as_deref() != Some(now.as_str()) {
-                        tracing::warn!(target = %self.target, "arm link: board is now {now}");
+                        tracing::warn!(link = %self.target, "arm link: board is now {now}");
                         self.health.board = Some(now);
                     }
                 }
