@@ -83,10 +83,44 @@ const TABLE_MAX_MM: usize = 20_000;
 /// whole mm, and its conversion to an f32 in metres is off by at most 5e-4 mm up to 8 m.
 const WHOLE_MM_TOL: f64 = 1e-3;
 
-/// Beams per pass of the μB loop (a stack buffer; a TiM310's 181 beams take three).
-const CHUNK: usize = 64;
-/// Partial sums of the defuzzification, so the additions do not wait on each other.
+/// x + 1.5·2^52 has the integer nearest to x in its low mantissa bits (for |x| < 2^51).
+const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+
+/// Partial sums and minima per step, so the additions do not wait on each other.
 const LANES: usize = 4;
+
+/// Σ wx·μB and Σ wy·μB, with four partial sums so that the additions do not wait on each
+/// other (the order differs from a plain loop by rounding only).
+#[inline(always)]
+fn weighted_sums(
+    ranges: &[f32],
+    wx: &[f64],
+    wy: &[f64],
+    mu_b_of: impl Fn(f32) -> f64,
+) -> (f64, f64) {
+    let mut xs = [0.0f64; LANES];
+    let mut ys = [0.0f64; LANES];
+    let mut quads = ranges
+        .chunks_exact(LANES)
+        .zip(wx.chunks_exact(LANES).zip(wy.chunks_exact(LANES)));
+    for (r, (wx, wy)) in quads.by_ref() {
+        for l in 0..LANES {
+            let m = mu_b_of(r[l]);
+            xs[l] += wx[l] * m;
+            ys[l] += wy[l] * m;
+        }
+    }
+    let tail = ranges.len() - ranges.len() % LANES;
+    for ((&r, wx), wy) in ranges[tail..].iter().zip(&wx[tail..]).zip(&wy[tail..]) {
+        let m = mu_b_of(r);
+        xs[0] += wx * m;
+        ys[0] += wy * m;
+    }
+    (
+        (xs[0] + xs[1]) + (xs[2] + xs[3]),
+        (ys[0] + ys[1]) + (ys[2] + ys[3]),
+    )
+}
 
 /// What the table was built for: angle_min, angle_step (bit patterns) and the beam count.
 type Geometry = (u64, u64, usize);
@@ -205,61 +239,64 @@ impl Navigator {
             .ranges_m
             .get(t.ahead_start..t.ahead_start + t.sin.len());
 
-        // Two passes per chunk: μB of every beam into a stack buffer (no reduction, so it
-        // vectorises), then the sums with four partial accumulators (so the additions do not
-        // wait on each other). Summation order differs from a plain loop by rounding only.
-        let mut mb = [0.0f64; CHUNK];
-        let mut xs = [0.0f64; LANES];
-        let mut ys = [0.0f64; LANES];
         let ranges = fov_ranges.unwrap_or_default();
-        for ((rs, wxs), wys) in ranges
-            .chunks(CHUNK)
-            .zip(t.wx.chunks(CHUNK))
-            .zip(t.wy.chunks(CHUNK))
-        {
-            let mb = &mut mb[..rs.len()];
-            for (m, &r) in mb.iter_mut().zip(rs) {
-                let r = f64::from(r);
-                // NaN fails both comparisons: no echo, as for 0.
-                let hit = r > 0.0 && r <= max_r;
-                let x_mm = r * 1000.0;
-                // Saturating cast: NaN and negatives give 0, and are no echo anyway.
-                let whole = (x_mm + 0.5) as usize;
-                let v = match lut.get(whole) {
-                    Some(&v) if (x_mm - whole as f64).abs() < WHOLE_MM_TOL => v,
-                    _ => mu_b(k_b, d_mm, x_mm),
-                };
-                *m = if hit { v } else { mu_b_free };
-            }
-            let mut lanes = mb
-                .chunks_exact(LANES)
-                .zip(wxs.chunks_exact(LANES).zip(wys.chunks_exact(LANES)));
-            for (m, (wx, wy)) in lanes.by_ref() {
-                for l in 0..LANES {
-                    xs[l] += wx[l] * m[l];
-                    ys[l] += wy[l] * m[l];
-                }
-            }
-            let tail = mb.len() - mb.len() % LANES;
-            for ((m, wx), wy) in mb[tail..].iter().zip(&wxs[tail..]).zip(&wys[tail..]) {
-                xs[0] += wx * m;
-                ys[0] += wy * m;
-            }
-        }
-        let x = (xs[0] + xs[1]) + (xs[2] + xs[3]);
-        let y = (ys[0] + ys[1]) + (ys[2] + ys[3]);
-        let mut dto = f64::INFINITY;
-        for ((&r, &sin), &cos) in ahead_ranges
-            .unwrap_or_default()
-            .iter()
-            .zip(&t.sin)
-            .zip(&t.cos)
-        {
+        // μB from the whole-mm table; NaN for a hit off the grid (only a ray cast makes
+        // those), which sends the whole scan down the direct path below.
+        let lookup = |r: f32| {
             let r = f64::from(r);
-            let on_street = r > 0.0 && r <= max_r && (r * sin).abs() < half_b;
-            let along = r * cos;
-            dto = if on_street && along < dto { along } else { dto };
+            // NaN fails both comparisons: no echo, as for 0.
+            let hit = (r > 0.0) & (r <= max_r);
+            let x_mm = r * 1000.0;
+            // Round to the nearest whole mm by the 1.5·2^52 trick (two instructions; a
+            // saturating `as` cast takes eight). Good for 0 ≤ x < 2^31 mm; anything else
+            // (NaN, negative) lands outside the table or is no echo anyway.
+            let shifted = x_mm + ROUND_MAGIC;
+            let whole = shifted - ROUND_MAGIC;
+            let v = lut
+                .get(shifted.to_bits() as u32 as usize)
+                .copied()
+                .unwrap_or(f64::NAN);
+            let v = if (x_mm - whole).abs() < WHOLE_MM_TOL {
+                v
+            } else {
+                f64::NAN
+            };
+            if hit { v } else { mu_b_free }
+        };
+        let direct = |r: f32| {
+            let r = f64::from(r);
+            if (r > 0.0) & (r <= max_r) {
+                mu_b(k_b, d_mm, r * 1000.0)
+            } else {
+                mu_b_free
+            }
+        };
+        let (mut x, mut y) = weighted_sums(ranges, &t.wx, &t.wy, lookup);
+        if x.is_nan() {
+            (x, y) = weighted_sums(ranges, &t.wx, &t.wy, direct);
         }
+        // Four partial minima, so each comparison does not wait on the one before.
+        let mut dtos = [f64::INFINITY; LANES];
+        let street = |r: f32, sin: f64, cos: f64| {
+            let r = f64::from(r);
+            let on_street = (r > 0.0) & (r <= max_r) & ((r * sin).abs() < half_b);
+            if on_street { r * cos } else { f64::INFINITY }
+        };
+        let ar = ahead_ranges.unwrap_or_default();
+        let mut quads = ar
+            .chunks_exact(LANES)
+            .zip(t.sin.chunks_exact(LANES).zip(t.cos.chunks_exact(LANES)));
+        for (r, (sin, cos)) in quads.by_ref() {
+            for l in 0..LANES {
+                let along = street(r[l], sin[l], cos[l]);
+                dtos[l] = if along < dtos[l] { along } else { dtos[l] };
+            }
+        }
+        let tail = ar.len() - ar.len() % LANES;
+        for ((&r, &sin), &cos) in ar[tail..].iter().zip(&t.sin[tail..]).zip(&t.cos[tail..]) {
+            dtos[0] = dtos[0].min(street(r, sin, cos));
+        }
+        let dto = dtos[0].min(dtos[1]).min(dtos[2].min(dtos[3]));
         self.sums = (x, y);
         let gamma = x.atan2(y).clamp(-FRAC_PI_2, FRAC_PI_2);
         let dto = dto.is_finite().then_some(dto);
