@@ -549,3 +549,34 @@ async fn serve_ends_cleanly_when_the_host_goes_away() {
         .unwrap();
     assert!(r.is_ok(), "{r:?}");
 }
+
+#[tokio::test(start_paused = true)]
+async fn a_healthy_link_never_lets_the_watchdog_fire_and_a_stop_command_stops_at_once() {
+    let (connector, mut b) = board(EmulatorOptions::default());
+    let mut s = start(connector, moving(0.4, 0.4), Config::default());
+    s.wait_state(LinkState::Connected).await;
+    let watch_wheels = async {
+        loop {
+            b.wheels.changed().await.unwrap();
+            let w = *b.wheels.borrow_and_update();
+            assert_ne!(
+                w.cause,
+                WheelCause::Watchdog,
+                "watchdog fired on a healthy link"
+            );
+        }
+    };
+    let _ = tokio::time::timeout(Duration::from_secs(10), watch_wheels).await;
+    let t0 = Instant::now();
+    s.drive
+        .send_replace(DriveCommand::stop(Stamp::now(), Behaviour::EmergencyStop));
+    b.wheels
+        .wait_for(|w| w.cause == WheelCause::Stop)
+        .await
+        .unwrap();
+    assert_eq!(Instant::now() - t0, Duration::ZERO, "stop sent at once");
+    let h = s.health.borrow().clone();
+    // 10 s at one frame per 50 ms, plus the first and the stop.
+    assert!((200..=203).contains(&h.drive_frames_sent), "{h:?}");
+    s.stop().await;
+}
