@@ -140,6 +140,7 @@ impl Actor {
                             self.on_fix(fix);
                         }
                     }
+                    self.publish_health();
                     self.navigate();
                 }
             }
@@ -171,18 +172,32 @@ impl Actor {
         }
         self.fix_tx.send_replace(Some(fix.clone()));
         self.fix = Some(fix);
+        self.publish_health();
         self.navigate();
     }
 
+    /// Publishes the counters when they changed. `trusted` means "a trusted fix young enough
+    /// to navigate by", so a receiver that falls silent shows as untrusted.
     fn publish_health(&self) {
         let health = self.ingest.health();
+        let max_age = Duration::from_secs_f64(self.config.borrow().gps.max_fix_age_s.max(0.0));
+        let now = Stamp::now();
+        let trusted = self
+            .fix
+            .as_ref()
+            .is_some_and(|f| f.trusted && now.saturating_duration_since(f.stamp) <= max_age);
         self.health_tx.send_if_modified(|h| {
-            if h != health {
+            let same = h.trusted == trusted
+                && h.sentences == health.sentences
+                && h.fixes == health.fixes
+                && h.trusted_fixes == health.trusted_fixes
+                && h.errors == health.errors
+                && h.rejected == health.rejected;
+            if !same {
                 h.clone_from(health);
-                true
-            } else {
-                false
+                h.trusted = trusted;
             }
+            !same
         });
     }
 

@@ -184,10 +184,12 @@ async fn fixes_become_trusted_and_steer_to_the_goal() {
     }
     assert_eq!(raw, 12);
 
-    // The receiver falls silent: after max_fix_age_s the goal is unknown.
+    // The receiver falls silent: after max_fix_age_s the goal is unknown, and the health
+    // says so.
     tokio::time::sleep(Duration::from_millis(2100)).await;
     settle().await;
     assert_eq!(r.goal.borrow().state, GoalState::NoFix { waypoint: 0 });
+    assert!(!r.health.borrow().trusted);
 
     r.token.cancel();
     r.tracker.close();
