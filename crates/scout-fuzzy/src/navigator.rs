@@ -2,8 +2,10 @@
 //!
 //! Everything that depends only on the beam angles and the parameters (sin φ, cos φ, μA,
 //! the weighting, whether a beam is in the field of view or ahead) is computed once per scan
-//! geometry into a table and reused, so a step costs one `atan` per beam in the field of view
-//! and does not allocate.
+//! geometry into a table and reused; μB is tabulated per whole millimetre for the current
+//! parameters. So a step (about 0.5 µs for a TiM310 scan) does no trigonometry and does not
+//! allocate. Ranges off the whole-mm grid (a ray cast) take a direct path with one `atan`
+//! per beam.
 
 use scout_types::config::{BeamWeighting, FuzzyParams, SpeedParams};
 use scout_types::{Avoidance, Meters, MetersPerSecond, Radians, Scan, Turn, angle::wrap_pi};
@@ -53,7 +55,7 @@ pub fn beam_terms(params: &FuzzyParams, phi: f64, x_mm: f64) -> (f64, f64) {
 }
 
 /// The per-beam constants of one scan geometry, as structure-of-arrays over two index ranges
-/// so that the step loops are straight runs the compiler can vectorise.
+/// so that the step loops are straight runs over slices.
 #[derive(Debug, Clone, Default)]
 struct Table {
     /// First beam of the field of view; `wx`/`wy` cover beams `fov_start..fov_start + len`.
@@ -83,8 +85,9 @@ const TABLE_MAX_MM: usize = 20_000;
 /// whole mm, and its conversion to an f32 in metres is off by at most 5e-4 mm up to 8 m.
 const WHOLE_MM_TOL: f64 = 1e-3;
 
-/// x + 1.5·2^52 has the integer nearest to x in its low mantissa bits (for |x| < 2^51).
+/// x + 1.5·2^52 has the integer nearest to x in its low 51 mantissa bits (for 0 ≤ x < 2^51).
 const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+const LOW_51_BITS: u64 = (1 << 51) - 1;
 
 /// Partial sums and minima per step, so the additions do not wait on each other.
 const LANES: usize = 4;
@@ -248,12 +251,13 @@ impl Navigator {
             let hit = (r > 0.0) & (r <= max_r);
             let x_mm = r * 1000.0;
             // Round to the nearest whole mm by the 1.5·2^52 trick (two instructions; a
-            // saturating `as` cast takes eight). Good for 0 ≤ x < 2^31 mm; anything else
-            // (NaN, negative) lands outside the table or is no echo anyway.
+            // saturating `as` cast takes eight). The low 51 bits are the integer for
+            // 0 ≤ x < 2^51; a negative x gives an index far beyond the table, NaN any index,
+            // and either is no echo anyway.
             let shifted = x_mm + ROUND_MAGIC;
             let whole = shifted - ROUND_MAGIC;
             let v = lut
-                .get(shifted.to_bits() as u32 as usize)
+                .get((shifted.to_bits() & LOW_51_BITS) as usize)
                 .copied()
                 .unwrap_or(f64::NAN);
             let v = if (x_mm - whole).abs() < WHOLE_MM_TOL {

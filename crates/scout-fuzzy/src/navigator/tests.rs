@@ -218,9 +218,13 @@ fn no_echo_counts_as_free_at_maximum_range() {
     let c = n.step(&tim310(|d| if obstacle(d) { 0.8 } else { 7.0 }));
     assert_eq!(n.sums(), sums_no_echo);
     assert_eq!(c.dto, None);
-    // NaN is no echo too, never a NaN γ.
-    let d = n.step(&tim310(|d| if obstacle(d) { 0.8 } else { f64::NAN }));
-    assert_eq!(d.gamma, a.gamma);
+    // NaN, negative, infinite and absurd ranges are no echo too, never a NaN γ.
+    for junk in [f64::NAN, -1.0, -1e30, f64::INFINITY, 1e30, 5e9] {
+        let d = n.step(&tim310(|d| if obstacle(d) { 0.8 } else { junk }));
+        assert_eq!(n.sums(), sums_no_echo, "{junk}");
+        assert_eq!(d.gamma, a.gamma);
+        assert_eq!(d.dto, None);
+    }
 }
 
 #[test]
@@ -484,5 +488,29 @@ proptest! {
         } else {
             prop_assert!(a.rotate.is_none());
         }
+    }
+}
+
+proptest! {
+    /// The tabulated fast path against the formula written out, on device-like scans (whole mm).
+    #[test]
+    fn step_matches_the_formula_on_whole_mm_scans(
+        mm in prop::collection::vec(prop_oneof![1 => Just(0u16), 4 => 1u16..6000], 271),
+        f in fuzzy_params(),
+    ) {
+        let ranges: Vec<f32> = mm.iter().map(|&v| (f64::from(v) / 1000.0) as f32).collect();
+        let scan = from_ranges(&ranges);
+        let mut n = Navigator::new(&f, &SpeedParams::default(), Meters(4.0));
+        let a = n.step(&scan);
+        let (mut x, mut y) = (0.0, 0.0);
+        for (i, &v) in mm.iter().enumerate() {
+            let x_mm = if v == 0 || v > 4000 { 4000.0 } else { f64::from(v) };
+            let (bx, by) = beam_terms(&f, scan.angle(i).0, x_mm);
+            x += bx;
+            y += by;
+        }
+        prop_assert!((n.sums().0 - x).abs() < 1e-9 && (n.sums().1 - y).abs() < 1e-9);
+        let gamma = x.atan2(y).clamp(-FRAC_PI_2, FRAC_PI_2);
+        prop_assert!((a.gamma.0 - gamma).abs() < 1e-9);
     }
 }
