@@ -281,17 +281,30 @@ fn scan_view(scan: &Scan, f: &FuzzyParams, s: &SpeedParams) -> String {
     out
 }
 
+/// Where the figures go: `docs/img` of the workspace.
+pub fn img_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../docs/img")
+}
+
 fn main() -> std::io::Result<()> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../docs/img");
+    let dir = img_dir();
     std::fs::create_dir_all(&dir)?;
+    for (name, svg) in render() {
+        let path = dir.join(name);
+        println!("writing {}", path.display());
+        std::fs::write(path, svg)?;
+    }
+    Ok(())
+}
+
+/// Every figure as (file name, SVG text). `tests/plots.rs` checks the committed files
+/// against it.
+pub fn render() -> Vec<(String, String)> {
     let f = FuzzyParams::default();
     let s = SpeedParams::default();
     let phis: Vec<f64> = (-90..=90).map(|d| f64::from(d).to_radians()).collect();
-    let write = |name: &str, svg: String| {
-        let path = dir.join(name);
-        println!("writing {}", path.display());
-        std::fs::write(path, svg)
-    };
+    let mut figures = Vec::new();
+    let mut write = |name: &str, svg: String| figures.push((name.to_owned(), svg));
 
     // Figure 3.1: predicate A.
     write(
@@ -331,7 +344,7 @@ fn main() -> std::io::Result<()> {
             ],
             &[format!("μA(±90°) = {:.3}", mu_a(0.4, FRAC_PI_2))],
         ),
-    )?;
+    );
 
     // Figure 3.2: predicate B.
     let xs: Vec<f64> = (0..=400).map(|i| f64::from(i) * 10.0).collect();
@@ -365,7 +378,7 @@ fn main() -> std::io::Result<()> {
             ],
             &[],
         ),
-    )?;
+    );
 
     // Figures 3.3–3.5: the X and Y contributions, free and with an obstacle on the right.
     let free = tim310(|_| 0.0);
@@ -437,16 +450,16 @@ fn main() -> std::io::Result<()> {
                     &series,
                     &summary(scan),
                 ),
-            )?;
+            );
         }
     }
 
     // Figures 3.6–3.7: the scan from above with γ and the virtual street.
-    write("scan_obstacle.svg", scan_view(&blocked, &f, &s))?;
+    write("scan_obstacle.svg", scan_view(&blocked, &f, &s));
     let wall = tim310(|deg| {
         let c = deg.to_radians().cos();
         if c > 0.1 && deg < 45.0 { 0.45 / c } else { 0.0 }
     });
-    write("scan_wall.svg", scan_view(&wall, &f, &s))?;
-    Ok(())
+    write("scan_wall.svg", scan_view(&wall, &f, &s));
+    figures
 }
