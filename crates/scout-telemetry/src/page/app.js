@@ -65,11 +65,15 @@ function setConn(on) {
 }
 
 function send(cmd) {
-  if (!ws || ws.readyState !== WebSocket.OPEN) {
-    onReply({ type: "error", cmd: cmd.cmd, message: "not connected" });
+  if (ws && ws.readyState === WebSocket.OPEN) {
+    ws.send(JSON.stringify(cmd));
     return;
   }
-  ws.send(JSON.stringify(cmd));
+  // The socket is down (reconnecting): an e-stop must still get through, so use HTTP.
+  fetch("/api/command", { method: "POST", headers: authHeaders({ "Content-Type": "application/json" }), body: JSON.stringify(cmd) })
+    .then((r) => r.json())
+    .then(onReply)
+    .catch((e) => onReply({ type: "error", cmd: cmd.cmd, message: "not connected: " + e.message }));
 }
 
 function onReply(msg) {
