@@ -295,6 +295,12 @@ impl World {
         }
         for p in &file.polygon {
             let v = p.get_ref();
+            if v.thickness.is_some() {
+                return Err(invalid(
+                    Some(p.span()),
+                    "a polygon has no thickness (walls do)".into(),
+                ));
+            }
             if v.points.len() < 3 {
                 return Err(invalid(
                     Some(p.span()),
@@ -314,10 +320,37 @@ impl World {
                     format!("a wall needs at least 2 points, got {}", v.points.len()),
                 ));
             }
-            obstacles.push(Obstacle::Wall {
-                points: v.points.iter().map(|p| Vec2::new(p[0], p[1])).collect(),
-            });
-            spans.push(w.span());
+            let points: Vec<Vec2> = v.points.iter().map(|p| Vec2::new(p[0], p[1])).collect();
+            match v.thickness {
+                None | Some(0.0) => {
+                    obstacles.push(Obstacle::Wall { points });
+                    spans.push(w.span());
+                }
+                Some(t) if t > 0.0 && t.is_finite() => {
+                    // One box per segment, each extended by half the thickness so the joints
+                    // have no notches.
+                    for seg in points.windows(2) {
+                        let (a, b) = (seg[0], seg[1]);
+                        let len = a.dist(b);
+                        if len == 0.0 {
+                            continue;
+                        }
+                        let u = (b - a) * (1.0 / len);
+                        let n = Vec2::new(-u.y, u.x) * (t / 2.0);
+                        let (a, b) = (a - u * (t / 2.0), b + u * (t / 2.0));
+                        obstacles.push(Obstacle::Polygon {
+                            points: vec![a - n, b - n, b + n, a + n],
+                        });
+                        spans.push(w.span());
+                    }
+                }
+                Some(t) => {
+                    return Err(invalid(
+                        Some(w.span()),
+                        format!("wall thickness must be 0 or more, got {t}"),
+                    ));
+                }
+            }
         }
         let goal_radius = file.goal_radius.unwrap_or(DEFAULT_GOAL_RADIUS_M);
         if !(goal_radius > 0.0 && goal_radius.is_finite()) {
@@ -591,6 +624,8 @@ struct BoxSpec {
 #[serde(deny_unknown_fields)]
 struct PointsSpec {
     points: Vec<[f64; 2]>,
+    /// Walls only: thickness in m (0 or absent: a line).
+    thickness: Option<f64>,
 }
 
 #[cfg(test)]
@@ -691,6 +726,27 @@ polygon = [ { points = [[5.0, 5.0], [6.0, 5.0], [5.5, 7.0]] } ]
             n += 1;
         }
         assert!(n >= 3, "{n} worlds in {}", dir.display());
+    }
+
+    #[test]
+    fn a_thick_wall_is_a_chain_of_boxes() {
+        let w = World::from_toml(
+            "goal = { x = 0.0, y = 9.0 }\nwall = [ { points = [[-2.0, 5.0], [2.0, 5.0], [2.0, 8.0]], thickness = 0.2 } ]\n",
+            "w.toml",
+        )
+        .unwrap();
+        assert_eq!(w.obstacles.len(), 2);
+        let t = w
+            .ray(Vec2::new(0.0, 0.0), Vec2::new(0.0, 1.0), 10.0)
+            .unwrap();
+        assert!((t - 4.9).abs() < 1e-9, "{t}");
+        // The far end is closed too: from beyond the corner, looking back west.
+        let t = w
+            .ray(Vec2::new(4.0, 5.0), Vec2::new(-1.0, 0.0), 10.0)
+            .unwrap();
+        assert!((t - 1.9).abs() < 1e-9, "{t}");
+        let e = World::from_toml("goal = { x = 0.0, y = 9.0 }\nwall = [ { points = [[0.0, 5.0], [1.0, 5.0]], thickness = -1.0 } ]\n", "w.toml").unwrap_err();
+        assert!(e.to_string().starts_with("w.toml:2: wall thickness"), "{e}");
     }
 
     #[test]

@@ -256,6 +256,7 @@ pub async fn simulate(spec: RunSpec, token: CancellationToken) -> anyhow::Result
         }
     };
     // Stop the stack while the emulated devices still listen, so the stop reaches the board.
+    let stops_before = sim.status().borrow().board_stops;
     stack_token.cancel();
     stack_tracker.close();
     if tokio::time::timeout(Duration::from_secs(2), stack_tracker.wait())
@@ -270,8 +271,8 @@ pub async fn simulate(spec: RunSpec, token: CancellationToken) -> anyhow::Result
     sim_token.cancel();
     sim_tracker.close();
     let _ = tokio::time::timeout(Duration::from_secs(2), sim_tracker.wait()).await;
-    if last.board_stops > 0 {
-        println!("board: stop command received");
+    if last.board_stops > stops_before {
+        println!("board: stop command received at shutdown");
     }
     let result = SimResult {
         result: match (interrupted, last.outcome) {

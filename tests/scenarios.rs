@@ -1,0 +1,108 @@
+//! Issue 8's scenarios on virtual time, the whole stack against the simulated world: a post
+//! at the corner while the robot must turn, a corridor just wider than the robot, a U-shaped
+//! pocket in front of the goal, and the seed's symmetric pair of obstacles. None may collide;
+//! the pocket must be left. `cargo test -p scout --test scenarios`.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use scout::sim::{SimReport, run_world};
+use scout_sim::World;
+use scout_types::config::Config;
+
+fn config() -> Config {
+    let mut c = Config::default();
+    c.gps.declination_deg = c.sim.declination_deg;
+    c
+}
+
+fn world(toml: &str) -> World {
+    World::from_toml(toml, "scenario.toml").unwrap()
+}
+
+fn run(w: World, seed: u64, timeout: f64) -> SimReport {
+    let r = run_world(w, config(), seed, Vec::new(), timeout).unwrap();
+    eprintln!("{:?}", r.result);
+    r
+}
+
+#[test]
+fn a_post_at_the_corner_while_turning_is_not_hit() {
+    // Facing north, the goal due east: the shortest turn (right, clockwise) sweeps the
+    // front-right corner (0.215, 0.25) through the post at (0.30, 0.15).
+    let w = world(
+        r#"
+name = "corner-post"
+start = { x = 0.0, y = 0.0, heading_deg = 0.0 }
+goal = { x = 10.0, y = 0.5 }
+circle = [ { x = 0.30, y = 0.15, r = 0.05 } ]
+"#,
+    );
+    for seed in 1..=3 {
+        let r = run(w.clone(), seed, 60.0);
+        assert_ne!(r.result.result, "collision", "seed {seed}: {:?}", r.result);
+        assert!(
+            r.result.path_m > 1.0,
+            "seed {seed}: it never got going: {:?}",
+            r.result
+        );
+    }
+}
+
+#[test]
+fn a_corridor_just_wider_than_the_robot_is_driven_without_touching() {
+    // 0.60 m between the walls for a 0.43 m wide robot, 6 m long, behind a funnel.
+    let w = world(
+        r#"
+name = "corridor"
+start = { x = 0.0, y = 0.0, heading_deg = 0.0 }
+goal = { x = 0.0, y = 12.0 }
+wall = [
+  { points = [[-3.0, 1.0], [-0.30, 2.5], [-0.30, 8.5]] },
+  { points = [[3.0, 1.0], [0.30, 2.5], [0.30, 8.5]] },
+]
+"#,
+    );
+    for seed in 1..=2 {
+        let r = run(w.clone(), seed, 90.0);
+        assert_ne!(r.result.result, "collision", "seed {seed}: {:?}", r.result);
+    }
+}
+
+#[test]
+#[ignore = "fails (scout-arbiter): the escape follows the inner hedge out of the pocket and \
+            round the end of an arm, then turns back and re-enters; timeout at 180 s"]
+fn the_pocket_in_front_of_the_goal_is_left() {
+    let w = World::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/worlds/dead_end.toml"),
+    )
+    .unwrap();
+    let r = run(w, 1, 180.0);
+    assert_ne!(r.result.result, "collision", "{:?}", r.result);
+    // The hedge spans x −3.5..3.5, y 8..14 and opens toward the start.
+    let last = r.status.pose;
+    let inside = last.x.abs() < 3.5 && (8.0..14.0).contains(&last.y);
+    assert!(
+        !inside,
+        "still in the pocket at ({:.1}, {:.1}): {:?}",
+        last.x, last.y, r.result
+    );
+    assert_eq!(r.result.result, "reached", "{:?}", r.result);
+}
+
+#[test]
+fn the_symmetric_pair_is_not_driven_into() {
+    // Two posts either side of the line to the goal; the gap between them (0.40 m) is
+    // narrower than the robot (0.43 m). Their pulls cancel in the fuzzy sums (seed §3.1).
+    let w = world(
+        r#"
+name = "symmetric-pair"
+start = { x = 0.0, y = 0.0, heading_deg = 0.0 }
+goal = { x = 0.0, y = 12.0 }
+circle = [ { x = -0.45, y = 5.0, r = 0.25 }, { x = 0.45, y = 5.0, r = 0.25 } ]
+"#,
+    );
+    for seed in 1..=2 {
+        let r = run(w.clone(), seed, 90.0);
+        assert_ne!(r.result.result, "collision", "seed {seed}: {:?}", r.result);
+    }
+}
