@@ -47,7 +47,11 @@ if [ -z "${SCOUT_URL:-}" ]; then
   case "$mode" in
     sim)
       cargo build --release -q -p scout
-      "$target/release/scout" sim --http "127.0.0.1:$port" >"$log" 2>&1 &
+      # Recordings under target/, Foxglove on a free port: nothing left in the checkout,
+      # no clash with a Scout already running on 8765.
+      "$target/release/scout" sim --http "127.0.0.1:$port" \
+        --set "record.dir=$target/browser/recordings" \
+        --set "telemetry.foxglove_bind=127.0.0.1:0" >"$log" 2>&1 &
       ;;
     demo)
       cargo build -q -p scout-telemetry --example demo

@@ -461,11 +461,14 @@ function drawTrack() {
   ctx.fillText("N ↑", W - 30, 16);
   if (world && world.obstacles) {
     ctx.fillStyle = "#cbd5e1";
+    ctx.strokeStyle = "#94a3b8";
+    ctx.lineWidth = 2;
     for (const poly of world.obstacles) {
       ctx.beginPath();
       poly.forEach((q, i) => { const [x, y] = S(q); i ? ctx.lineTo(x, y) : ctx.moveTo(x, y); });
-      ctx.closePath();
-      ctx.fill();
+      // Walls are open polylines: stroke them; areas are filled as well.
+      ctx.stroke();
+      if (poly.length > 2) { ctx.closePath(); ctx.fill(); }
     }
   }
   if (xy.length > 1) {
