@@ -32,7 +32,8 @@ pub struct FoxgloveOptions {
 pub struct WorldInfo {
     pub name: String,
     pub origin: GeoPoint,
-    /// Closed polygons, each a list of `[east_m, north_m]`.
+    /// Outlines, each a list of `[east_m, north_m]`: areas (three or more points, closed
+    /// implicitly) or walls (two points).
     pub obstacles: Vec<Vec<[f64; 2]>>,
 }
 
