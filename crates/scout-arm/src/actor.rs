@@ -175,7 +175,7 @@ impl<C: Connector> Actor<C> {
             _ = self.token.cancelled() => return End::Cancelled,
             r = connect => match r {
                 Err(_) => return End::Failed(ArmError::ConnectTimeout { target: self.target.clone(), after: t.connect_timeout }),
-                Ok(Err(source)) => return End::Failed(ArmError::Connect { target: self.target.clone(), source }),
+                Ok(Err(error)) => return End::Failed(ArmError::Connect { target: self.target.clone(), error }),
                 Ok(Ok(s)) => s,
             },
         };

@@ -8,12 +8,10 @@ use std::time::Duration;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ArmError {
-    #[error("cannot connect to {target}: {source}")]
-    Connect {
-        target: String,
-        #[source]
-        source: io::Error,
-    },
+    // The cause is part of the message (not a `source`) because the message is what the
+    // link health shows; a source would print it twice in an error chain.
+    #[error("cannot connect to {target}: {error}")]
+    Connect { target: String, error: io::Error },
     #[error("{target} did not connect within {after:?}")]
     ConnectTimeout { target: String, after: Duration },
     #[error(
@@ -29,12 +27,8 @@ pub enum ArmError {
     Closed,
     #[error("the board has been silent for {after:?}")]
     Silent { after: Duration },
-    #[error("link {op} failed: {source}")]
-    Io {
-        op: &'static str,
-        #[source]
-        source: io::Error,
-    },
+    #[error("link {op} failed: {error}")]
+    Io { op: &'static str, error: io::Error },
     #[error("writing to the board took longer than {after:?}")]
     WriteTimeout { after: Duration },
     #[error("invalid serial port {spec:?}: {reason} (expected PATH or PATH@BAUD)")]

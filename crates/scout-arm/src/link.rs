@@ -61,10 +61,7 @@ impl Link {
         };
         match tokio::time::timeout(self.write_timeout, write).await {
             Ok(Ok(())) => Ok(()),
-            Ok(Err(source)) => Err(ArmError::Io {
-                op: "write",
-                source,
-            }),
+            Ok(Err(error)) => Err(ArmError::Io { op: "write", error }),
             Err(_) => Err(ArmError::WriteTimeout {
                 after: self.write_timeout,
             }),
@@ -79,10 +76,7 @@ impl Link {
         };
         match tokio::time::timeout(self.write_timeout, write).await {
             Ok(Ok(())) => Ok(()),
-            Ok(Err(source)) => Err(ArmError::Io {
-                op: "write",
-                source,
-            }),
+            Ok(Err(error)) => Err(ArmError::Io { op: "write", error }),
             Err(_) => Err(ArmError::WriteTimeout {
                 after: self.write_timeout,
             }),
@@ -100,7 +94,7 @@ impl Link {
             .rd
             .read(&mut self.rx[..])
             .await
-            .map_err(|source| ArmError::Io { op: "read", source })?;
+            .map_err(|error| ArmError::Io { op: "read", error })?;
         if n == 0 {
             return Err(ArmError::Closed);
         }

@@ -35,7 +35,7 @@ pub async fn probe(connector: &impl Connector, timeout: Duration) -> Result<Prob
                 after: timeout,
             });
         }
-        Ok(Err(source)) => return Err(ArmError::Connect { target, source }),
+        Ok(Err(error)) => return Err(ArmError::Connect { target, error }),
         Ok(Ok(s)) => s,
     };
     let mut link = Link::new(stream, target, DEFAULT_DRIVE_TTL_MS, timeout);

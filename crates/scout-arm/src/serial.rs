@@ -49,11 +49,10 @@ impl Connector for SerialConnector {
             .stop_bits(tokio_serial::StopBits::One)
             .flow_control(tokio_serial::FlowControl::None)
             .open_native_async()
-            .map_err(|e| io::Error::other(format!("{}: {e}", self.path)))?;
+            .map_err(serial_error)?;
         // Another process on the same port would interleave bytes with ours.
         #[cfg(unix)]
-        port.set_exclusive(true)
-            .map_err(|e| io::Error::other(format!("{}: {e}", self.path)))?;
+        port.set_exclusive(true).map_err(serial_error)?;
         #[cfg(not(unix))]
         let _ = &mut port;
         Ok(Box::new(port))
@@ -62,6 +61,18 @@ impl Connector for SerialConnector {
     fn describe(&self) -> String {
         format!("serial {}@{}", self.path, self.baud)
     }
+}
+
+/// Keeps the kind (not found, permission denied) so callers can tell them apart. The
+/// caller names the port (`ArmError::Connect` carries `describe()`).
+fn serial_error(e: tokio_serial::Error) -> io::Error {
+    let kind = match e.kind {
+        tokio_serial::ErrorKind::NoDevice => io::ErrorKind::NotFound,
+        tokio_serial::ErrorKind::InvalidInput => io::ErrorKind::InvalidInput,
+        tokio_serial::ErrorKind::Io(kind) => kind,
+        _ => io::ErrorKind::Other,
+    };
+    io::Error::new(kind, e.description)
 }
 
 #[cfg(test)]

@@ -105,7 +105,8 @@ async fn probe_with(
     let target = connector.describe();
     let mut probe = tokio::select! {
         _ = token.cancelled() => return Ok(ExitCode::SUCCESS),
-        p = scout_arm::probe(connector, timeout) => p.with_context(|| format!("probing {target}"))?,
+        // The errors name the target themselves.
+        p = scout_arm::probe(connector, timeout) => p?,
     };
     let mut out = std::io::stdout().lock();
     if args.json {
