@@ -301,6 +301,20 @@ mod tests {
         }
 
         #[test]
+        fn plane_matches_the_geodesic_below_a_kilometre(
+            lat in -80f64..80.0, lon in -180f64..180.0, e in -700f64..700.0, n in -700f64..700.0,
+        ) {
+            let a = p(lat, lon);
+            let b = offset(a, e, n);
+            let g = ellipsoid_inverse(a, b);
+            let q = plane_inverse(a, b);
+            prop_assert!((g.distance_m - q.distance_m).abs() < 0.05, "{g:?} {q:?}");
+            if g.distance_m > 5.0 {
+                prop_assert!(wrap_deg_180(g.bearing_deg - q.bearing_deg).abs() < 0.1, "{g:?} {q:?}");
+            }
+        }
+
+        #[test]
         fn offset_round_trips(e in -2000f64..2000.0, n in -2000f64..2000.0, lat in -80f64..80.0) {
             let a = p(lat, 13.0);
             let b = offset(a, e, n);
