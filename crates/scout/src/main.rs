@@ -77,11 +77,12 @@ enum LogFormat {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Drive the robot: the full stack on the real laser, ARM board and GPS
-    Run(pending::Pending),
+    Run(scout::run::RunArgs),
     /// Run the full stack against the simulated world (no hardware needed)
-    Sim(pending::Pending),
+    Sim(scout::sim::SimArgs),
     /// Benchmarks: navigation on the BARN worlds, end-to-end latency
-    Bench(pending::Pending),
+    #[command(subcommand)]
+    Bench(scout::bench::BenchCmd),
     /// SICK TiM3xx tools: decode recordings, probe a scanner, stream scans
     #[command(subcommand)]
     Tim(cli::tim::TimCmd),
@@ -105,22 +106,6 @@ enum NavCmd {
     Avoid(cli::nav_avoid::AvoidArgs),
     /// Bearing, distance and goal direction between two positions
     Goal(cli::nav_goal::GoalArgs),
-}
-
-/// Stand-ins for subcommands whose module is still being written; each is replaced by the
-/// real `Args`/`Subcommand` type as it lands.
-mod pending {
-    use std::process::ExitCode;
-
-    #[derive(Debug, clap::Args)]
-    pub struct Pending {
-        #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
-        args: Vec<String>,
-    }
-
-    pub fn run(name: &str, _args: Pending) -> anyhow::Result<ExitCode> {
-        anyhow::bail!("`scout {name}` is not available in this build yet")
-    }
 }
 
 fn main() -> ExitCode {
@@ -221,9 +206,9 @@ async fn dispatch(
     token: CancellationToken,
 ) -> anyhow::Result<ExitCode> {
     match command {
-        Command::Run(a) => pending::run("run", a),
-        Command::Sim(a) => pending::run("sim", a),
-        Command::Bench(a) => pending::run("bench", a),
+        Command::Run(args) => scout::run::run(args, config, token).await,
+        Command::Sim(args) => scout::sim::run(args, config, token).await,
+        Command::Bench(cmd) => scout::bench::run(cmd, config, token).await,
         Command::Tim(cmd) => cli::tim::run(cmd, config, token).await,
         Command::Arm(cmd) => cli::arm::run(cmd, config, token).await,
         Command::Nmea(cmd) => cli::nmea::run(cmd, config, token).await,
