@@ -271,7 +271,7 @@ pub async fn simulate(spec: RunSpec, token: CancellationToken) -> anyhow::Result
     sim_token.cancel();
     sim_tracker.close();
     let _ = tokio::time::timeout(Duration::from_secs(2), sim_tracker.wait()).await;
-    if last.board_stops > stops_before {
+    if progress && last.board_stops > stops_before {
         println!("board: stop command received at shutdown");
     }
     let result = SimResult {
