@@ -359,8 +359,12 @@ impl Runner {
         let dropped = self
             .active(t, |k| matches!(k, FaultKind::LinkDrop))
             .is_some();
-        self.board_inputs.send_modify(|i| {
-            i.fault = dropped.then_some(LinkFault::DropLink);
+        // Only on a change: every send wakes the emulated board.
+        self.board_inputs.send_if_modified(|i| {
+            let f = dropped.then_some(LinkFault::DropLink);
+            let changed = i.fault != f;
+            i.fault = f;
+            changed
         });
         if let Some(a) = &mut self.arm {
             let w = *a.wheels.borrow();
