@@ -1,0 +1,1 @@
+//! `scout bench latency`: being written.
