@@ -109,7 +109,8 @@ enum NavCmd {
 }
 
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().collect();
+    // Not `env::args()`: it panics on an argument that is not UTF-8 (clap reports it instead).
+    let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
     let cli = match Cli::try_parse_from(&args) {
         Ok(cli) => cli,
         Err(e) => return usage_error(&e, &args),
@@ -284,10 +285,14 @@ fn init_tracing(format: LogFormat) {
 
 /// Prints a clap error (or help) and picks the exit code: clap's own (0 for help, 2 for an
 /// error), except 3 for errors of `scout sim`.
-fn usage_error(e: &clap::Error, args: &[String]) -> ExitCode {
+fn usage_error(e: &clap::Error, args: &[std::ffi::OsString]) -> ExitCode {
     let _ = e.print();
     let code = e.exit_code();
-    if code != 0 && subcommand_name(args) == Some("sim") {
+    let args: Vec<String> = args
+        .iter()
+        .map(|a| a.to_string_lossy().into_owned())
+        .collect();
+    if code != 0 && subcommand_name(&args) == Some("sim") {
         return ExitCode::from(EXIT_SIM_BAD_INPUT);
     }
     ExitCode::from(u8::try_from(code).unwrap_or(EXIT_USAGE))
