@@ -54,7 +54,7 @@ fn annotate(config: &Config, loaded: Option<&Loaded>) -> String {
             section = name.to_owned();
             out.push('\n');
             if let Some(doc) = section_doc(name) {
-                push_comment(&mut out, doc);
+                push_comment(&mut out, &doc);
             }
             out.push_str(line);
             out.push('\n');
@@ -163,12 +163,19 @@ fn describe(out: &mut String, key: &str, default: &str) {
     }
 }
 
-fn section_doc(section: &str) -> Option<&'static str> {
-    docs::SECTION_DOCS
+/// The section's description, without the "`[fuzzy]` and `[speed]`: " that the module docs
+/// start with (the header follows right below it).
+fn section_doc(section: &str) -> Option<String> {
+    let doc = docs::SECTION_DOCS
         .iter()
         .find(|(s, _)| *s == section)
         .map(|(_, d)| *d)
-        .filter(|d| !d.is_empty())
+        .filter(|d| !d.is_empty())?;
+    let doc = match doc.split_once(": ") {
+        Some((names, rest)) if names.starts_with("`[") => rest,
+        _ => doc,
+    };
+    Some(capitalise(doc))
 }
 
 /// Wraps a comment at about 96 columns.
