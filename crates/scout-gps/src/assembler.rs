@@ -17,7 +17,7 @@
 //! 2D/3D mode and the used PRNs; HDT a true heading. Any talker counts (GN, GP, GL, GA, GB,
 //! BD, QZ, ...); a GN GGA wins over the per-constellation ones.
 
-use crate::gns::GnsFix;
+use crate::fallback::FallbackFix;
 use chrono::{NaiveTime, Timelike};
 use nmea::sentences::gsa::GsaMode2;
 use nmea::sentences::rmc::RmcStatusOfFix;
@@ -31,12 +31,13 @@ pub const MIN_COURSE_SPEED_MPS: f64 = 0.5;
 /// One knot in m/s.
 pub const KNOT_MPS: f64 = 1852.0 / 3600.0;
 
-/// What a sentence said: the `nmea` crate's reading, or our own GNS reading where the crate
-/// fails (see [`crate::gns`]).
+/// What a sentence said: the `nmea` crate's reading, or our own reading of a GNS or GGA
+/// where the crate fails (see [`crate::fallback`]).
 #[derive(Debug, Clone, Copy)]
 pub enum Data<'a> {
     Nmea(&'a ParseResult),
-    Gns(&'a GnsFix),
+    Gns(&'a FallbackFix),
+    Gga(&'a FallbackFix),
 }
 
 /// A parsed sentence with its talker, as the assembler takes it.
@@ -130,6 +131,7 @@ impl FixAssembler {
         let key = match s.data {
             Data::Nmea(r) => (SentenceType::from(r), s.talker),
             Data::Gns(_) => (SentenceType::GNS, s.talker),
+            Data::Gga(_) => (SentenceType::GGA, s.talker),
         };
         if let Some(time) = timed(s.data) {
             let new_time = matches!((time, self.cur.time), (Some(a), Some(b)) if a != b);
@@ -198,11 +200,12 @@ impl FixAssembler {
         let c = &mut self.cur;
         let data = match data {
             Data::Gns(g) => return merge_gns(c, talker, g),
+            Data::Gga(g) => return merge_gga(c, position_source(talker, g)),
             Data::Nmea(r) => r,
         };
         match data {
             ParseResult::GNS(g) => {
-                let gns = GnsFix {
+                let gns = FallbackFix {
                     time: g.fix_time.map(seconds),
                     position: point(g.lat, g.lon),
                     quality: quality(FixType::from(g.faa_modes)),
@@ -213,22 +216,17 @@ impl FixAssembler {
                 merge_gns(c, talker, &gns);
             }
             ParseResult::GGA(g) => {
-                let gga = Gga {
-                    talker,
-                    position: point(g.latitude, g.longitude),
-                    quality: g.fix_type.map_or(FixQuality::Invalid, quality),
-                    satellites: g.fix_satellites,
-                    hdop: g.hdop.map(f64::from).filter(|h| h.is_finite()),
-                    altitude: g.altitude.map(f64::from).filter(|a| a.is_finite()),
-                };
-                match &c.gga {
-                    None => c.gga = Some(gga),
-                    Some(prev) if &talker == b"GN" && &prev.talker != b"GN" => c.gga = Some(gga),
-                    Some(prev) if &prev.talker != b"GN" && prev.talker != talker => {
-                        c.gga_other_sats += gga.satellites.unwrap_or(0);
-                    }
-                    Some(_) => {}
-                }
+                merge_gga(
+                    c,
+                    Gga {
+                        talker,
+                        position: point(g.latitude, g.longitude),
+                        quality: g.fix_type.map_or(FixQuality::Invalid, quality),
+                        satellites: g.fix_satellites,
+                        hdop: g.hdop.map(f64::from).filter(|h| h.is_finite()),
+                        altitude: g.altitude.map(f64::from).filter(|a| a.is_finite()),
+                    },
+                );
             }
             ParseResult::RMC(r) => {
                 c.rmc_position = point(r.lat, r.lon);
@@ -348,15 +346,32 @@ impl FixAssembler {
     }
 }
 
-fn merge_gns(c: &mut Current, talker: [u8; 2], g: &GnsFix) {
-    let gns = Gga {
+fn position_source(talker: [u8; 2], g: &FallbackFix) -> Gga {
+    Gga {
         talker,
         position: g.position,
         quality: g.quality,
         satellites: g.satellites,
         hdop: g.hdop,
         altitude: g.altitude,
-    };
+    }
+}
+
+/// A GN GGA wins over per-constellation ones, whose satellites add up (SiRF: GPGGA + GLGGA).
+fn merge_gga(c: &mut Current, gga: Gga) {
+    let talker = gga.talker;
+    match &c.gga {
+        None => c.gga = Some(gga),
+        Some(prev) if &talker == b"GN" && &prev.talker != b"GN" => c.gga = Some(gga),
+        Some(prev) if &prev.talker != b"GN" && prev.talker != talker => {
+            c.gga_other_sats += gga.satellites.unwrap_or(0);
+        }
+        Some(_) => {}
+    }
+}
+
+fn merge_gns(c: &mut Current, talker: [u8; 2], g: &FallbackFix) {
+    let gns = position_source(talker, g);
     match &c.gns {
         None => c.gns = Some(gns),
         Some(prev) if &talker == b"GN" && &prev.talker != b"GN" => c.gns = Some(gns),
@@ -385,7 +400,7 @@ fn faa_invalid(m: FaaMode) -> bool {
 /// The UTC time of a sentence that carries one (`Some(None)`: the field is empty).
 fn timed(data: Data<'_>) -> Option<Option<f64>> {
     let data = match data {
-        Data::Gns(g) => return Some(g.time),
+        Data::Gns(g) | Data::Gga(g) => return Some(g.time),
         Data::Nmea(r) => r,
     };
     match data {

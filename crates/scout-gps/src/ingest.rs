@@ -5,8 +5,8 @@
 use crate::GpsError;
 use crate::acceptance::{FixAcceptance, Rejection};
 use crate::assembler::{Data, Epoch, EpochFlags, FixAssembler, Parsed};
+use crate::fallback::{FallbackFix, parse_gga_sbas, parse_gns};
 use crate::framer::{Framed, NmeaFramer, Position};
-use crate::gns::{GnsFix, parse_gns};
 use nmea::{ParseResult, SentenceType};
 use scout_types::config::GpsParams;
 use scout_types::health::GpsHealth;
@@ -92,6 +92,7 @@ impl GpsIngest {
                 let data = match &owned {
                     Owned::Nmea(r) => Data::Nmea(r),
                     Owned::Gns(g) => Data::Gns(g),
+                    Owned::Gga(g) => Data::Gga(g),
                 };
                 on(IngestEvent::Sentence(text));
                 let b = text.as_bytes();
@@ -140,12 +141,18 @@ fn parse(
             health.sentences += 1;
             Some(Owned::Nmea(data))
         }
-        // The crate's GNS parser fails on real mode fields (docs/nmea.md §2.4 #2).
-        Err(_) if text.get(3..6) == Some("GNS") && parse_gns(text).is_some() => {
-            health.sentences += 1;
-            parse_gns(text).map(Owned::Gns)
-        }
         Err(e) => {
+            // Where the crate fails on real sentences, read them ourselves (docs/nmea.md §2.4
+            // #2 GNS modes, #4 GGA quality 9).
+            let own = match text.get(3..6) {
+                Some("GNS") => parse_gns(text).map(Owned::Gns),
+                Some("GGA") => parse_gga_sbas(text).map(Owned::Gga),
+                _ => None,
+            };
+            if own.is_some() {
+                health.sentences += 1;
+                return own;
+            }
             let err = GpsError::Parse {
                 at,
                 sentence: text.get(..text.len().min(24)).unwrap_or(text).to_owned(),
@@ -163,7 +170,8 @@ fn parse(
 #[allow(clippy::large_enum_variant)]
 enum Owned {
     Nmea(ParseResult),
-    Gns(GnsFix),
+    Gns(FallbackFix),
+    Gga(FallbackFix),
 }
 
 fn judge(
@@ -193,6 +201,7 @@ fn judge(
 mod tests {
     use super::*;
     use proptest::prelude::*;
+    use scout_types::FixQuality;
 
     fn sentence(body: &str) -> String {
         let cs = body.bytes().fold(0u8, |c, b| c ^ b);
@@ -239,6 +248,33 @@ mod tests {
         assert_eq!(h.rejected.counts.get("hysteresis"), Some(&3));
         assert_eq!(h.errors.counts.get("checksum"), Some(&1));
         assert!(h.trusted);
+    }
+
+    #[test]
+    fn sbas_gga_is_read_despite_the_crate() {
+        let mut ing = GpsIngest::new(&GpsParams {
+            trust_after_s: 0.0,
+            ..GpsParams::default()
+        });
+        let mut fixes = Vec::new();
+        for t in 0..2 {
+            let s = sentence(&format!(
+                "GPGGA,12000{t}.00,5100.0000,N,00700.0000,E,9,10,0.8,60.0,M,47.0,M,,"
+            ));
+            ing.feed(s.as_bytes(), Stamp::now(), |e| {
+                if let IngestEvent::Fix { fix, .. } = e {
+                    fixes.push((fix.quality, fix.trusted));
+                }
+            });
+        }
+        ing.flush(|e| {
+            if let IngestEvent::Fix { fix, .. } = e {
+                fixes.push((fix.quality, fix.trusted));
+            }
+        });
+        assert_eq!(ing.health().errors.total(), 0);
+        assert_eq!(ing.health().sentences, 2);
+        assert_eq!(fixes, [(FixQuality::Dgps, true), (FixQuality::Dgps, true)]);
     }
 
     #[test]

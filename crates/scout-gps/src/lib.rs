@@ -5,7 +5,8 @@
 //! benchmarks all call these):
 //! - [`framer`]: [`NmeaFramer`], bytes to checksummed sentences, errors with their position.
 //! - [`assembler`]: [`FixAssembler`], parsed sentences of any talker to epochs.
-//! - [`gns`]: our own GNS reader, where the `nmea` crate fails on real sentences.
+//! - [`fallback`]: our own GNS and SBAS-GGA readers, where the `nmea` crate fails on real
+//!   sentences.
 //! - [`acceptance`]: [`FixAcceptance`], the trust rules, hysteresis and jump rejection.
 //! - [`ingest`]: [`GpsIngest`], the three above plus `nmea::parse_str`, with the counters.
 //! - [`geodesy`]: bearing and distance on the WGS84 ellipsoid or a local east-north plane.
@@ -21,9 +22,9 @@ pub mod actor;
 pub mod assembler;
 pub mod check;
 pub mod error;
+pub mod fallback;
 pub mod framer;
 pub mod geodesy;
-pub mod gns;
 pub mod ingest;
 pub mod navigator;
 

@@ -1,14 +1,17 @@
-//! GNS read by us, for when the `nmea` crate cannot: nmea 0.8 rejects every GNS whose mode
-//! field has more than two characters (one per constellation, `AANN`, `AAAAN`), which is
-//! nearly every real one (docs/nmea.md §2.4 #2: 173 of 175). Receivers that send GNS instead
-//! of GGA would otherwise never give a fix. Only called on a sentence whose checksum the
-//! framer has verified.
+//! GNS and GGA read by us, only where the `nmea` crate fails on real sentences:
+//! - nmea 0.8 rejects every GNS whose mode field has more than two characters (one per
+//!   constellation, `AANN`, `AAAAN`), which is nearly every real one (docs/nmea.md §2.4 #2:
+//!   173 of 175). Receivers that send GNS instead of GGA would otherwise never give a fix.
+//! - It rejects a whole GGA with fix quality 9 (SBAS/WAAS on NovAtel and Trimble receivers,
+//!   §2.4 #4); we read it as a differential fix.
+//!
+//! Only called on a sentence whose checksum the framer has verified.
 
 use scout_types::{FixQuality, GeoPoint};
 
-/// The fields of a GNS sentence that a fix needs.
+/// The fields of a GNS or GGA sentence that a fix needs.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GnsFix {
+pub struct FallbackFix {
     /// Seconds since midnight, UTC.
     pub time: Option<f64>,
     pub position: Option<GeoPoint>,
@@ -21,7 +24,7 @@ pub struct GnsFix {
 
 /// Reads `$xxGNS,hhmmss.ss,llll.ll,a,yyyyy.yy,a,c--c,xx,x.x,x.x,x.x,x.x,x.x[,a]*hh`; `None`
 /// when a field is malformed.
-pub fn parse_gns(text: &str) -> Option<GnsFix> {
+pub fn parse_gns(text: &str) -> Option<FallbackFix> {
     let body = text.get(7..)?.split('*').next()?;
     if text.get(3..7)? != "GNS," {
         return None;
@@ -36,22 +39,55 @@ pub fn parse_gns(text: &str) -> Option<GnsFix> {
     let satellites = opt(f.next()?, |s| s.parse::<u32>().ok())?;
     let hdop = opt(f.next().unwrap_or(""), |s| s.parse::<f64>().ok())?;
     let altitude = opt(f.next().unwrap_or(""), |s| s.parse::<f64>().ok())?;
-    let position = match (lat, lon) {
-        (Some(lat), Some(lon)) => {
-            let lat = degrees(lat) * hemisphere(ns, 'N', 'S')?;
-            let lon = degrees(lon) * hemisphere(ew, 'E', 'W')?;
-            Some(GeoPoint::new(lat, lon)?)
-        }
-        _ => None,
-    };
-    Some(GnsFix {
+    Some(FallbackFix {
         time,
-        position,
+        position: position(lat, ns, lon, ew)?,
         quality,
         satellites,
         hdop: hdop.filter(|h: &f64| h.is_finite()),
         altitude: altitude.filter(|a: &f64| a.is_finite()),
     })
+}
+
+/// Reads a GGA whose quality field is `9` (SBAS): `$xxGGA,hhmmss.ss,llll.ll,a,yyyyy.yy,a,9,
+/// xx,x.x,x.x,M,...`; `None` for any other GGA (the crate's reading stands) or a malformed one.
+pub fn parse_gga_sbas(text: &str) -> Option<FallbackFix> {
+    if text.get(3..7)? != "GGA," {
+        return None;
+    }
+    let body = text.get(7..)?.split('*').next()?;
+    let mut f = body.split(',');
+    let time = opt(f.next()?, hms)?;
+    let lat = opt(f.next()?, |s| s.parse::<f64>().ok())?;
+    let ns = f.next()?;
+    let lon = opt(f.next()?, |s| s.parse::<f64>().ok())?;
+    let ew = f.next()?;
+    if f.next()? != "9" {
+        return None;
+    }
+    let satellites = opt(f.next()?, |s| s.parse::<u32>().ok())?;
+    let hdop = opt(f.next().unwrap_or(""), |s| s.parse::<f64>().ok())?;
+    let altitude = opt(f.next().unwrap_or(""), |s| s.parse::<f64>().ok())?;
+    Some(FallbackFix {
+        time,
+        position: position(lat, ns, lon, ew)?,
+        quality: FixQuality::Dgps,
+        satellites,
+        hdop: hdop.filter(|h: &f64| h.is_finite()),
+        altitude: altitude.filter(|a: &f64| a.is_finite()),
+    })
+}
+
+/// `Some(None)` when either coordinate is empty; `None` when malformed or out of range.
+fn position(lat: Option<f64>, ns: &str, lon: Option<f64>, ew: &str) -> Option<Option<GeoPoint>> {
+    match (lat, lon) {
+        (Some(lat), Some(lon)) => {
+            let lat = degrees(lat) * hemisphere(ns, 'N', 'S')?;
+            let lon = degrees(lon) * hemisphere(ew, 'E', 'W')?;
+            Some(Some(GeoPoint::new(lat, lon)?))
+        }
+        _ => Some(None),
+    }
 }
 
 /// An empty field is `Some(None)`; a malformed one `None`.
@@ -138,6 +174,31 @@ mod tests {
         assert_eq!(
             (g.quality, g.position, g.time),
             (FixQuality::Invalid, None, None)
+        );
+    }
+
+    #[test]
+    fn sbas_gga() {
+        let g =
+            parse_gga_sbas("$GPGGA,120000.00,5100.5000,N,00700.2500,W,9,09,0.9,55.0,M,47.0,M,,*00")
+                .unwrap();
+        assert_eq!(g.quality, FixQuality::Dgps);
+        assert_eq!(
+            (g.satellites, g.hdop, g.altitude),
+            (Some(9), Some(0.9), Some(55.0))
+        );
+        let p = g.position.unwrap();
+        assert!(
+            (p.lat_deg - 51.008_333_333).abs() < 1e-6 && (p.lon_deg + 7.004_166_666).abs() < 1e-6
+        );
+        // Other qualities are the crate's business.
+        assert_eq!(
+            parse_gga_sbas("$GPGGA,120000.00,5100.5,N,00700.25,W,1,09,0.9,55.0,M,47.0,M,,*00"),
+            None
+        );
+        assert_eq!(
+            parse_gga_sbas("$GPGGA,120000.00,5100.5,N,00700.25,W,,09,0.9,55.0,M,47.0,M,,*00"),
+            None
         );
     }
 
