@@ -68,6 +68,12 @@ pub struct LatencyArgs {
     /// Print the result as JSON
     #[arg(long)]
     pub json: bool,
+    /// Write the next scan as soon as the previous one's drive frame arrived (instead of 15 Hz)
+    #[arg(long)]
+    pub burst: bool,
+    /// Without the dashboard client (by default one reads the telemetry WebSocket)
+    #[arg(long)]
+    pub no_dashboard: bool,
 }
 
 /// The BARN timeout, s on the motion clock.
@@ -304,7 +310,7 @@ pub async fn run(
             let _ = token;
             tokio::task::spawn_blocking(move || run_barn(args, config)).await?
         }
-        BenchCmd::Latency(_) => anyhow::bail!("`scout bench latency` is not implemented yet"),
+        BenchCmd::Latency(args) => crate::latency::run(args, config, token).await,
     }
 }
 
