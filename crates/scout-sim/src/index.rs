@@ -63,9 +63,6 @@ pub struct Grid {
     /// Cell `k`'s primitives are `items[starts[k]..starts[k + 1]]`.
     starts: Vec<u32>,
     items: Vec<Prim>,
-    /// Per cell: Chebyshev distance (in cells, capped at 255) to the nearest cell with
-    /// primitives; 0 for such a cell.
-    skip: Vec<u8>,
 }
 
 /// Most cells a grid may have; a larger world gets coarser cells.
@@ -129,9 +126,7 @@ impl Grid {
             items.extend(b);
         }
         starts.push(items.len() as u32);
-        let skip = chebyshev_distance(&starts, nx, ny);
         Self {
-            skip,
             origin,
             cell,
             inv_cell,
@@ -180,6 +175,11 @@ impl Grid {
                 }
             }
         }
+        let p = o + d * t0;
+        let fx = (p.x - self.origin.x) * self.inv_cell;
+        let fy = (p.y - self.origin.y) * self.inv_cell;
+        let mut ix = (fx.floor().max(0.0) as usize).min(self.nx - 1);
+        let mut iy = (fy.floor().max(0.0) as usize).min(self.ny - 1);
         let step_x: isize = if d.x > 0.0 { 1 } else { -1 };
         let step_y: isize = if d.y > 0.0 { 1 } else { -1 };
         let t_delta_x = if d.x != 0.0 {
@@ -192,64 +192,32 @@ impl Grid {
         } else {
             f64::INFINITY
         };
-        // The cell of the point at `t` and the `t` of its next x and y edges.
-        let enter = |t: f64| {
-            let p = o + d * t;
-            let ix = (((p.x - self.origin.x) * self.inv_cell).floor().max(0.0) as usize)
-                .min(self.nx - 1);
-            let iy = (((p.y - self.origin.y) * self.inv_cell).floor().max(0.0) as usize)
-                .min(self.ny - 1);
-            let edge = |i: usize, step: isize, org: f64| {
-                org + (i as f64 + if step > 0 { 1.0 } else { 0.0 }) * self.cell
-            };
-            let tx = if d.x != 0.0 {
-                (edge(ix, step_x, self.origin.x) - o.x) / d.x
-            } else {
-                f64::INFINITY
-            };
-            let ty = if d.y != 0.0 {
-                (edge(iy, step_y, self.origin.y) - o.y) / d.y
-            } else {
-                f64::INFINITY
-            };
-            (ix, iy, tx, ty)
+        let next_edge = |i: usize, step: isize, org: f64| {
+            org + (i as f64 + if step > 0 { 1.0 } else { 0.0 }) * self.cell
         };
-        let (mut ix, mut iy, mut t_max_x, mut t_max_y) = enter(t0);
-        let mut t_in = t0;
+        let mut t_max_x = if d.x != 0.0 {
+            (next_edge(ix, step_x, self.origin.x) - o.x) / d.x
+        } else {
+            f64::INFINITY
+        };
+        let mut t_max_y = if d.y != 0.0 {
+            (next_edge(iy, step_y, self.origin.y) - o.y) / d.y
+        } else {
+            f64::INFINITY
+        };
         let mut best = f64::INFINITY;
         loop {
-            let k = iy * self.nx + ix;
-            let (a, b) = match (self.starts.get(k), self.starts.get(k + 1)) {
-                (Some(&a), Some(&b)) => (a as usize, b as usize),
-                _ => break,
-            };
-            if a == b {
-                // Empty space: every cell closer than `skip` (Chebyshev) is empty, so the ray
-                // may jump `skip - 1` cells' length at once.
-                let skip = self.skip.get(k).copied().unwrap_or(0);
-                if skip >= 3 {
-                    let t = t_in + f64::from(skip - 1) * self.cell;
-                    if t > t1 {
-                        break;
-                    }
-                    (ix, iy, t_max_x, t_max_y) = enter(t);
-                    t_in = t;
-                    continue;
-                }
-            } else {
-                for p in self.items.get(a..b).unwrap_or(&[]) {
-                    if let Some(t) = p.ray(o, d)
-                        && t < best
-                    {
-                        best = t;
-                    }
+            for p in self.cell_items(ix, iy) {
+                if let Some(t) = p.ray(o, d)
+                    && t < best
+                {
+                    best = t;
                 }
             }
             let exit = t_max_x.min(t_max_y);
             if best <= exit || exit > t1 {
                 break;
             }
-            t_in = exit;
             if t_max_x < t_max_y {
                 let n = ix as isize + step_x;
                 if n < 0 || n as usize >= self.nx {
@@ -283,55 +251,6 @@ impl Grid {
             }
         }
     }
-}
-
-/// Two-pass distance transform: for each cell, the Chebyshev distance to the nearest
-/// non-empty cell (exact for the 8-neighbour metric).
-fn chebyshev_distance(starts: &[u32], nx: usize, ny: usize) -> Vec<u8> {
-    let mut d = vec![255u8; nx * ny];
-    for k in 0..nx * ny {
-        if starts[k] != starts[k + 1] {
-            d[k] = 0;
-        }
-    }
-    let at = |d: &[u8], x: isize, y: isize| {
-        if x < 0 || y < 0 || x as usize >= nx || y as usize >= ny {
-            255
-        } else {
-            d[y as usize * nx + x as usize]
-        }
-    };
-    for y in 0..ny as isize {
-        for x in 0..nx as isize {
-            let m = [
-                at(&d, x - 1, y),
-                at(&d, x - 1, y - 1),
-                at(&d, x, y - 1),
-                at(&d, x + 1, y - 1),
-            ]
-            .into_iter()
-            .min()
-            .unwrap_or(255);
-            let k = y as usize * nx + x as usize;
-            d[k] = d[k].min(m.saturating_add(1));
-        }
-    }
-    for y in (0..ny as isize).rev() {
-        for x in (0..nx as isize).rev() {
-            let m = [
-                at(&d, x + 1, y),
-                at(&d, x + 1, y + 1),
-                at(&d, x, y + 1),
-                at(&d, x - 1, y + 1),
-            ]
-            .into_iter()
-            .min()
-            .unwrap_or(255);
-            let k = y as usize * nx + x as usize;
-            d[k] = d[k].min(m.saturating_add(1));
-        }
-    }
-    d
 }
 
 /// Whether segment `a`–`b` touches the axis-aligned cell `[lo, lo + size]²`.
@@ -417,37 +336,7 @@ mod tests {
         assert!((t.unwrap() - 21.5).abs() < 1e-9);
     }
 
-    fn sparse() -> Vec<Prim> {
-        let mut v: Vec<Prim> = (0..12)
-            .map(|k| {
-                let a = f64::from(k) * 0.9;
-                Prim::Circle {
-                    c: Vec2::new(12.0 * a.cos(), 9.0 * a.sin()),
-                    r: 0.1 + 0.05 * f64::from(k % 3),
-                }
-            })
-            .collect();
-        v.push(Prim::Segment {
-            a: Vec2::new(-15.0, -12.0),
-            b: Vec2::new(15.0, -11.0),
-        });
-        v
-    }
-
     proptest! {
-        /// Empty-space skipping never jumps over anything.
-        #[test]
-        fn sparse_grid_ray_equals_brute_force(ox in -14.0f64..14.0, oy in -11.0f64..11.0, a in -3.2f64..3.2, cell in prop::sample::select(vec![0.1, 0.25, 0.6])) {
-            let prims = sparse();
-            let g = Grid::build(&prims, cell, Vec2::default());
-            let (o, d) = (Vec2::new(ox, oy), Vec2::from_angle(a));
-            match (g.ray(o, d, 30.0), brute(&prims, o, d, 30.0)) {
-                (Some(x), Some(y)) => prop_assert!((x - y).abs() < 1e-9, "{x} vs {y}"),
-                (None, None) => {}
-                other => prop_assert!(false, "{other:?}"),
-            }
-        }
-
         #[test]
         fn grid_ray_equals_brute_force(ox in -6.0f64..2.0, oy in -1.0f64..6.0, a in -3.2f64..3.2, cell in prop::sample::select(vec![0.15, 0.3, 0.7])) {
             let prims = scene();
