@@ -29,8 +29,12 @@ const V_MIN: f64 = 0.02;
 const RELEVANT_M: f64 = 3.0;
 /// Scan points farther than this are not remembered, m.
 const REMEMBER_M: f64 = 2.5;
-/// Odometry must have run this long before the blind sector behind counts as known, s.
-const MEMORY_WARM_S: f64 = 1.0;
+/// Scans remembered for "was the rear in view lately" (a minute at 15 Hz).
+const VIEWS_MAX: usize = 900;
+/// A scan saw the current rear if the rear direction was within this of its heading, rad.
+const REAR_VIEW_RAD: f64 = 100.0 * std::f64::consts::PI / 180.0;
+/// ... and the robot drove at most this far since, m.
+const REAR_VIEW_TRAVEL_M: f64 = 1.0;
 /// Extra distance the path behind must be free for when backing away, m.
 const BACKOFF_LOOK_M: f64 = 0.10;
 /// Turn rate mixed into a back-off arc, rad/s.
@@ -149,23 +153,42 @@ struct Progress {
     best_at: Stamp,
 }
 
-/// What a scan covers: the beam angles (less one beam at each end) and the range, from
-/// the laser mount.
-#[derive(Debug, Clone, Copy)]
-struct Fov {
-    lo: f64,
-    hi: f64,
-    range: f64,
-    laser: Point,
-}
-
-impl Fov {
-    /// Whether a point (robot frame at the scan) is where the scanner looks.
-    fn sees(&self, p: Point) -> bool {
-        let (dx, dy) = (p.x - self.laser.x, p.y - self.laser.y);
-        let a = dy.atan2(dx);
-        a > self.lo && a < self.hi && dx.hypot(dy) < self.range
+/// Whether `scan` looked through the point `p` (robot frame at the scan): the beams on
+/// either side of its direction reached at least as far (or had no echo within range). A
+/// point in the blind sector, beyond the range or hidden behind something closer was not
+/// seen through, and stays remembered.
+fn seen_through(scan: &Scan, laser: Point, p: Point) -> bool {
+    const SAME_SURFACE_M: f64 = 0.05;
+    let n = scan.ranges_m.len();
+    let step = scan.angle_step.0;
+    if n < 3 || !step.is_finite() || step == 0.0 || !p.is_finite() {
+        return false;
     }
+    let (dx, dy) = (p.x - laser.x, p.y - laser.y);
+    let d = dx.hypot(dy);
+    let free_range = finite_or(scan.max_range.0, 4.0) * 0.95;
+    if d >= free_range {
+        return false;
+    }
+    let mut a = dy.atan2(dx) - scan.angle_min.0;
+    // Bring the direction into the scan's angular range where possible.
+    let span = step * (n - 1) as f64;
+    let tau = std::f64::consts::TAU;
+    if span > 0.0 && a < 0.0 {
+        a += tau;
+    } else if span < 0.0 && a > 0.0 {
+        a -= tau;
+    }
+    let f = a / step;
+    if !(f >= 1.0 && f <= (n - 2) as f64) {
+        return false;
+    }
+    let (i0, i1) = (f.floor() as usize, f.ceil() as usize);
+    let reach = |i: usize| match scan.hit(i) {
+        Some(r) => r.0,
+        None => free_range,
+    };
+    reach(i0).min(reach(i1)) >= d - SAME_SURFACE_M
 }
 
 /// Where a scan's beams point: cos/sin per beam, recomputed only when the geometry changes.
@@ -209,7 +232,11 @@ pub struct Arbiter {
     remembered_scan: Option<Stamp>,
     /// The previous scan's hits in the odometry frame, and when it was taken.
     previous_scan: Vec<Point>,
-    previous_scan_seen: Option<Stamp>,
+    previous_scan_seen: Option<(Stamp, f64)>,
+    /// Recent scans as (stamp, heading, travelled), for knowing whether the rear was seen.
+    views: std::collections::VecDeque<(Stamp, f64, f64)>,
+    /// Index in `points` where the remembered (blind-sector) points begin.
+    memory_from: usize,
     last_step: Option<Stamp>,
     last_avoidance: Option<Stamp>,
     handover: Handover,
@@ -239,6 +266,8 @@ impl Arbiter {
             remembered_scan: None,
             previous_scan: Vec::with_capacity(512),
             previous_scan_seen: None,
+            memory_from: 0,
+            views: std::collections::VecDeque::with_capacity(VIEWS_MAX + 1),
             last_step: None,
             last_avoidance: None,
             handover: Handover::GoalSeeking,
@@ -290,6 +319,11 @@ impl Arbiter {
     /// remembered points in the blind sector. Empty in `nav.mode = "seed"`.
     pub fn obstacles(&self) -> &[Point] {
         &self.points
+    }
+
+    /// How many points the memory holds.
+    pub fn remembered(&self) -> usize {
+        self.memory.len()
     }
 
     /// The escape in progress, if any.
@@ -416,36 +450,29 @@ impl Arbiter {
             let rel = cur.inverse().compose(at).transform();
             let to_odom = at.transform();
             let new_scan = self.remembered_scan != Some(scan.stamp);
-            let max_range = finite_or(scan.max_range.0, 4.0).max(0.0);
-            let fov = scan.ranges_m.len().checked_sub(1).and_then(|last| {
-                let a0 = scan.angle(0).0;
-                let a1 = scan.angle(last).0;
-                let step = scan.angle_step.0.abs();
-                let (lo, hi) = (a0.min(a1) + step, a0.max(a1) - step);
-                (lo.is_finite() && hi.is_finite() && lo < hi).then_some(Fov {
-                    lo,
-                    hi,
-                    range: max_range * 0.95,
-                    laser,
-                })
-            });
             if new_scan && memory_on {
                 self.remembered_scan = Some(scan.stamp);
                 let at_inv = at.inverse().transform();
                 let keep = Duration::from_secs_f64(memory_s);
-                let in_view = |p: Point| fov.is_some_and(|f| f.sees(at_inv.apply(p)));
+                let in_view = |p: Point| seen_through(scan, laser, at_inv.apply(p));
+                let travelled = self.odom.travelled();
                 self.memory.retain(|m| {
-                    scan.stamp.saturating_duration_since(m.seen) <= keep && !in_view(m.point)
+                    PointMemory::trusted(m, scan.stamp, keep, travelled) && !in_view(m.point)
                 });
-                if let Some(seen) = self.previous_scan_seen {
+                if let Some((seen, at_travelled)) = self.previous_scan_seen {
                     for &p in &self.previous_scan {
                         if !in_view(p) {
-                            self.memory.insert(p, seen);
+                            self.memory.insert(p, seen, at_travelled);
                         }
                     }
                 }
                 self.previous_scan.clear();
-                self.previous_scan_seen = Some(scan.stamp);
+                self.previous_scan_seen = Some((scan.stamp, self.odom.travelled()));
+                self.views
+                    .push_back((scan.stamp, at.theta, self.odom.travelled()));
+                if self.views.len() > VIEWS_MAX {
+                    self.views.pop_front();
+                }
             }
             let table = self.trig.update(scan);
             for (&r, &(c, s)) in scan.ranges_m.iter().zip(table) {
@@ -465,6 +492,7 @@ impl Arbiter {
         if let Some(s) = self.fresh_sensors(inputs, now) {
             self.push_ultrasonic(&s.ultrasonic);
         }
+        self.memory_from = self.points.len();
         if memory_on {
             for m in self.memory.iter() {
                 let p = cur_inv.apply(m.point);
@@ -892,20 +920,29 @@ impl Arbiter {
             + 0.03
     }
 
-    /// The first free direction, sweeping from the side of the followed obstacle toward the
-    /// committed side (`Left`: from −90° counter-clockwise up to +180°).
-    fn first_free_direction(&self, side: Turn) -> Option<f64> {
+    /// The first free direction, sweeping from the goal direction (clamped to the side of
+    /// the followed obstacle, ±90°) toward the committed side: `Left` sweeps
+    /// counter-clockwise and so keeps the obstacle on the right. Next to a wall this hugs
+    /// the wall; where nothing is in the way it heads for the goal, so an escape in open
+    /// ground does not circle.
+    fn first_free_direction(&self, side: Turn, goal_rel: f64) -> Option<f64> {
         let hw = self.corridor_half_width();
         let look = FOLLOW_LOOK_M + (self.footprint.center_x + self.footprint.half_length).max(0.0);
+        let quarter = std::f64::consts::FRAC_PI_2;
+        let start = if goal_rel.is_finite() {
+            goal_rel.clamp(-quarter, quarter)
+        } else {
+            -side.sign() * quarter
+        };
         (0..=27).find_map(|k| {
-            let phi = side.sign() * (-90.0 + 10.0 * k as f64).to_radians();
+            let phi = wrap_pi(start + side.sign() * (10.0 * k as f64).to_radians());
             (corridor_clearance(&self.points, phi, hw, look) >= look).then_some(phi)
         })
     }
 
     fn choose_escape_side(&self, goal_rel: f64) -> Turn {
         let cost = |side| {
-            self.first_free_direction(side)
+            self.first_free_direction(side, goal_rel)
                 .map_or(f64::INFINITY, |phi| wrap_pi(phi - goal_rel).abs())
         };
         if cost(Turn::Right) < cost(Turn::Left) {
@@ -936,7 +973,7 @@ impl Arbiter {
             esc.enter_distance,
             goal.relative.to_degrees()
         );
-        match self.first_free_direction(esc.side) {
+        match self.first_free_direction(esc.side, goal.relative) {
             Some(phi) if phi.abs() > FOLLOW_TURN_RAD => Desire {
                 v: 0.0,
                 w: phi.signum() * turn_rate,
@@ -1012,9 +1049,7 @@ impl Arbiter {
 
     fn check(&mut self, v: f64, w: f64) -> SweepResult {
         let sweep = self.horizon(v, w);
-        let fp = self.footprint;
-        self.checker
-            .check(&self.points, &fp, self.config.safety.margin_m, sweep)
+        self.check_sweep(sweep)
     }
 
     /// The command itself if it passes, or the same arc slowed down so that it does, or
@@ -1105,8 +1140,16 @@ impl Arbiter {
 
     fn check_sweep(&mut self, sweep: Sweep) -> SweepResult {
         let fp = self.footprint;
+        let margin = self.config.safety.margin_m;
+        // Backing goes where the scanner cannot look: remembered points there were seen from
+        // one side only, so keep the larger blind margin to them.
+        let blind = if sweep.s < 0.0 {
+            margin.max(self.config.safety.blind_margin_m)
+        } else {
+            margin
+        };
         self.checker
-            .check(&self.points, &fp, self.config.safety.margin_m, sweep)
+            .check_split(&self.points, self.memory_from, &fp, margin, blind, sweep)
     }
 
     /// A rotation in place toward `dir`, as the layer allows it. A side counts as free only
@@ -1122,6 +1165,15 @@ impl Arbiter {
         context: &str,
     ) -> (Desire, bool) {
         let unchanged = d.v.abs() < V_EPS && d.w.abs() > W_EPS && d.w.signum() == dir.sign();
+        // Something inside the circle the corners sweep: no full turn is possible on this
+        // spot, and turning is what goes wrong next to posts. Back out of it first while the
+        // way back is known.
+        if let Some(p) = self.inside_turning_circle() {
+            let why = format!("{context}{} inside the turning circle", describe(Some(p)));
+            if let Some(back) = self.try_backoff(d, &why) {
+                return (back, true);
+            }
+        }
         let room = self.room_sweep(dir, rate);
         let r = self.check_sweep(room);
         let turn = |side: Turn, behaviour, reason: String| Desire {
@@ -1161,6 +1213,28 @@ impl Arbiter {
         if let Some(back) = self.try_backoff(d, &why) {
             return (back, true);
         }
+        // Nothing behind either: creep forward to make room, where the scanner can see.
+        let creep = finite_or(self.config.safety.backoff_speed_mps, 0.0).abs();
+        if creep > V_MIN {
+            for w in [0.0, BACKOFF_TURN * dir.sign(), -BACKOFF_TURN * dir.sign()] {
+                let mut sweep = self.horizon(creep, w);
+                let extra = (sweep.s.abs() + BACKOFF_LOOK_M) / sweep.s.abs().max(1e-6);
+                sweep.s *= extra;
+                sweep.theta *= extra;
+                if self.check_sweep(sweep).is_free() {
+                    let reason = format!("{}; {why}: creeping forward to make room", d.reason);
+                    return (
+                        Desire {
+                            v: creep,
+                            w,
+                            behaviour: Behaviour::Safety,
+                            reason,
+                        },
+                        true,
+                    );
+                }
+            }
+        }
         // Nothing behind either: turn as far as it safely goes.
         for side in [dir, other] {
             if self.check(0.0, side.sign() * rate).is_free() {
@@ -1179,13 +1253,38 @@ impl Arbiter {
         )
     }
 
-    fn memory_known(&self) -> bool {
-        finite_or(self.config.safety.memory_s, 0.0) > 0.0
-            && self
-                .odom
-                .running_for(self.last_step.unwrap_or_else(Stamp::now))
-                .as_secs_f64()
-                >= MEMORY_WARM_S
+    /// The nearest obstacle point inside the circle the footprint's corners sweep when
+    /// turning in place (plus the margin), if any.
+    fn inside_turning_circle(&self) -> Option<Point> {
+        let r = self.footprint.reach() + finite_or(self.config.safety.margin_m, 0.0).max(0.0);
+        let r2 = r * r;
+        self.points
+            .iter()
+            .filter(|p| p.norm_sq() < r2 && !self.footprint.contains(**p))
+            .min_by(|a, b| a.norm_sq().total_cmp(&b.norm_sq()))
+            .copied()
+    }
+
+    /// Whether the region now behind the robot was in the scanner's view recently enough
+    /// that the memory holds what is there: a scan within `memory_s` (or with hardly any
+    /// driving since) taken facing so that the current rear lay well inside its field.
+    fn rear_seen_recently(&self, now: Stamp) -> bool {
+        let keep = finite_or(self.config.safety.memory_s, 0.0).clamp(0.0, 3600.0);
+        if keep <= 0.0 {
+            return false;
+        }
+        let keep = Duration::from_secs_f64(keep);
+        let rear = self.odom.pose().theta + std::f64::consts::PI;
+        let travelled = self.odom.travelled();
+        self.views.iter().any(|v| {
+            let age = now.saturating_duration_since(v.0);
+            let fresh = age <= keep
+                || (travelled - v.2 <= crate::memory::STILL_M
+                    && age <= keep.saturating_mul(crate::memory::STILL_KEEP_FACTOR));
+            fresh
+                && travelled - v.2 <= REAR_VIEW_TRAVEL_M
+                && wrap_pi(rear - v.1).abs() <= REAR_VIEW_RAD
+        })
     }
 
     fn backed_so_far(&mut self) -> f64 {
@@ -1199,15 +1298,20 @@ impl Arbiter {
         let backed = self.backed_so_far();
         let b = finite_or(self.config.safety.backoff_speed_mps, 0.0).abs();
         let max = finite_or(self.config.safety.backoff_max_m, 0.0).max(0.0);
-        if b <= V_MIN || backed >= max || !self.memory_known() {
+        if b <= V_MIN || backed >= max {
             return None;
         }
+        let now = self.last_step.unwrap_or_else(Stamp::now);
+        let seen = self.rear_seen_recently(now);
         for w in [0.0, BACKOFF_TURN, -BACKOFF_TURN] {
             let mut sweep = self.horizon(-b, w);
             let extra = (sweep.s.abs() + BACKOFF_LOOK_M) / sweep.s.abs().max(1e-6);
             sweep.s *= extra;
             sweep.theta *= extra;
-            if self.check_sweep(sweep).is_free() {
+            // The scanner cannot look behind: back only into what it saw lately, or straight
+            // back along the robot's own trail.
+            let known = seen || (w == 0.0 && self.odom.retraces(sweep.s.abs() + 0.05));
+            if known && self.check_sweep(sweep).is_free() {
                 return Some(Desire {
                     v: -b,
                     w,
@@ -1221,8 +1325,9 @@ impl Arbiter {
 
     fn behind_reason(&mut self) -> &'static str {
         let backed = self.backed_so_far();
-        if !self.memory_known() {
-            "region behind unknown"
+        let now = self.last_step.unwrap_or_else(Stamp::now);
+        if !self.rear_seen_recently(now) && !self.odom.retraces(BACKOFF_LOOK_M) {
+            "region behind not seen lately"
         } else if backed >= finite_or(self.config.safety.backoff_max_m, 0.0) {
             "backed away as far as allowed"
         } else {

@@ -250,11 +250,23 @@ impl SweepChecker {
         margin: f64,
         sweep: Sweep,
     ) -> SweepResult {
-        let margin = if margin.is_finite() {
-            margin.max(0.0)
-        } else {
-            0.0
-        };
+        self.check_split(points, points.len(), footprint, margin, margin, sweep)
+    }
+
+    /// Like [`SweepChecker::check`], but the points from index `split` on keep
+    /// `margin_after` (the remembered points in the blind sector, whose far side was never
+    /// seen, keep a larger one).
+    pub fn check_split(
+        &mut self,
+        points: &[Point],
+        split: usize,
+        footprint: &Footprint,
+        margin: f64,
+        margin_after: f64,
+        sweep: Sweep,
+    ) -> SweepResult {
+        let sane = |m: f64| if m.is_finite() { m.max(0.0) } else { 0.0 };
+        let (margin, margin_after) = (sane(margin), sane(margin_after));
         let (s, theta) = (
             if sweep.s.is_finite() { sweep.s } else { 0.0 },
             if sweep.theta.is_finite() {
@@ -268,14 +280,15 @@ impl SweepChecker {
         let n = ((travel / SAMPLE_STEP_M).ceil() as usize).clamp(1, MAX_SAMPLES);
         let step = travel / n as f64;
         let min_clear = (step / 2.0 + 0.002).max(MIN_CLEARANCE_M);
-        let limit = s.abs() + reach + margin.max(min_clear);
+        let limit = s.abs() + reach + margin.max(margin_after).max(min_clear);
         let limit_sq = limit * limit;
 
         self.scratch.clear();
-        for &p in points {
+        for (i, &p) in points.iter().enumerate() {
             if !p.is_finite() || p.norm_sq() > limit_sq {
                 continue;
             }
+            let margin = if i >= split { margin_after } else { margin };
             let d0_sq = footprint.distance_sq(p);
             if d0_sq <= 0.0 {
                 // Inside the body: a self-reflection or a collision already happened; nothing

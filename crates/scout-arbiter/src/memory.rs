@@ -27,7 +27,16 @@ pub struct Odometry {
     history: VecDeque<(Stamp, Pose)>,
     last_compass: Option<f64>,
     started: Option<Stamp>,
+    /// Distance driven (forward or back) since the start, m.
+    travelled: f64,
+    /// Poses the robot passed through, one per [`TRAIL_STEP_M`] of travel, newest last.
+    trail: VecDeque<Pose>,
 }
+
+/// Spacing of the trail of passed poses, m.
+const TRAIL_STEP_M: f64 = 0.02;
+/// Trail poses kept (about 1.2 m of travel).
+const TRAIL_MAX: usize = 60;
 
 impl Odometry {
     pub fn new() -> Self {
@@ -37,6 +46,12 @@ impl Odometry {
     /// The current pose.
     pub fn pose(&self) -> Pose {
         self.pose
+    }
+
+    /// Distance driven since the start (forward and backward both count), m. Dead-reckoning
+    /// error grows with it, not with time.
+    pub fn travelled(&self) -> f64 {
+        self.travelled
     }
 
     /// How long the odometry has been running (and so how far back the memory can reach).
@@ -66,11 +81,34 @@ impl Odometry {
         } else {
             self.last_compass = None;
         }
+        self.travelled += (v * dt).abs();
         let mid = self.pose.theta + dtheta / 2.0;
         self.pose.x += v * dt * mid.cos();
         self.pose.y += v * dt * mid.sin();
         self.pose.theta = wrap_pi(self.pose.theta + dtheta);
         self.history.push_back((now, self.pose));
+        let last = self.trail.back().copied();
+        match last {
+            None => self.trail.push_back(self.pose),
+            Some(p) => {
+                let gap = (p.x - self.pose.x).hypot(p.y - self.pose.y);
+                if gap >= TRAIL_STEP_M {
+                    // A long step (a late tick) still leaves a trail without holes.
+                    let n = ((gap / TRAIL_STEP_M) as usize).clamp(1, TRAIL_MAX);
+                    for k in 1..=n {
+                        let u = k as f64 / n as f64;
+                        self.trail.push_back(Pose::new(
+                            p.x + u * (self.pose.x - p.x),
+                            p.y + u * (self.pose.y - p.y),
+                            p.theta + u * wrap_pi(self.pose.theta - p.theta),
+                        ));
+                    }
+                }
+            }
+        }
+        while self.trail.len() > TRAIL_MAX {
+            self.trail.pop_front();
+        }
         while self.history.len() > HISTORY_MAX
             || self
                 .history
@@ -79,6 +117,24 @@ impl Odometry {
         {
             self.history.pop_front();
         }
+    }
+
+    /// Whether backing straight by `dist` retraces poses the robot itself passed through
+    /// (so the ground behind is known free even where the scanner never looked).
+    pub fn retraces(&self, dist: f64) -> bool {
+        if !(dist.is_finite() && dist > 0.0) {
+            return dist == 0.0;
+        }
+        let steps = (dist / TRAIL_STEP_M).ceil() as usize;
+        (1..=steps).all(|k| {
+            let back = self
+                .pose
+                .compose(Pose::new(-(k as f64) * dist / steps as f64, 0.0, 0.0));
+            self.trail.iter().any(|p| {
+                (p.x - back.x).hypot(p.y - back.y) <= TRAIL_STEP_M * 1.5
+                    && wrap_pi(p.theta - back.theta).abs() <= 0.15
+            })
+        })
     }
 
     /// Where the robot was at `t`: the last recorded pose at or before `t` (the oldest known
@@ -99,6 +155,8 @@ pub struct Remembered {
     /// Position in the odometry frame.
     pub point: Point,
     pub seen: Stamp,
+    /// [`Odometry::travelled`] when it was seen.
+    pub travelled: f64,
 }
 
 /// Recent obstacle points in the odometry frame, one per 5 cm cell.
@@ -108,6 +166,10 @@ pub struct PointMemory {
 }
 
 const CELL_M: f64 = 0.05;
+/// Driving less than this since a point was seen keeps it beyond `memory_s`, m.
+pub const STILL_M: f64 = 0.3;
+/// ... but no longer than this many times `memory_s`.
+pub const STILL_KEEP_FACTOR: u32 = 12;
 /// Most cells remembered at once.
 pub const MEMORY_CAP: usize = 2048;
 
@@ -130,18 +192,28 @@ impl PointMemory {
 
     /// Remembers `p` (odometry frame) as seen at `seen`. Beyond [`MEMORY_CAP`] cells new
     /// points are dropped (bounded cost per step, whatever the scene).
-    pub fn insert(&mut self, p: Point, seen: Stamp) {
+    pub fn insert(&mut self, p: Point, seen: Stamp, travelled: f64) {
         if !p.is_finite() || p.x.abs() > 1e6 || p.y.abs() > 1e6 || self.cells.len() >= MEMORY_CAP {
             return;
         }
         let key = ((p.x / CELL_M).floor() as i32, (p.y / CELL_M).floor() as i32);
-        self.cells.insert(key, Remembered { point: p, seen });
+        self.cells.insert(
+            key,
+            Remembered {
+                point: p,
+                seen,
+                travelled,
+            },
+        );
     }
 
-    /// Forgets what was seen more than `keep` before `now`.
-    pub fn prune(&mut self, now: Stamp, keep: Duration) {
-        self.cells
-            .retain(|_, r| now.saturating_duration_since(r.seen) <= keep);
+    /// Whether a point seen as `r` is still to be trusted: younger than `keep`, or the robot
+    /// has hardly moved since (standing or turning on the spot adds no position drift), up to
+    /// [`STILL_KEEP_FACTOR`] times `keep`.
+    pub fn trusted(r: &Remembered, now: Stamp, keep: Duration, travelled: f64) -> bool {
+        let age = now.saturating_duration_since(r.seen);
+        age <= keep
+            || (travelled - r.travelled <= STILL_M && age <= keep.saturating_mul(STILL_KEEP_FACTOR))
     }
 
     /// Keeps only the points for which `keep` is true.
@@ -177,6 +249,22 @@ mod tests {
     }
 
     #[test]
+    fn retracing_the_trail() {
+        let t0 = Stamp::now();
+        let mut o = Odometry::new();
+        for i in 1..=50 {
+            o.advance(t0 + Duration::from_millis(10 * i), 1.0, 0.0, 0.01, None);
+        }
+        assert!(o.retraces(0.4));
+        assert!(!o.retraces(0.8));
+        // After turning on the spot the way behind is somewhere else.
+        for i in 51..=100 {
+            o.advance(t0 + Duration::from_millis(10 * i), 0.0, 3.0, 0.01, None);
+        }
+        assert!(!o.retraces(0.1));
+    }
+
+    #[test]
     fn compass_overrides_commanded_turn() {
         let t0 = Stamp::now();
         let mut o = Odometry::new();
@@ -192,12 +280,19 @@ mod tests {
     fn memory_dedups_and_forgets() {
         let t0 = Stamp::now();
         let mut m = PointMemory::new();
-        m.insert(Point::new(1.001, 0.001), t0);
-        m.insert(Point::new(1.002, 0.002), t0);
-        m.insert(Point::new(f64::NAN, 0.0), t0);
+        m.insert(Point::new(1.001, 0.001), t0, 0.0);
+        m.insert(Point::new(1.002, 0.002), t0, 0.0);
+        m.insert(Point::new(f64::NAN, 0.0), t0, 0.0);
         assert_eq!(m.len(), 1);
-        m.insert(Point::new(2.0, 0.0), t0 + Duration::from_secs(3));
-        m.prune(t0 + Duration::from_secs(4), Duration::from_secs(2));
+        m.insert(Point::new(2.0, 0.0), t0 + Duration::from_secs(3), 0.0);
+        let keep = Duration::from_secs(2);
+        let now = t0 + Duration::from_secs(4);
+        // Driven 1 m since: only the young one is trusted.
+        m.retain(|r| PointMemory::trusted(r, now, keep, 1.0));
         assert_eq!(m.len(), 1);
+        // Standing still: kept much longer.
+        m.insert(Point::new(3.0, 0.0), t0, 1.0);
+        m.retain(|r| PointMemory::trusted(r, now, keep, 1.1));
+        assert_eq!(m.len(), 2);
     }
 }

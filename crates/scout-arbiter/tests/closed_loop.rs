@@ -60,15 +60,25 @@ fn scenario(name: &str, posts: &[Post], goal: Point, timeout: f64) -> Outcome {
 
 #[test]
 fn post_at_the_corner_while_turning() {
-    // The goal is to the left; a post stands just off the front-left corner.
+    // The goal is to the left; a post stands just off the front-left corner. The robot drove
+    // the last 0.4 m straight here, so the way back is known free (its own trail).
     let posts = [Post {
         x: 0.32,
         y: 0.17,
         r: 0.05,
     }];
-    let o = scenario("corner post", &posts, Point::new(0.0, 3.0), 60.0);
+    let goal = Point::new(0.0, 3.0);
+    for mode in [NavMode::Seed, NavMode::Full] {
+        let o = closed_loop_from_trail(&config(mode), &posts, goal, 60.0);
+        report("corner post", mode, &o);
+        if mode == NavMode::Full {
+            assert!(o.min_clearance > 0.0, "{o:?}");
+            assert!(o.reached, "{o:?}");
+        }
+    }
+    // Dropped there with nothing known behind, it must not back blindly; it stays clear.
+    let o = closed_loop(&config(NavMode::Full), &posts, Pose::default(), goal, 20.0);
     assert!(o.min_clearance > 0.0, "{o:?}");
-    assert!(o.reached, "{o:?}");
 }
 
 #[test]

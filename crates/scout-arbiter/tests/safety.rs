@@ -303,7 +303,9 @@ fn curvature_counts_a_post_on_the_arc_is_respected() {
 /// Turns the robot 180° in place in free space except for `behind` (seen ahead first, so
 /// remembered), then puts posts at both front corners.
 fn trapped(behind: bool) -> (Behaviour, String, f64) {
-    let c = config(NavMode::Full);
+    let mut c = config(NavMode::Full);
+    // About the safety layer alone: no pocket escape taking over while it turns.
+    c.safety.escape = false;
     let mut arb = Arbiter::new(&c);
     let laser = Point::new(c.robot.laser_x_m, c.robot.laser_y_m);
     let t0 = Stamp::now();
@@ -312,7 +314,7 @@ fn trapped(behind: bool) -> (Behaviour, String, f64) {
     let mut world = vec![];
     if behind {
         world.push(Post {
-            x: 0.48,
+            x: 0.55,
             y: 0.0,
             r: 0.1,
         });

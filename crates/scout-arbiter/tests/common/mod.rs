@@ -249,7 +249,37 @@ pub fn closed_loop(
     goal: Point,
     timeout_s: f64,
 ) -> Outcome {
+    closed_loop_with(Arbiter::new(config), config, posts, start, goal, timeout_s)
+}
+
+/// Like [`closed_loop`] from the origin, but the arbiter first drove straight up to it
+/// through open ground (its trail knows the way behind).
+pub fn closed_loop_from_trail(
+    config: &Config,
+    posts: &[Post],
+    goal: Point,
+    timeout_s: f64,
+) -> Outcome {
     let mut arb = Arbiter::new(config);
+    let t0 = Stamp::now() - Duration::from_millis(1550);
+    // 1.5 s of driving straight in the open (whatever the arbiter commands; nothing near).
+    let mut now = t0;
+    for _ in 0..30 {
+        now += Duration::from_millis(50);
+        arb.step(&healthy(now), now);
+    }
+    let _ = posts;
+    closed_loop_with(arb, config, posts, Pose::default(), goal, timeout_s)
+}
+
+fn closed_loop_with(
+    mut arb: Arbiter,
+    config: &Config,
+    posts: &[Post],
+    start: Pose,
+    goal: Point,
+    timeout_s: f64,
+) -> Outcome {
     let fp = arb.footprint();
     let laser = Point::new(config.robot.laser_x_m, config.robot.laser_y_m);
     let mut fuzzy = MiniFuzzy::default();
@@ -261,6 +291,7 @@ pub fn closed_loop(
     let mut cmd = (0.0, 0.0);
     let mut last_reason = String::new();
     let mut k = 0u64;
+    let mut history: Vec<Pose> = Vec::new();
     loop {
         let t_s = k as f64 * period;
         if t_s > timeout_s {
@@ -275,6 +306,7 @@ pub fn closed_loop(
         }
         let now = t0 + Duration::from_secs_f64(t_s);
         let ranges = ray_cast(pose, laser, posts, 4.0);
+        history.push(pose);
         let s = scan(ranges, now);
         let av = fuzzy.step(config, &s);
         let (dx, dy) = (goal.x - pose.x, goal.y - pose.y);
@@ -319,13 +351,57 @@ pub fn closed_loop(
             if behaviours.last() != Some(&c.behaviour) {
                 behaviours.push(c.behaviour);
             }
+            if std::env::var("ARBITER_TRACE").is_ok() && (k < 60 || k.is_multiple_of(40)) {
+                eprintln!(
+                    "t={t_s:.2}+{half} pose=({:.3},{:.3},{:.1}°) cmd=({:.3},{:.3}) {:?}: {}",
+                    pose.x,
+                    pose.y,
+                    pose.theta.to_degrees(),
+                    cmd.0,
+                    cmd.1,
+                    c.behaviour,
+                    trace.reason
+                );
+            }
             last_reason = trace.reason;
             let sub = 0.002;
             let n = ((period / 2.0) / sub).round() as usize;
+            let before = pose;
             for _ in 0..n {
                 pose = integrate(pose, cmd.0, cmd.1, sub);
                 for p in posts {
-                    min_clear = min_clear.min(clearance(&fp, pose, p));
+                    let c = clearance(&fp, pose, p);
+                    if c <= 0.0 && min_clear > 0.0 && std::env::var("ARBITER_DEBUG").is_ok() {
+                        let local = before.inverse().apply(Point::new(p.x, p.y));
+                        let near: Vec<(f64, f64)> = arb
+                            .obstacles()
+                            .iter()
+                            .filter(|q| (q.x - local.x).hypot(q.y - local.y) < p.r + 0.1)
+                            .map(|q| (q.x, q.y))
+                            .collect();
+                        // When did the scanner last see this post?
+                        let mut last_seen = None;
+                        for (k2, past) in history.iter().enumerate() {
+                            let all = ray_cast(*past, laser, posts, 4.0);
+                            let only = ray_cast(*past, laser, std::slice::from_ref(p), 4.0);
+                            if all
+                                .iter()
+                                .zip(&only)
+                                .any(|(a, o)| *o > 0.0 && (a - o).abs() < 1e-6)
+                            {
+                                last_seen = Some(k2);
+                            }
+                        }
+                        eprintln!(
+                            "contact at t={t_s:.2}+{half}: cmd={cmd:?} post(local at step)=({:.3},{:.3}) r={:.3} reason={last_reason} known points near it: {near:?}; last seen at scan {last_seen:?} of {}; remembered {}",
+                            local.x,
+                            local.y,
+                            p.r,
+                            history.len(),
+                            arb.remembered()
+                        );
+                    }
+                    min_clear = min_clear.min(c);
                 }
             }
         }

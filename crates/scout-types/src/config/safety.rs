@@ -15,6 +15,9 @@ pub struct SafetyParams {
     pub escape: bool,
     /// Clearance kept between the swept footprint and any hit, m.
     pub margin_m: f64,
+    /// Clearance kept, when backing away, to remembered points in the scanner's blind
+    /// sector, whose far side was never seen (at least `margin_m`), m.
+    pub blind_margin_m: f64,
     /// Extra latency assumed on top of one scan period, s.
     pub latency_s: f64,
     /// Enter avoidance when |γ| exceeds this, deg.
@@ -49,6 +52,7 @@ impl Default for SafetyParams {
             hysteresis: true,
             escape: true,
             margin_m: 0.05,
+            blind_margin_m: 0.15,
             latency_s: 0.02,
             enter_avoid_deg: 15.0,
             leave_avoid_deg: 5.0,
@@ -86,6 +90,14 @@ pub(super) const SPECS: &[ParamSpec] = &[
         max: 1.0,
         unit: "m",
         doc: "clearance kept around the swept footprint",
+        live: true,
+    },
+    ParamSpec {
+        key: "safety.blind_margin_m",
+        min: 0.0,
+        max: 1.0,
+        unit: "m",
+        doc: "clearance kept to remembered points in the blind sector",
         live: true,
     },
     ParamSpec {
