@@ -31,8 +31,6 @@ pub struct LaserModel {
     pub max_range: f64,
     pub noise: f64,
     pub dropout: f64,
-    /// Precomputed robot-frame beam angles (sin, cos), in device order.
-    dirs: Vec<(f64, f64)>,
 }
 
 /// Nearest range a TiM reports, m.
@@ -41,12 +39,6 @@ const TIM_MIN_RANGE: f64 = 0.05;
 impl LaserModel {
     pub fn tim310(robot: &RobotParams, sim: &SimParams, upside_down: bool) -> Self {
         let (beams, start_deg, step_deg) = (271, -45.0, 1.0);
-        let dirs = (0..beams)
-            .map(|i| {
-                let sick = start_deg + step_deg * i as f64;
-                scout_types::angle::sick_deg_to_robot_rad(sick, upside_down).sin_cos()
-            })
-            .collect();
         Self {
             mount: Vec2::new(robot.laser_x_m, robot.laser_y_m),
             upside_down,
@@ -56,19 +48,20 @@ impl LaserModel {
             max_range: 4.0,
             noise: sim.laser_noise_m,
             dropout: sim.laser_dropout,
-            dirs,
         }
     }
 
     /// Exact ranges (m; `None` = nothing within range) at `pose`, in device order.
     pub fn trace(&self, world: &World, pose: &Pose, out: &mut Vec<Option<f64>>) {
-        out.clear();
         let o = pose.to_world(self.mount);
-        let (s, c) = pose.yaw.sin_cos();
-        for &(bs, bc) in &self.dirs {
-            let d = Vec2::new(bc, bs).rotate_sc(s, c);
-            out.push(world.ray(o, d, self.max_range));
-        }
+        let beam = |i: f64| {
+            scout_types::angle::sick_deg_to_robot_rad(
+                self.start_deg + self.step_deg * i,
+                self.upside_down,
+            )
+        };
+        let (a0, step) = (beam(0.0), beam(1.0) - beam(0.0));
+        world.fan(o, pose.yaw + a0, step, self.beams, self.max_range, out);
     }
 
     /// One scan as the device sends it: millimetres, noise, dropouts, 0 = no echo.

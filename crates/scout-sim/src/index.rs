@@ -63,6 +63,9 @@ pub struct Grid {
     /// Cell `k`'s primitives are `items[starts[k]..starts[k + 1]]`.
     starts: Vec<u32>,
     items: Vec<Prim>,
+    /// `ids[j]`: which primitive `items[j]` is (a primitive may sit in several cells).
+    ids: Vec<u32>,
+    count: usize,
 }
 
 /// Most cells a grid may have; a larger world gets coarser cells.
@@ -95,11 +98,11 @@ impl Grid {
         let nx = (((hi.x - origin.x) / cell).ceil() as usize + 2).max(1);
         let ny = (((hi.y - origin.y) / cell).ceil() as usize + 2).max(1);
         let inv_cell = 1.0 / cell;
-        let mut buckets: Vec<Vec<Prim>> = vec![Vec::new(); nx * ny];
+        let mut buckets: Vec<Vec<(Prim, u32)>> = vec![Vec::new(); nx * ny];
         // Shrinking the box by a hair keeps a cylinder that exactly fills its lattice cell out
         // of its neighbours (the error is 1e-9 m).
         const EPS: f64 = 1e-9;
-        for p in prims {
+        for (id, p) in prims.iter().enumerate() {
             let (a, b) = p.bbox();
             let ix0 = (((a.x + EPS - origin.x) * inv_cell).floor() as usize).min(nx - 1);
             let ix1 = (((b.x - EPS - origin.x) * inv_cell).floor() as usize).min(nx - 1);
@@ -115,18 +118,24 @@ impl Grid {
                             continue;
                         }
                     }
-                    buckets[iy * nx + ix].push(*p);
+                    buckets[iy * nx + ix].push((*p, id as u32));
                 }
             }
         }
         let mut starts = Vec::with_capacity(nx * ny + 1);
         let mut items = Vec::new();
+        let mut ids = Vec::new();
         for b in buckets {
             starts.push(items.len() as u32);
-            items.extend(b);
+            for (p, id) in b {
+                items.push(p);
+                ids.push(id);
+            }
         }
         starts.push(items.len() as u32);
         Self {
+            ids,
+            count: prims.len(),
             origin,
             cell,
             inv_cell,
@@ -237,6 +246,140 @@ impl Grid {
         (best <= max_range).then_some(best)
     }
 
+    /// A fan of `n` rays from one origin, at world angles `a0 + i·step` (|step|·n < 2π): the
+    /// distance along each to the first primitive within `max_range`, into `out` (`None` =
+    /// nothing). The same answers as [`Grid::ray`] per beam, but each primitive near the
+    /// origin is visited once and tested only against the beams its angular extent covers,
+    /// which for a laser scan is several times faster than walking every beam.
+    pub fn fan(
+        &self,
+        o: Vec2,
+        a0: f64,
+        step: f64,
+        n: usize,
+        max_range: f64,
+        out: &mut Vec<Option<f64>>,
+    ) {
+        use std::f64::consts::TAU;
+        out.clear();
+        if n == 0 || step == 0.0 || !step.is_finite() {
+            return;
+        }
+        // Work with a positive step; beam `i` of a negative fan is beam `n-1-i` of the mirror.
+        let (base, st, flip) = if step > 0.0 {
+            (a0, step, false)
+        } else {
+            (a0 + step * (n - 1) as f64, -step, true)
+        };
+        // Beam directions by rotation (renormalised now and then), not n sin/cos.
+        let mut dirs = Vec::with_capacity(n);
+        let (ss, cs) = st.sin_cos();
+        let mut d = Vec2::from_angle(base);
+        for i in 0..n {
+            if i % 32 == 0 {
+                d = Vec2::from_angle(base + st * i as f64);
+            }
+            dirs.push(d);
+            d = d.rotate_sc(ss, cs);
+        }
+        let mut best = vec![f64::INFINITY; n];
+        let mut seen = vec![0u64; self.count.div_ceil(64)];
+        let r = max_range;
+        let cl = |v: f64, m: usize| (v.floor().max(0.0) as usize).min(m - 1);
+        let ix0 = cl((o.x - r - self.origin.x) * self.inv_cell, self.nx);
+        let ix1 = cl((o.x + r - self.origin.x) * self.inv_cell, self.nx);
+        let iy0 = cl((o.y - r - self.origin.y) * self.inv_cell, self.ny);
+        let iy1 = cl((o.y + r - self.origin.y) * self.inv_cell, self.ny);
+        // Beams whose angle lies in [lo, lo + width] (mod 2π), lo relative to `base`.
+        let span = |lo: f64, width: f64, f: &mut dyn FnMut(usize)| {
+            let lo = lo.rem_euclid(TAU);
+            for shift in [0.0, -TAU] {
+                let a = lo + shift;
+                let first = (a / st).ceil().max(0.0);
+                let last = ((a + width) / st).floor().min((n - 1) as f64);
+                if last >= first {
+                    for i in first as usize..=last as usize {
+                        f(i);
+                    }
+                }
+            }
+        };
+        for iy in iy0..=iy1 {
+            let row = iy * self.nx;
+            let (Some(&ra), Some(&rb)) =
+                (self.starts.get(row + ix0), self.starts.get(row + ix1 + 1))
+            else {
+                continue;
+            };
+            for j in ra as usize..rb as usize {
+                let (Some(p), Some(&id)) = (self.items.get(j), self.ids.get(j)) else {
+                    continue;
+                };
+                let (w, bit) = (id as usize / 64, 1u64 << (id % 64));
+                match seen.get_mut(w) {
+                    Some(s) if *s & bit == 0 => *s |= bit,
+                    _ => continue,
+                }
+                match *p {
+                    Prim::Circle { c, r: cr } => {
+                        let rel = c - o;
+                        let d2 = rel.dot(rel);
+                        if d2 > (r + cr) * (r + cr) {
+                            continue;
+                        }
+                        if d2 <= cr * cr {
+                            best.iter_mut().for_each(|b| *b = 0.0);
+                            continue;
+                        }
+                        let th = rel.y.atan2(rel.x);
+                        let half = (cr / d2.sqrt()).min(1.0).asin();
+                        span(th - half - base, 2.0 * half, &mut |i| {
+                            if let (Some(dir), Some(b)) = (dirs.get(i), best.get_mut(i))
+                                && let Some(t) = ray_circle(o, *dir, c, cr)
+                                && t < *b
+                            {
+                                *b = t;
+                            }
+                        });
+                    }
+                    Prim::Segment { a, b } => {
+                        if crate::geom::point_segment_dist(o, a, b) > r {
+                            continue;
+                        }
+                        let (ra, rb) = (a - o, b - o);
+                        let (ta, tb) = (ra.y.atan2(ra.x), rb.y.atan2(rb.x));
+                        let mut delta = (tb - ta).rem_euclid(TAU);
+                        let mut start = ta;
+                        if delta > std::f64::consts::PI {
+                            delta = TAU - delta;
+                            start = tb;
+                        }
+                        // A segment through the origin covers everything (rare).
+                        let (lo, width) = if ra.cross(rb).abs() < 1e-12 {
+                            (0.0, TAU)
+                        } else {
+                            (start - base - 1e-12, delta + 2e-12)
+                        };
+                        span(lo, width, &mut |i| {
+                            if let (Some(dir), Some(bb)) = (dirs.get(i), best.get_mut(i))
+                                && let Some(t) = ray_segment(o, *dir, a, b)
+                                && t < *bb
+                            {
+                                *bb = t;
+                            }
+                        });
+                    }
+                }
+            }
+        }
+        let to_out = |t: f64| (t <= max_range).then_some(t);
+        if flip {
+            out.extend(best.iter().rev().map(|&t| to_out(t)));
+        } else {
+            out.extend(best.iter().map(|&t| to_out(t)));
+        }
+    }
+
     /// Calls `f` with every primitive whose cell overlaps the square of half-size `r` around
     /// `c` (a primitive may come more than once).
     pub fn near(&self, c: Vec2, r: f64, mut f: impl FnMut(&Prim)) {
@@ -337,6 +480,26 @@ mod tests {
     }
 
     proptest! {
+        /// A fan gives what every single ray gives (to rounding), for either direction.
+        #[test]
+        fn fan_equals_single_rays(ox in -6.0f64..2.0, oy in -1.0f64..6.0, a0 in -3.2f64..3.2, neg in any::<bool>(), cell in prop::sample::select(vec![0.15, 0.3, 0.7])) {
+            let prims = scene();
+            let g = Grid::build(&prims, cell, Vec2::new(-4.5, 0.0));
+            let o = Vec2::new(ox, oy);
+            let step = if neg { -1.0f64 } else { 1.0 }.to_radians();
+            let mut out = Vec::new();
+            g.fan(o, a0, step, 271, 4.0, &mut out);
+            prop_assert_eq!(out.len(), 271);
+            for (i, got) in out.iter().enumerate() {
+                let want = brute(&prims, o, Vec2::from_angle(a0 + step * i as f64), 4.0);
+                match (*got, want) {
+                    (Some(x), Some(y)) => prop_assert!((x - y).abs() < 1e-6, "beam {i}: {x} vs {y}"),
+                    (None, None) => {}
+                    other => prop_assert!(false, "beam {i}: {other:?}"),
+                }
+            }
+        }
+
         #[test]
         fn grid_ray_equals_brute_force(ox in -6.0f64..2.0, oy in -1.0f64..6.0, a in -3.2f64..3.2, cell in prop::sample::select(vec![0.15, 0.3, 0.7])) {
             let prims = scene();

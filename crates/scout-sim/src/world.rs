@@ -504,6 +504,19 @@ impl World {
         self.grid.ray(o, d, max_range)
     }
 
+    /// A fan of rays from one origin (a laser scan): see [`Grid::fan`].
+    pub fn fan(
+        &self,
+        o: Vec2,
+        a0: f64,
+        step: f64,
+        n: usize,
+        max_range: f64,
+        out: &mut Vec<Option<f64>>,
+    ) {
+        self.grid.fan(o, a0, step, n, max_range, out);
+    }
+
     /// Bounding box of obstacles, start and goal, for pictures: (min, max).
     pub fn bounds(&self) -> (Vec2, Vec2) {
         let mut lo = self.start.pos();
