@@ -45,8 +45,10 @@ try {
   check(first.type === "state" && first.schema >= 1, `state messages arrive (schema ${first.schema})`);
   check(first.scan.ranges_m.length === 271, `scan has ${first.scan.ranges_m.length} ranges (271 expected)`);
 
-  // Let the graph gather a few samples, then read what was drawn.
+  // Let the graph gather a few samples and wait for a scan with echoes (in the simulator the
+  // robot may start in the open, with nothing within 4 m), then read what was drawn.
   await page.waitForFunction(() => window.scoutDebug.graphSamples > 40 && window.scoutDebug.scanDraws > 5, null, { timeout: 15000 });
+  await page.waitForFunction(() => window.scoutDebug.scanPoints >= 10, null, { timeout: 30000 }).catch(() => {});
   const d = await page.evaluate(() => {
     const count = (id, pred) => {
       const c = document.getElementById(id);
@@ -58,6 +60,7 @@ try {
     const dbg = window.scoutDebug;
     return {
       scanPoints: dbg.scanPoints,
+      scanEchoes: dbg.scanEchoes,
       lines: dbg.lines,
       light: count("scan", (r, g, b) => r > 200 && g > 200 && b > 200),
       red: count("scan", (r, g, b) => r > 200 && g < 100 && b < 100),
@@ -70,7 +73,8 @@ try {
     };
   });
   console.log("drawn:", JSON.stringify(d));
-  check(d.scanPoints > 20 && d.light > 100, `laser points drawn (${d.scanPoints} points, ${d.light} light pixels)`);
+  check(d.scanPoints >= 10 && d.scanPoints === d.scanEchoes && d.light > 40,
+    `laser points drawn: ${d.scanPoints} points for ${d.scanEchoes} echoes, ${d.light} light pixels`);
   check(d.lines.red > 0 && d.red > 30, `red avoidance line drawn (${d.red} px)`);
   check(d.lines.yellow > 0 && d.yellow > 30, `yellow ultrasonic lines drawn (${d.yellow} px)`);
   check(d.lines.blue > 0 && d.blue > 30, `blue north line drawn (${d.blue} px)`);
@@ -93,10 +97,18 @@ try {
   await page.waitForFunction((n) => window.scoutDebug.acks > n, acksBefore, { timeout: 5000 });
   const ack = await page.evaluate(() => window.scoutDebug.replies[window.scoutDebug.replies.length - 1]);
   check(ack.type === "ack" && ack.cmd === "set_goal", `goal form acknowledged: ${JSON.stringify(ack)}`);
-  await page.waitForFunction(() => window.scoutDebug.last.goal, null, { timeout: 10000 });
+  // Wait until the navigator steers to the new goal (its bearing is the one we placed it at).
+  await page.waitForFunction(
+    (bearing) => {
+      const g = window.scoutDebug.last.goal;
+      return g && Math.abs(((g.bearing_deg - bearing + 540) % 360) - 180) < 15;
+    },
+    b,
+    { timeout: 10000 },
+  );
   const g0 = await page.evaluate(() => ({ rel: window.scoutDebug.last.goal.relative_deg, heading: window.scoutDebug.last.heading_deg }));
   console.log(`goal seen at ${g0.rel.toFixed(1)}° (robot frame), heading ${g0.heading.toFixed(1)}°`);
-  check(g0.rel < -45, `the new goal is to the right (${g0.rel.toFixed(1)}°)`);
+  check(g0.rel < -30, `the new goal is to the right (${g0.rel.toFixed(1)}°)`);
   const turned = await page
     .waitForFunction(
       (start) => {

@@ -35,18 +35,20 @@ if [ -z "${SCOUT_URL:-}" ]; then
   port="${SCOUT_PORT:-$(node -e "const s=require('net').createServer().listen(0,'127.0.0.1',()=>{console.log(s.address().port);s.close()})")}"
   mode="${SCOUT_BROWSER_SERVER:-auto}"
   cd "$root"
+  built=""
   if [ "$mode" = auto ]; then
     mode=demo
     if cargo build --release -q -p scout 2>/dev/null \
       && "$target/release/scout" sim --help 2>/dev/null | grep -q -- '--http'; then
       mode=sim
+      built=1
     fi
   fi
   log="$target/browser/server.log"
   mkdir -p "$target/browser"
   case "$mode" in
     sim)
-      cargo build --release -q -p scout
+      [ -n "$built" ] || cargo build --release -q -p scout
       # Recordings under target/, Foxglove on a free port: nothing left in the checkout,
       # no clash with a Scout already running on 8765.
       "$target/release/scout" sim --http "127.0.0.1:$port" \

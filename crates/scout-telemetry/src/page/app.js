@@ -7,7 +7,7 @@ const $ = (id) => document.getElementById(id);
 
 // Counters for the browser test (tests/browser) and for anyone debugging the page.
 const dbg = (window.scoutDebug = {
-  states: 0, scanDraws: 0, scanPoints: 0, graphDraws: 0, graphSamples: 0, trackDraws: 0,
+  states: 0, scanDraws: 0, scanPoints: 0, scanEchoes: 0, graphDraws: 0, graphSamples: 0, trackDraws: 0,
   lines: { red: 0, blue: 0, yellow: 0, green: 0 }, acks: 0, errors: 0, replies: [],
   connected: false, last: null,
 });
@@ -296,6 +296,7 @@ function drawScan() {
       drawn++;
     }
     dbg.scanPoints = drawn;
+    dbg.scanEchoes = sc.ranges_m.filter((r) => r > 0).length;
     dbg.scanDraws++;
   }
   // ultrasonic: three yellow lines along the sensor axes, as long as the range
