@@ -51,6 +51,45 @@ pub fn authorised(expected: Option<&str>, headers: &HeaderMap, uri: &Uri) -> boo
     }
 }
 
+/// Why a browser request from another site is refused, if it is: a request that carries an
+/// `Origin` (browsers always send one on WebSocket handshakes and cross-site POSTs) must come
+/// from the page's own origin. Without this, any web page the user visits could drive the
+/// robot through a token-less loopback dashboard (cross-site request forgery).
+pub fn cross_site(headers: &HeaderMap) -> Option<String> {
+    let origin = headers.get(header::ORIGIN)?.to_str().unwrap_or("?");
+    let host = headers
+        .get(header::HOST)
+        .and_then(|h| h.to_str().ok())
+        .unwrap_or("");
+    let origin_host = origin
+        .split_once("://")
+        .map(|(_, rest)| rest.trim_end_matches('/'))
+        .unwrap_or("");
+    if !host.is_empty() && origin_host.eq_ignore_ascii_case(host) {
+        None
+    } else {
+        Some(format!("origin {origin} is not this dashboard ({host})"))
+    }
+}
+
+/// Whether the `Host` a request names is this machine (`localhost`, `127.x.x.x`, `[::1]`).
+/// A token-less dashboard answers only those, so a DNS-rebinding site cannot reach it.
+pub fn loopback_host(headers: &HeaderMap) -> bool {
+    let Some(host) = headers.get(header::HOST).and_then(|h| h.to_str().ok()) else {
+        // HTTP/1.0 clients may omit Host; they are not browsers.
+        return true;
+    };
+    let name = match host.rsplit_once(':') {
+        Some((name, port)) if port.chars().all(|c| c.is_ascii_digit()) => name,
+        _ => host,
+    };
+    let name = name.trim_start_matches('[').trim_end_matches(']');
+    name.eq_ignore_ascii_case("localhost")
+        || name
+            .parse::<std::net::IpAddr>()
+            .is_ok_and(|ip| ip.is_loopback())
+}
+
 /// Compares without an early exit, so the time taken does not reveal how much matched.
 fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
     if a.len() != b.len() {
@@ -77,6 +116,38 @@ mod tests {
         );
         assert!(authorised(Some("s3cret"), &h, &"/".parse().unwrap()));
         assert!(authorised(None, &HeaderMap::new(), &"/".parse().unwrap()));
+    }
+
+    #[test]
+    fn cross_site_requests_are_refused() {
+        let mut h = HeaderMap::new();
+        assert_eq!(cross_site(&h), None, "no Origin: not a browser, allowed");
+        h.insert(header::HOST, HeaderValue::from_static("127.0.0.1:8080"));
+        h.insert(
+            header::ORIGIN,
+            HeaderValue::from_static("http://127.0.0.1:8080"),
+        );
+        assert_eq!(cross_site(&h), None);
+        h.insert(
+            header::ORIGIN,
+            HeaderValue::from_static("https://evil.example"),
+        );
+        assert!(cross_site(&h).unwrap().contains("evil.example"));
+        h.insert(header::ORIGIN, HeaderValue::from_static("null"));
+        assert!(cross_site(&h).is_some());
+    }
+
+    #[test]
+    fn loopback_hosts() {
+        let host = |v: &'static str| {
+            let mut h = HeaderMap::new();
+            h.insert(header::HOST, HeaderValue::from_static(v));
+            loopback_host(&h)
+        };
+        assert!(
+            host("127.0.0.1:8080") && host("localhost:1") && host("[::1]:80") && host("localhost")
+        );
+        assert!(!host("evil.example:8080") && !host("192.168.1.5:8080"));
     }
 
     #[test]

@@ -4,7 +4,7 @@
 //! A command is answered `{"type":"ack","cmd":…,…}` or
 //! `{"type":"error","cmd":…,"message":…}`; a refused command changes nothing and is counted in
 //! [`TelemetryHealth::commands_refused`] by kind (`parse`, `unknown_cmd`, `invalid`,
-//! `out_of_range`, `not_live`, `unknown_key`, `unauthorized`, `too_large`).
+//! `out_of_range`, `not_live`, `unknown_key`, `unauthorized`, `forbidden`, `too_large`).
 
 use scout_types::GeoPoint;
 use scout_types::bus::Controls;

@@ -230,10 +230,23 @@ pub fn router(state: AppState) -> Router {
 }
 
 async fn require_token(State(app): State<AppState>, req: Request, next: Next) -> Response {
+    let what = format!("{} {}", req.method(), req.uri().path());
+    let forbidden = auth::cross_site(req.headers()).or_else(|| {
+        (app.inner.token.is_none() && !auth::loopback_host(req.headers())).then(|| {
+            "a dashboard without a token answers only requests to localhost/127.0.0.1".to_owned()
+        })
+    });
+    if let Some(why) = forbidden {
+        app.inner
+            .commander
+            .health()
+            .refused("forbidden", &format!("{what}: {why}"));
+        tracing::warn!("refused {what}: {why}");
+        return (StatusCode::FORBIDDEN, format!("403: {why}\n")).into_response();
+    }
     if auth::authorised(app.inner.token.as_deref(), req.headers(), req.uri()) {
         return next.run(req).await;
     }
-    let what = format!("{} {}", req.method(), req.uri().path());
     app.inner
         .commander
         .health()

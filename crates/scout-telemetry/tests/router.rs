@@ -246,3 +246,39 @@ async fn track_collects_fixes() {
     assert_eq!(v["points"].as_array().unwrap().len(), 5);
     assert_eq!(v["points"][0][0], 48.0);
 }
+
+#[tokio::test]
+async fn cross_site_and_rebound_requests_are_forbidden() {
+    let f = fixture(None);
+    // Another web page posting an e-stop or opening the socket: refused, nothing changed.
+    let req = Request::post("/api/command")
+        .header(header::HOST, "127.0.0.1:8080")
+        .header(header::ORIGIN, "https://evil.example")
+        .header(header::CONTENT_TYPE, "text/plain")
+        .body(Body::from(r#"{"cmd":"set_goal","lat":1,"lon":2}"#))
+        .unwrap();
+    assert_eq!(call(&f.app, req).await.0, StatusCode::FORBIDDEN);
+    assert!(f.bus.mission.borrow().waypoints.is_empty());
+    // A DNS-rebound name reaching a token-less dashboard: refused.
+    let req = Request::get("/api/state")
+        .header(header::HOST, "evil.example:8080")
+        .body(Body::empty())
+        .unwrap();
+    assert_eq!(call(&f.app, req).await.0, StatusCode::FORBIDDEN);
+    // The page itself (same origin) is fine.
+    let req = Request::post("/api/command")
+        .header(header::HOST, "127.0.0.1:8080")
+        .header(header::ORIGIN, "http://127.0.0.1:8080")
+        .body(Body::from(r#"{"cmd":"estop"}"#))
+        .unwrap();
+    assert_eq!(call(&f.app, req).await.0, StatusCode::OK);
+    assert!(f.bus.estop.borrow().engaged);
+    assert_eq!(f.health.borrow().commands_refused.counts["forbidden"], 2);
+    // With a token, any host name may be used (the token is the guard), but not another origin.
+    let f = fixture(Some("t"));
+    let req = Request::get("/api/state?token=t")
+        .header(header::HOST, "rover.local:8080")
+        .body(Body::empty())
+        .unwrap();
+    assert_eq!(call(&f.app, req).await.0, StatusCode::OK);
+}
