@@ -202,8 +202,10 @@ impl Framer {
 
     fn step_a(&mut self) -> Step {
         let data = &self.buf[self.pos..];
-        let from = self.scanned.max(1);
-        for (i, &b) in data.iter().enumerate().skip(from) {
+        let mut from = self.scanned.max(1);
+        while let Some(i) = find_control(data, from) {
+            let b = data[i];
+            from = i + 1;
             if b == ETX {
                 let offset = self.at();
                 let start = self.pos + 1;
@@ -307,6 +309,26 @@ impl Framer {
             offset,
         }
     }
+}
+
+/// The index of the first byte < 4 (NUL, SOH, STX, ETX) at or after `from`, eight bytes at a
+/// time: CoLa A text is long and these bytes are rare, so this is the framer's hot loop.
+#[inline]
+fn find_control(data: &[u8], from: usize) -> Option<usize> {
+    const ONES: u64 = 0x0101_0101_0101_0101;
+    let mut i = from;
+    while i + 8 <= data.len() {
+        let mut w = [0u8; 8];
+        w.copy_from_slice(&data[i..i + 8]);
+        let x = u64::from_le_bytes(w);
+        // Sets the high bit of the lowest byte below 4 (bits above it may be false hits).
+        let t = x.wrapping_sub(4 * ONES) & !x & (0x80 * ONES);
+        if t != 0 {
+            return Some(i + (t.trailing_zeros() / 8) as usize);
+        }
+        i += 8;
+    }
+    data.get(i..)?.iter().position(|&b| b < 4).map(|p| p + i)
 }
 
 enum Step {

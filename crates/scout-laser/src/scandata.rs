@@ -160,22 +160,51 @@ fn flag(r: &mut ArgReader<'_>, field: &'static str) -> Result<bool, DecodeError>
     }
 }
 
-fn channel<'a>(r: &mut ArgReader<'a>, bits: u8) -> Result<Channel<'a>, DecodeError> {
+/// Where the driver's hot path wants the DIST1 ranges decoded to, during the parse.
+struct RangeSink<'s> {
+    out: &'s mut Vec<f32>,
+    max_mm: f32,
+    filled: bool,
+}
+
+/// A raw DIST value to a range in metres: scale and offset, 0 and beyond `max_mm` = no echo.
+#[inline]
+fn range_m(raw: u16, scale: f32, offset: f32, max_mm: f32) -> f32 {
+    let mm = f32::from(raw) * scale + offset;
+    if raw != 0 && mm > 0.0 && mm <= max_mm {
+        mm * 0.001
+    } else {
+        0.0
+    }
+}
+
+fn channel<'a>(
+    r: &mut ArgReader<'a>,
+    bits: u8,
+    sink: &mut Option<RangeSink<'_>>,
+) -> Result<Channel<'a>, DecodeError> {
     let name = r.fixed_name(5, "channel name")?;
     let scale = r.f32("scale factor")?;
     let offset = r.f32("scale offset")?;
     let start_angle = r.i32("start angle")?;
     let step = r.u16("angular step")?;
-    let count = r.u16("number of data")?;
-    let values = r.values(
-        usize::from(count),
-        bits,
-        if bits == 16 {
-            "16-bit data"
-        } else {
-            "8-bit data"
-        },
-    )?;
+    let count = usize::from(r.u16("number of data")?);
+    let field = if bits == 16 {
+        "16-bit data"
+    } else {
+        "8-bit data"
+    };
+    let values = match sink {
+        Some(s) if bits == 16 && name == "DIST1" && !s.filled => {
+            s.filled = true;
+            s.out.reserve_exact(count);
+            let max_mm = s.max_mm;
+            r.values_into(count, bits, field, s.out, |raw| {
+                range_m(raw, scale, offset, max_mm)
+            })?
+        }
+        _ => r.values(count, bits, field)?,
+    };
     Ok(Channel {
         name,
         scale,
@@ -189,6 +218,13 @@ fn channel<'a>(r: &mut ArgReader<'a>, bits: u8) -> Result<Channel<'a>, DecodeErr
 impl<'a> LmdScanData<'a> {
     /// Parses and checks the arguments of an `sSN/sRA LMDscandata` telegram.
     pub fn parse(t: &Telegram<'a>) -> Result<Self, DecodeError> {
+        Self::parse_inner(t, &mut None)
+    }
+
+    fn parse_inner(
+        t: &Telegram<'a>,
+        sink: &mut Option<RangeSink<'_>>,
+    ) -> Result<Self, DecodeError> {
         if t.name != "LMDscandata" || !(t.command_type == "sSN" || t.command_type == "sRA") {
             return Err(DecodeError::NotScandata {
                 command: t.command(),
@@ -249,7 +285,7 @@ impl<'a> LmdScanData<'a> {
                 });
             }
             for c in list.iter_mut().take(n) {
-                *c = Some(channel(&mut r, bits)?);
+                *c = Some(channel(&mut r, bits, sink)?);
             }
             counts[slot] = n;
         }
@@ -429,26 +465,26 @@ impl<'a> LmdScanData<'a> {
 
     /// The robot-frame scan (spec §2), received at `stamp`.
     pub fn to_scan(&self, opts: &ScanOptions, stamp: Stamp) -> Scan {
-        let (angle_min, angle_step, ranges_m) = match self.distances() {
+        let mut ranges = Vec::new();
+        if let Some(d) = self.distances() {
+            let max_mm = (opts.max_range_m * 1000.0) as f32;
+            ranges.reserve_exact(d.values.len());
+            d.values
+                .map_into(&mut ranges, |raw| range_m(raw, d.scale, d.offset, max_mm));
+        }
+        self.scan_with(opts, stamp, ranges)
+    }
+
+    fn scan_with(&self, opts: &ScanOptions, stamp: Stamp, ranges_m: Vec<f32>) -> Scan {
+        let (angle_min, angle_step) = match self.distances() {
             Some(d) => {
-                let max_mm = (opts.max_range_m * 1000.0) as f32;
-                let mut ranges = Vec::with_capacity(d.values.len());
-                ranges.extend(d.values.iter().map(|raw| {
-                    let mm = d.scaled(raw);
-                    if mm > 0.0 && mm <= max_mm {
-                        mm * 0.001
-                    } else {
-                        0.0
-                    }
-                }));
                 let step = d.step_deg().to_radians();
                 (
                     sick_deg_to_robot_rad(d.start_deg(), opts.upside_down),
                     if opts.upside_down { -step } else { step },
-                    ranges,
                 )
             }
-            None => (0.0, 0.0, Vec::new()),
+            None => (0.0, 0.0),
         };
         Scan {
             stamp,
@@ -468,5 +504,22 @@ pub fn decode_scan(
     stamp: Stamp,
 ) -> Result<Scan, DecodeError> {
     let t = Telegram::parse(frame)?;
-    Ok(LmdScanData::parse(&t)?.to_scan(opts, stamp))
+    scan_from_telegram(&t, opts, stamp)
+}
+
+/// A checked LMDscandata telegram → robot-frame [`Scan`], decoding DIST1 straight into the
+/// scan's ranges while checking it (one pass, one allocation).
+pub fn scan_from_telegram(
+    t: &Telegram<'_>,
+    opts: &ScanOptions,
+    stamp: Stamp,
+) -> Result<Scan, DecodeError> {
+    let mut ranges = Vec::new();
+    let mut sink = Some(RangeSink {
+        out: &mut ranges,
+        max_mm: (opts.max_range_m * 1000.0) as f32,
+        filled: false,
+    });
+    let s = LmdScanData::parse_inner(t, &mut sink)?;
+    Ok(s.scan_with(opts, stamp, ranges))
 }

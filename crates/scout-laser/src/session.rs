@@ -11,7 +11,7 @@
 
 use crate::cola::{Dialect, Framer};
 use crate::error::LaserError;
-use crate::scandata::{LmdScanData, ScanOptions};
+use crate::scandata::ScanOptions;
 use crate::telegram::{self, Arg, Telegram};
 use scout_types::config::{LaserConfig, ScanMode};
 use scout_types::{Scan, Stamp};
@@ -697,8 +697,8 @@ enum Action {
 
 fn classify(t: &Telegram<'_>, pending: Option<Request>, opts: &ScanOptions, now: Stamp) -> Action {
     if t.is_scandata() {
-        return match LmdScanData::parse(t) {
-            Ok(s) => Action::Scan(Box::new(s.to_scan(opts, now))),
+        return match crate::scandata::scan_from_telegram(t, opts, now) {
+            Ok(s) => Action::Scan(Box::new(s)),
             Err(e) => Action::BadScan(e.kind(), format!("{}: {e}", t.command())),
         };
     }

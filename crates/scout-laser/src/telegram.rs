@@ -442,35 +442,123 @@ impl<'a> ArgReader<'a> {
                 })
             }
             Dialect::A => {
+                // The hot loop of CoLa A scans: one pass over the bytes, a table per byte.
+                let data = self.data;
                 let start = self.pos;
                 let max_digits = width * 2;
-                for _ in 0..count {
-                    let (at, tok) = self.token(field)?;
-                    if tok.len() > max_digits || !tok.iter().all(u8::is_ascii_hexdigit) {
-                        return Err(self.bad(
-                            at,
-                            field,
-                            format!("{} is not a {bits}-bit hex value", Snippet(tok)),
-                        ));
+                if let Some(end) = scan_tokens(data, start, count, max_digits) {
+                    self.pos = end;
+                    self.index += count;
+                    if end == data.len() && data.last() == Some(&b' ') {
+                        return Err(self.truncated("field after the trailing space"));
                     }
-                    self.index += 1;
+                    return Ok(Values {
+                        raw: &data[start..end],
+                        count,
+                        bits,
+                        dialect: Dialect::A,
+                    });
                 }
-                let end = if self.pos > start
-                    && self.pos <= self.data.len()
-                    && self.data.get(self.pos - 1) == Some(&b' ')
-                {
-                    self.pos - 1
-                } else {
-                    self.pos
-                };
-                Ok(Values {
-                    raw: &self.data[start..end],
-                    count,
-                    bits,
-                    dialect: Dialect::A,
-                })
+                // Something is wrong: find out exactly what, token by token.
+                self.tokens_a(count, bits, field, |_| ())
             }
         }
+    }
+
+    /// Like [`ArgReader::values`], and appends `f(value)` of every value to `out` in the
+    /// same pass (the driver's hot path: DIST1 straight into the scan's ranges).
+    pub fn values_into(
+        &mut self,
+        count: usize,
+        bits: u8,
+        field: &'static str,
+        out: &mut Vec<f32>,
+        f: impl Fn(u16) -> f32,
+    ) -> Result<Values<'a>, DecodeError> {
+        match self.dialect {
+            Dialect::B => {
+                let v = self.values(count, bits, field)?;
+                v.map_into(out, f);
+                Ok(v)
+            }
+            Dialect::A => {
+                // One pass that checks and decodes (a second pass over the text costs more
+                // than the checks of this one).
+                let before = out.len();
+                let r = self.tokens_a(count, bits, field, |v| out.push(f(v)));
+                if r.is_err() {
+                    out.truncate(before);
+                }
+                r
+            }
+        }
+    }
+
+    /// CoLa A values token by token, each checked (with the exact error) and passed to `emit`.
+    fn tokens_a(
+        &mut self,
+        count: usize,
+        bits: u8,
+        field: &'static str,
+        mut emit: impl FnMut(u16),
+    ) -> Result<Values<'a>, DecodeError> {
+        let data = self.data;
+        let start = self.pos;
+        let max_digits = usize::from(bits / 4);
+        let mut i = start;
+        for k in 0..count {
+            let tok = i;
+            let mut v = 0u32;
+            while let Some(&b) = data.get(i) {
+                match HEX[usize::from(b)] {
+                    SPACE => break,
+                    BAD => {
+                        self.index += k;
+                        return Err(self.bad(
+                            tok,
+                            field,
+                            format!("byte {:?} in a {bits}-bit hex value", char::from(b)),
+                        ));
+                    }
+                    h => {
+                        v = (v << 4) | u32::from(h);
+                        i += 1;
+                    }
+                }
+            }
+            let len = i - tok;
+            if len == 0 || len > max_digits {
+                self.index += k;
+                let end = data[tok..]
+                    .iter()
+                    .position(|&b| b == b' ')
+                    .map_or(data.len(), |p| p + tok);
+                return Err(self.bad(
+                    tok,
+                    field,
+                    format!("{} is not a {bits}-bit hex value", Snippet(&data[tok..end])),
+                ));
+            }
+            emit(v as u16);
+            if i < data.len() {
+                i += 1;
+            } else if k + 1 < count {
+                self.pos = i;
+                self.index += k + 1;
+                return Err(self.truncated(field));
+            }
+        }
+        self.pos = i;
+        self.index += count;
+        if self.pos == data.len() && data.last() == Some(&b' ') {
+            return Err(self.truncated("field after the trailing space"));
+        }
+        Ok(Values {
+            raw: &data[start..i],
+            count,
+            bits,
+            dialect: Dialect::A,
+        })
     }
 
     /// Fails unless every byte has been read.
@@ -519,13 +607,133 @@ pub fn parse_number_a(tok: &[u8]) -> Option<i64> {
 
 #[inline]
 fn hex_digit(d: u8) -> Option<u8> {
-    match d {
-        b'0'..=b'9' => Some(d - b'0'),
-        b'A'..=b'F' => Some(d - b'A' + 10),
-        b'a'..=b'f' => Some(d - b'a' + 10),
+    match HEX[usize::from(d)] {
+        v @ 0..=15 => Some(v),
         _ => None,
     }
 }
+
+const ONES: u64 = 0x0101_0101_0101_0101;
+const HIGH: u64 = 0x8080_8080_8080_8080;
+
+/// High bit set in every byte of `x` (all bytes < 0x80) that lies in `lo..=hi` (lo ≥ 1).
+#[inline(always)]
+fn in_range(x: u64, lo: u8, hi: u8) -> u64 {
+    let ge = x.wrapping_add(u64::from(0x80 - lo) * ONES);
+    let gt = x.wrapping_add(u64::from(0x7F - hi) * ONES);
+    ge & !gt & HIGH
+}
+
+/// One bit per byte (bit k = byte k) from the high bits of `m`.
+#[inline(always)]
+fn movemask(m: u64) -> u32 {
+    (((m >> 7).wrapping_mul(0x0102_0408_1020_4080)) >> 56) as u32
+}
+
+/// Checks `count` space-separated hex tokens of at most `max_digits` digits from `start`,
+/// eight bytes at a time (CoLa A scans are a few kB of such tokens). Returns the position
+/// after the last token's separating space (or the end of `data` if the last token ends
+/// it), or `None` when anything is wrong: the caller then finds the exact error.
+#[inline]
+fn scan_tokens(data: &[u8], start: usize, count: usize, max_digits: usize) -> Option<usize> {
+    if count == 0 {
+        return Some(start);
+    }
+    let bytes = data.get(start..)?;
+    let max = max_digits as u32;
+    let mut spaces = 0usize;
+    let mut run = 0u32; // digits of the token still open at the end of the last word
+    let mut last_space = true; // "after a separator": a space here is an empty token
+    let mut i = 0;
+    // 64 bytes at a time: a space bit mask per block, then the token checks on the mask.
+    'blocks: while i + 64 <= bytes.len() {
+        let mut mask = 0u64;
+        for w in 0..8 {
+            let mut word = [0u8; 8];
+            word.copy_from_slice(&bytes[i + 8 * w..i + 8 * w + 8]);
+            let x = u64::from_le_bytes(word);
+            let sp = in_range(x, b' ', b' ');
+            let y = x | (0x20 * ONES); // 'A'-'F' to 'a'-'f'; digits stay
+            let hex = in_range(y, b'0', b'9') | in_range(y, b'a', b'f');
+            if x & HIGH != 0 || sp | hex != HIGH {
+                break 'blocks; // a byte that is neither: it may lie after the last token
+            }
+            mask |= u64::from(movemask(sp)) << (8 * w);
+        }
+        let n = mask.count_ones() as usize;
+        if spaces + n >= count {
+            break; // the last token ends in this block: finish byte by byte
+        }
+        if mask & ((mask << 1) | u64::from(last_space)) != 0 {
+            return None; // two spaces in a row
+        }
+        if mask == 0 {
+            run += 64;
+        } else {
+            if run + mask.trailing_zeros() > max {
+                return None;
+            }
+            let digits = !mask;
+            let mut long = digits;
+            for k in 1..=max {
+                long &= digits >> k;
+            }
+            if long != 0 {
+                return None;
+            }
+            run = mask.leading_zeros();
+        }
+        if run > max {
+            return None;
+        }
+        last_space = mask >> 63 != 0;
+        spaces += n;
+        i += 64;
+    }
+    for (j, &b) in bytes[i..].iter().enumerate() {
+        if b == b' ' {
+            if last_space {
+                return None;
+            }
+            spaces += 1;
+            if spaces == count {
+                return Some(start + i + j + 1);
+            }
+            last_space = true;
+            run = 0;
+        } else {
+            if HEX[usize::from(b)] > 15 {
+                return None;
+            }
+            run += 1;
+            if run > max {
+                return None;
+            }
+            last_space = false;
+        }
+    }
+    (spaces + 1 == count && !last_space && run > 0).then_some(data.len())
+}
+
+const SPACE: u8 = 0x10;
+const BAD: u8 = 0xFF;
+/// Per byte: its hex value, `SPACE`, or `BAD`.
+static HEX: [u8; 256] = {
+    let mut t = [BAD; 256];
+    let mut i = 0;
+    while i < 10 {
+        t[b'0' as usize + i] = i as u8;
+        i += 1;
+    }
+    let mut i = 0;
+    while i < 6 {
+        t[b'A' as usize + i] = 10 + i as u8;
+        t[b'a' as usize + i] = 10 + i as u8;
+        i += 1;
+    }
+    t[b' ' as usize] = SPACE;
+    t
+};
 
 /// A checked run of channel values, decoded on iteration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -547,6 +755,40 @@ impl<'a> Values<'a> {
     pub fn bits(&self) -> u8 {
         self.bits
     }
+    /// Appends `f(value)` for every value to `out`, with one tight loop per encoding (no
+    /// allocation when `out` has room).
+    #[inline]
+    pub fn map_into(&self, out: &mut Vec<f32>, f: impl Fn(u16) -> f32) {
+        match (self.dialect, self.bits) {
+            (Dialect::B, 16) => out.extend(
+                self.raw
+                    .chunks_exact(2)
+                    .take(self.count)
+                    .map(|c| f(u16::from_be_bytes([c[0], c[1]]))),
+            ),
+            (Dialect::B, _) => {
+                out.extend(self.raw.iter().take(self.count).map(|&b| f(u16::from(b))))
+            }
+            (Dialect::A, _) => {
+                let mut v = 0u16;
+                let mut left = self.count;
+                for &b in self.raw {
+                    let h = HEX[usize::from(b)];
+                    if h == SPACE {
+                        out.push(f(v));
+                        v = 0;
+                        left -= 1;
+                    } else {
+                        v = (v << 4) | u16::from(h);
+                    }
+                }
+                if left > 0 {
+                    out.push(f(v));
+                }
+            }
+        }
+    }
+
     /// The values. They were validated when the telegram was parsed.
     pub fn iter(&self) -> ValuesIter<'a> {
         ValuesIter {
@@ -590,10 +832,11 @@ impl Iterator for ValuesIter<'_> {
                 let mut v: u16 = 0;
                 let mut i = 0;
                 while let Some(&d) = self.raw.get(i) {
-                    if d == b' ' {
+                    let h = HEX[usize::from(d)];
+                    if h > 15 {
                         break;
                     }
-                    v = (v << 4) | u16::from(hex_digit(d).unwrap_or(0));
+                    v = (v << 4) | u16::from(h);
                     i += 1;
                 }
                 self.raw = self.raw.get(i + 1..).unwrap_or(&[]);
@@ -737,6 +980,33 @@ mod tests {
             t.sopas_error().unwrap().unwrap().name,
             "METHODIN_SERVER_BUSY"
         );
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn fast_token_scan_agrees_with_the_slow_one(
+            toks in proptest::collection::vec("[0-9A-Fa-fG ]{0,6}", 0..40),
+            count in 0usize..45,
+            digits in proptest::sample::select(vec![2usize, 4]),
+        ) {
+            let text = toks.join(" ");
+            let data = text.as_bytes();
+            let fast = scan_tokens(data, 0, count, digits);
+            // The reference: token by token.
+            let mut slow = None;
+            let mut pos = 0usize;
+            let mut ok = true;
+            for k in 0..count {
+                let rest = &data[pos.min(data.len())..];
+                let len = rest.iter().position(|&b| b == b' ').unwrap_or(rest.len());
+                let tok = &rest[..len];
+                if tok.is_empty() || tok.len() > digits || !tok.iter().all(u8::is_ascii_hexdigit) { ok = false; break; }
+                pos += len;
+                if pos < data.len() { pos += 1; } else if k + 1 < count { ok = false; break; }
+            }
+            if ok { slow = Some(if count == 0 { 0 } else { pos }); }
+            proptest::prop_assert_eq!(fast, slow, "{:?} count {} digits {}", text, count, digits);
+        }
     }
 
     #[test]
