@@ -33,7 +33,9 @@ fuzz_target!(|data: &[u8]| {
     stream.extend_from_slice(&marker);
     let mut framer = Framer::new(Dialect::B);
     let mut found_marker = false;
-    for piece in stream.chunks(chunk) {
+    // The fuzz input in the chunks it chose; the padding after it in large reads.
+    let (input, tail) = stream.split_at(rest.len());
+    for piece in input.chunks(chunk).chain(tail.chunks(4096)) {
         framer.push(piece);
         while let Some(r) = framer.next_frame() {
             let Ok(frame) = r else { continue };

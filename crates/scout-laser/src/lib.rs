@@ -12,14 +12,17 @@
 //! - [`actor`]: [`LaserHandle`], the actor that runs the session over a
 //!   [`scout_types::io::Connector`], publishes scans and [`scout_types::health::LaserHealth`],
 //!   reconnects with backoff; and [`probe`].
-//! - [`usb`]: [`UsbConnector`] (nusb) for a TiM3xx on USB.
+//! - [`usb`]: [`UsbConnector`] (nusb) for a TiM3xx on USB, and [`LaserConnector`] (USB or
+//!   TCP, as `[laser]` says).
 //! - [`emulator`]: a TiM device model ([`emulator::TimEmulator`], sans-I/O) and
 //!   [`emulator::serve`] / [`emulator::serve_at_rate`] to put it on a byte stream.
 //! - [`cli`]: the logic of `scout tim decode | probe | stream` ([`cli::decode_files`], ...).
 //! - [`error`]: [`DecodeError`], [`FrameError`], [`LaserError`].
 //!
-//! Everything above is sans-I/O: plain functions over bytes, used alike by the driver, the
-//! emulator, `scout tim decode`, the fuzz targets and the benchmarks.
+//! `cola`, `telegram`, `scandata`, `session` and `emulator::TimEmulator` are sans-I/O: plain
+//! functions and state machines over bytes and time, used alike by the driver, the emulator,
+//! `scout tim decode`, the fuzz targets and the benchmarks; `actor`, `usb` and the `serve`
+//! functions only move bytes between them and a transport.
 
 pub mod actor;
 pub mod cli;
@@ -38,4 +41,4 @@ pub use scandata::{LmdScanData, ScanOptions, decode_scan};
 pub use scout_types::Stamp;
 pub use session::DeviceIdentity;
 pub use telegram::{Arg, SopasError, Telegram};
-pub use usb::UsbConnector;
+pub use usb::{LaserConnector, UsbConnector};

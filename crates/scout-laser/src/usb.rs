@@ -184,3 +184,42 @@ impl AsyncWrite for UsbStream {
         Pin::new(&mut self.writer).poll_shutdown(cx)
     }
 }
+
+/// The connector the `[laser]` section asks for: USB (with `usb_serial`) or TCP (`tcp_addr`,
+/// `connect_timeout_s`). For `scout run` and other callers that decide at run time.
+#[derive(Debug, Clone)]
+pub enum LaserConnector {
+    Usb(UsbConnector),
+    Tcp(scout_types::io::TcpConnector),
+}
+
+impl LaserConnector {
+    pub fn from_config(c: &scout_types::config::LaserConfig) -> Self {
+        match c.transport {
+            scout_types::config::LaserTransport::Usb => {
+                Self::Usb(UsbConnector::from_serial(&c.usb_serial))
+            }
+            scout_types::config::LaserTransport::Tcp => Self::Tcp(scout_types::io::TcpConnector {
+                addr: c.tcp_addr.clone(),
+                timeout: std::time::Duration::try_from_secs_f64(c.connect_timeout_s)
+                    .unwrap_or(std::time::Duration::from_secs(2)),
+            }),
+        }
+    }
+}
+
+impl Connector for LaserConnector {
+    async fn connect(&self) -> io::Result<BoxDuplex> {
+        match self {
+            Self::Usb(u) => u.connect().await,
+            Self::Tcp(t) => t.connect().await,
+        }
+    }
+
+    fn describe(&self) -> String {
+        match self {
+            Self::Usb(u) => u.describe(),
+            Self::Tcp(t) => t.describe(),
+        }
+    }
+}
