@@ -7,7 +7,9 @@
 //! 4, else stays), then kept only if a robot of the given size can pass: a breadth-first
 //! search over the cells that keep the BARN clearance from every cylinder (3 cells,
 //! Chebyshev, for the Jackal-sized robot) from the start to the far side of the field.
-//! Twelve parameter sets (4 fill ratios × 3 smoothing counts) are cycled, as BARN does.
+//! Twelve parameter sets (fill 30–45 % × 1–3 smoothing steps; dense fills that come out
+//! blocked are thinned until passable) are cycled, as BARN cycles its 12; the field densities
+//! match BARN's (about 110 interior cylinders in the middle, a test checks).
 
 use crate::world::{
     BARN_CELL, BARN_COLS, BARN_GOAL, BARN_ROWS, BARN_START, Origin, World, barn_cell_centre,
@@ -18,8 +20,8 @@ use std::collections::BinaryHeap;
 
 /// First row of the obstacle field.
 const FIELD_ROW0: usize = 34;
-const FILLS: [f64; 4] = [0.15, 0.20, 0.25, 0.30];
-const SMOOTHS: [usize; 3] = [2, 3, 4];
+const FILLS: [f64; 4] = [0.30, 0.35, 0.40, 0.45];
+const SMOOTHS: [usize; 3] = [1, 2, 3];
 
 /// `n` passable BARN-like worlds for `seed` (world `i` depends only on `seed` and `i`), for
 /// a robot whose footprint is `length` × `width`.
@@ -36,10 +38,11 @@ pub fn generate_for(n: usize, seed: u64, length: f64, width: f64) -> Vec<World> 
                 ChaCha8Rng::seed_from_u64(seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
             let fill = FILLS[i % FILLS.len()];
             let smooth = SMOOTHS[(i / FILLS.len()) % SMOOTHS.len()];
-            // Dense fills are rarely passable after few attempts: thin out slowly.
             let mut occ = Vec::new();
-            for attempt in 0..200 {
-                let f = (fill - 0.005 * (attempt / 20) as f64).max(0.05);
+            // Dense fills are often blocked: after every 10 blocked attempts thin the fill a
+            // little (an empty field, reached at the end, is always passable).
+            for attempt in 0..400 {
+                let f = (fill - 0.01 * (attempt / 10) as f64).max(0.0);
                 let cand = layout(&field(&mut rng, f, smooth));
                 if passable(&cand, k) {
                     occ = cand;
@@ -260,6 +263,21 @@ mod tests {
         counts.sort_unstable();
         assert!(counts[0] < counts[11], "{counts:?}");
         assert_ne!(generate(1, 8)[0].obstacles, a[0].obstacles);
+    }
+
+    #[test]
+    fn generated_fields_are_as_dense_as_barn() {
+        // BARN's 300 worlds hold 25 to 209 cylinders in the field interior (after hollowing),
+        // about 110 in the middle.
+        let mut n: Vec<usize> = generate(36, 11)
+            .iter()
+            .map(|w| w.obstacles.len() - (2 * BARN_ROWS + BARN_COLS - 2))
+            .collect();
+        n.sort_unstable();
+        eprintln!("{n:?}");
+        let median = n[n.len() / 2];
+        assert!((60..=160).contains(&median), "median {median}: {n:?}");
+        assert!(n[0] >= 10 && n[n.len() - 1] <= 260, "{n:?}");
     }
 
     #[test]
