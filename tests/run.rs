@@ -253,3 +253,47 @@ fn scout_run_drives_once_the_checks_pass_and_a_goal_is_set() {
         "{last:?}"
     );
 }
+
+#[test]
+fn scout_run_keeps_retrying_a_missing_scanner_and_says_so() {
+    let d = devices();
+    // A port nobody listens on.
+    let closed = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let d = Devices {
+        laser_port: closed,
+        ..d
+    };
+    let (mut child, mut rx) = scout_run(&d, &["--goal", "51.0003,7.0"]);
+    let mut seen = Vec::new();
+    assert!(
+        wait_for(&mut rx, "[ok]   board", Duration::from_secs(15), &mut seen),
+        "{seen:#?}"
+    );
+    let waiting = seen
+        .iter()
+        .rev()
+        .find(|l| l.contains("scanner"))
+        .cloned()
+        .unwrap_or_default();
+    assert!(
+        waiting.contains("[wait]") && waiting.contains(&format!("127.0.0.1:{closed}")),
+        "{waiting}"
+    );
+    // Still running (retrying), and it printed the checks again.
+    std::thread::sleep(Duration::from_secs(6));
+    assert!(child.try_wait().unwrap().is_none(), "gave up");
+    seen.extend(std::iter::from_fn(|| rx.try_recv().ok()));
+    assert!(
+        seen.iter().filter(|l| l.contains("[wait] scanner")).count() >= 2,
+        "{seen:#?}"
+    );
+    assert!(
+        !d.wheels.lock().unwrap().iter().any(|w| !w.is_stopped()),
+        "drove without a scanner"
+    );
+    sigterm(&mut child);
+}
