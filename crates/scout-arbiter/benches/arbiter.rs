@@ -16,8 +16,84 @@ use scout_types::{
 use std::sync::Arc;
 use std::time::Duration;
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 fn main() {
     divan::main();
+}
+
+/// An arbiter that has driven 6 s through a field of posts in closed loop (ray-cast scans,
+/// the seed's navigator, exact kinematics), so its memory, trail and state are what they are
+/// on the road; and the inputs of its next scan.
+fn warmed(mode: NavMode) -> (Arbiter, ArbiterInputs, Stamp) {
+    use common::{MiniFuzzy, Post, ray_cast};
+    use scout_arbiter::geometry::Pose;
+    let mut config = Config::default();
+    config.nav.mode = mode;
+    let mut posts = Vec::new();
+    for i in 0..40 {
+        let x = 1.0 + (i as f64 * 0.731).rem_euclid(8.0);
+        let y = -2.0 + (i as f64 * 1.377).rem_euclid(4.0);
+        posts.push(Post { x, y, r: 0.08 });
+    }
+    for i in 0..=60 {
+        let x = -1.0 + i as f64 * 0.2;
+        posts.push(Post { x, y: 2.3, r: 0.06 });
+        posts.push(Post {
+            x,
+            y: -2.3,
+            r: 0.06,
+        });
+    }
+    let laser = Point::new(config.robot.laser_x_m, config.robot.laser_y_m);
+    let mut arbiter = Arbiter::new(&config);
+    let mut fuzzy = MiniFuzzy::default();
+    let t0 = Stamp::now();
+    let mut pose = Pose::default();
+    let mut last = None;
+    for k in 0..=90u64 {
+        let now = t0 + Duration::from_micros(66_667 * k);
+        let scan = scan_from(now, ray_cast(pose, laser, &posts, 4.0));
+        let av = fuzzy.step(&config, &scan);
+        let (dx, dy) = (10.0 - pose.x, -pose.y);
+        let mut input = inputs(scan, now);
+        input.avoidance = Some(av);
+        input.goal.state = GoalState::Seeking {
+            waypoint: 0,
+            relative: Radians(scout_types::angle::wrap_pi(dy.atan2(dx) - pose.theta)),
+            bearing_deg: 0.0,
+            distance: Meters(dx.hypot(dy)),
+        };
+        if k == 90 {
+            last = Some((input, now));
+            break;
+        }
+        let (cmd, _) = arbiter.step(&input, now);
+        pose = pose.compose(Pose::arc(cmd.linear.0 / 15.0, cmd.angular.0 / 15.0));
+    }
+    let (input, now) = last.unwrap_or_else(|| (inputs(scan_at(t0, &[]), t0), t0));
+    (arbiter, input, now)
+}
+
+fn scan_from(stamp: Stamp, ranges: Vec<f32>) -> Arc<Scan> {
+    Arc::new(Scan {
+        stamp,
+        angle_min: Radians::from_deg(-135.0),
+        angle_step: Radians::from_deg(1.0),
+        ranges_m: ranges,
+        max_range: Meters(4.0),
+        device: ScanDeviceInfo::default(),
+    })
+}
+
+/// One decision on a new scan after 6 s on the road (state cloned outside the timing).
+#[divan::bench(args = [NavMode::Seed, NavMode::Full])]
+fn step_on_the_road(bencher: Bencher, mode: NavMode) {
+    let (arbiter, input, now) = warmed(mode);
+    bencher
+        .with_inputs(|| arbiter.clone())
+        .bench_local_refs(|a| black_box(a.step(black_box(&input), now)));
 }
 
 /// A cluttered TiM310 scan: every beam hits something between 0.45 and 2.5 m (a BARN-like
@@ -86,8 +162,9 @@ fn inputs(scan: Arc<Scan>, now: Stamp) -> ArbiterInputs {
     }
 }
 
-/// One decision per new scan (15 Hz of virtual time), as the actor makes it: new scan into
-/// memory, obstacle points, behaviours, safety layer, shaping, final check.
+/// Decisions on a synthetic scan that moves with the robot (an impossible world: it fills the
+/// memory to its cap), as a worst case: new scan into memory, obstacle points, behaviours,
+/// safety layer, shaping, final check.
 #[divan::bench(args = ["seed", "full", "full_tight"])]
 fn step(bencher: Bencher, case: &str) {
     let mut config = Config::default();

@@ -28,7 +28,7 @@ const V_MIN: f64 = 0.02;
 /// Scan and memory points farther than this from the rotation centre are not collected, m.
 const RELEVANT_M: f64 = 3.0;
 /// Scan points farther than this are not remembered, m.
-const REMEMBER_M: f64 = 2.5;
+const REMEMBER_M: f64 = 2.0;
 /// Scans remembered for "was the rear in view lately" (a minute at 15 Hz).
 const VIEWS_MAX: usize = 900;
 /// A scan saw the current rear if the rear direction was within this of its heading, rad.
@@ -165,12 +165,13 @@ fn seen_through(scan: &Scan, laser: Point, p: Point) -> bool {
         return false;
     }
     let (dx, dy) = (p.x - laser.x, p.y - laser.y);
-    let d = dx.hypot(dy);
     let free_range = finite_or(scan.max_range.0, 4.0) * 0.95;
-    if d >= free_range {
+    let d2 = dx * dx + dy * dy;
+    if d2.is_nan() || d2 >= free_range * free_range {
         return false;
     }
-    let mut a = dy.atan2(dx) - scan.angle_min.0;
+    let d = d2.sqrt();
+    let mut a = fast_atan2(dy, dx) - scan.angle_min.0;
     // Bring the direction into the scan's angular range where possible.
     let span = step * (n - 1) as f64;
     let tau = std::f64::consts::TAU;
@@ -192,7 +193,7 @@ fn seen_through(scan: &Scan, laser: Point, p: Point) -> bool {
 }
 
 /// Where a scan's beams point: cos/sin per beam, recomputed only when the geometry changes.
-#[derive(Debug, Default)]
+#[derive(Debug, Clone, Default)]
 struct BeamTrig {
     key: (u64, u64, usize),
     table: Vec<(f64, f64)>,
@@ -219,7 +220,7 @@ impl BeamTrig {
 
 /// The arbiter core. One per robot; call [`Arbiter::step`] on every new avoidance output and
 /// on a periodic tick.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Arbiter {
     config: Config,
     footprint: Footprint,
@@ -1336,6 +1337,33 @@ impl Arbiter {
     }
 }
 
+/// atan2 to within 0.01° (a beam is 1°), several times cheaper than `f64::atan2`; it runs
+/// for every remembered point on every scan.
+fn fast_atan2(y: f64, x: f64) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    if x == 0.0 && y == 0.0 {
+        return 0.0;
+    }
+    let (ax, ay) = (x.abs(), y.abs());
+    let (t, swap) = if ay > ax {
+        (ax / ay, true)
+    } else {
+        (ay / ax, false)
+    };
+    // Minimax polynomial for atan on [0, 1].
+    let t2 = t * t;
+    let mut r = t
+        * (0.999_866_0
+            + t2 * (-0.330_299_5 + t2 * (0.180_141_0 + t2 * (-0.085_133_0 + t2 * 0.020_835_1))));
+    if swap {
+        r = FRAC_PI_2 - r;
+    }
+    if x < 0.0 {
+        r = PI - r;
+    }
+    if y < 0.0 { -r } else { r }
+}
+
 fn finite_or(x: f64, default: f64) -> f64 {
     if x.is_finite() { x } else { default }
 }
@@ -1369,5 +1397,23 @@ fn describe(p: Option<Point>) -> String {
             p.y.atan2(p.x).to_degrees()
         ),
         None => "an obstacle".into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fast_atan2;
+
+    #[test]
+    fn fast_atan2_is_close() {
+        for i in 0..3600 {
+            let a = (i as f64 / 10.0 - 180.0).to_radians();
+            for r in [0.01, 1.0, 100.0] {
+                let (y, x) = (r * a.sin(), r * a.cos());
+                let e = scout_types::angle::wrap_pi(fast_atan2(y, x) - y.atan2(x)).abs();
+                assert!(e < 2e-4, "{a} {e}");
+            }
+        }
+        assert_eq!(fast_atan2(0.0, 0.0), 0.0);
     }
 }

@@ -230,7 +230,7 @@ impl SweepResult {
 
 /// The swept-footprint check. Holds a scratch buffer so that checking does not allocate once
 /// warmed up.
-#[derive(Debug, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct SweepChecker {
     /// Candidate points: x, y, squared clearance demanded.
     scratch: Vec<(f64, f64, f64)>,

@@ -171,7 +171,7 @@ pub const STILL_M: f64 = 0.3;
 /// ... but no longer than this many times `memory_s`.
 pub const STILL_KEEP_FACTOR: u32 = 12;
 /// Most cells remembered at once.
-pub const MEMORY_CAP: usize = 2048;
+pub const MEMORY_CAP: usize = 512;
 
 impl PointMemory {
     pub fn new() -> Self {
@@ -193,8 +193,11 @@ impl PointMemory {
     /// Remembers `p` (odometry frame) as seen at `seen`. Beyond [`MEMORY_CAP`] cells new
     /// points are dropped (bounded cost per step, whatever the scene).
     pub fn insert(&mut self, p: Point, seen: Stamp, travelled: f64) {
-        if !p.is_finite() || p.x.abs() > 1e6 || p.y.abs() > 1e6 || self.cells.len() >= MEMORY_CAP {
+        if !p.is_finite() || p.x.abs() > 1e6 || p.y.abs() > 1e6 {
             return;
+        }
+        if self.cells.len() >= MEMORY_CAP {
+            self.evict_older_half();
         }
         let key = ((p.x / CELL_M).floor() as i32, (p.y / CELL_M).floor() as i32);
         self.cells.insert(
@@ -214,6 +217,31 @@ impl PointMemory {
         let age = now.saturating_duration_since(r.seen);
         age <= keep
             || (travelled - r.travelled <= STILL_M && age <= keep.saturating_mul(STILL_KEEP_FACTOR))
+    }
+
+    /// Full: forgets the points seen before the mean time of all (about the older half), so
+    /// the newest are kept and the cost per step stays bounded.
+    fn evict_older_half(&mut self) {
+        let Some(oldest) = self.cells.values().map(|r| r.seen).min() else {
+            return;
+        };
+        let n = self.cells.len() as f64;
+        let mean = self
+            .cells
+            .values()
+            .map(|r| r.seen.saturating_duration_since(oldest).as_secs_f64())
+            .sum::<f64>()
+            / n;
+        let cut = oldest + Duration::from_secs_f64(mean.max(0.0));
+        self.cells.retain(|_, r| r.seen > cut);
+        if self.cells.len() >= MEMORY_CAP {
+            // All seen at the same time: drop arbitrary ones rather than grow.
+            let mut k = 0usize;
+            self.cells.retain(|_, _| {
+                k += 1;
+                k.is_multiple_of(2)
+            });
+        }
     }
 
     /// Keeps only the points for which `keep` is true.
@@ -246,6 +274,19 @@ mod tests {
         assert!((p.theta - w).abs() < 1e-9);
         let mid = o.pose_at(t0 + Duration::from_millis(500));
         assert!((mid.theta - w / 2.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn memory_is_bounded_and_keeps_the_newest() {
+        let t0 = Stamp::now();
+        let mut m = PointMemory::new();
+        for i in 0..(3 * MEMORY_CAP) {
+            let seen = t0 + Duration::from_millis(i as u64);
+            m.insert(Point::new(i as f64 * 0.1, 0.0), seen, 0.0);
+        }
+        assert!(m.len() <= MEMORY_CAP);
+        let newest = t0 + Duration::from_millis(3 * MEMORY_CAP as u64 - 1);
+        assert!(m.iter().any(|r| r.seen == newest));
     }
 
     #[test]
