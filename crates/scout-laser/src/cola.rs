@@ -57,7 +57,18 @@ pub struct Frame<'a> {
 /// XOR of every byte: the CoLa B checksum of a payload.
 #[inline]
 pub fn xor(payload: &[u8]) -> u8 {
-    payload.iter().fold(0, |acc, &b| acc ^ b)
+    // Eight bytes at a time (a scan is 3.4 kB), then the eight lanes folded together.
+    let mut words = payload.chunks_exact(8);
+    let mut acc = 0u64;
+    for w in &mut words {
+        let mut b = [0u8; 8];
+        b.copy_from_slice(w);
+        acc ^= u64::from_le_bytes(b);
+    }
+    acc ^= acc >> 32;
+    acc ^= acc >> 16;
+    acc ^= acc >> 8;
+    words.remainder().iter().fold(acc as u8, |a, &b| a ^ b)
 }
 
 /// Wraps a CoLa B payload in magic, length and checksum.
@@ -430,6 +441,15 @@ mod tests {
             v.last().unwrap(),
             &Ok((Dialect::B, b"sEA LMDscandata \x01".to_vec()))
         );
+    }
+
+    #[test]
+    fn xor_matches_the_bytewise_fold() {
+        let data: Vec<u8> = (0..1000u32).map(|i| (i * 37 % 251) as u8).collect();
+        for n in 0..data.len() {
+            let slow = data[..n].iter().fold(0, |a, &b| a ^ b);
+            assert_eq!(xor(&data[..n]), slow, "length {n}");
+        }
     }
 
     #[test]
