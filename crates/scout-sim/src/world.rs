@@ -231,6 +231,7 @@ impl World {
                 ),
             ));
         }
+        file.check_numbers().map_err(|(span, m)| invalid(span, m))?;
         let datum = Datum::new(datum_lat, datum_lon);
         let start = file.start.as_ref().map_or(
             StartSpec {
@@ -589,6 +590,64 @@ struct WorldFile {
     wall: Vec<Spanned<PointsSpec>>,
 }
 
+/// Coordinates beyond this are refused, m (a world is a field, not a continent).
+const MAX_COORD_M: f64 = 1.0e5;
+
+impl WorldFile {
+    /// Every coordinate finite and within ±[`MAX_COORD_M`] (TOML allows `nan` and `inf`).
+    fn check_numbers(&self) -> Result<(), (Option<std::ops::Range<usize>>, String)> {
+        let ok = |v: f64| v.is_finite() && v.abs() <= MAX_COORD_M;
+        let bad = |span: std::ops::Range<usize>, what: &str, v: f64| {
+            Err((
+                Some(span),
+                format!("{what} {v} is not a coordinate within ±{MAX_COORD_M} m"),
+            ))
+        };
+        if let Some(s) = &self.start {
+            for v in [s.get_ref().x, s.get_ref().y, s.get_ref().heading_deg] {
+                if !ok(v) {
+                    return bad(s.span(), "start value", v);
+                }
+            }
+        }
+        let g = self.goal.get_ref();
+        for v in [g.x, g.y].into_iter().flatten() {
+            if !ok(v) {
+                return bad(self.goal.span(), "goal value", v);
+            }
+        }
+        for c in &self.circle {
+            for v in [c.get_ref().x, c.get_ref().y, c.get_ref().r] {
+                if !ok(v) {
+                    return bad(c.span(), "circle value", v);
+                }
+            }
+        }
+        for b in &self.r#box {
+            let v = b.get_ref();
+            for x in [v.x, v.y, v.w, v.h, v.yaw_deg] {
+                if !ok(x) {
+                    return bad(b.span(), "box value", x);
+                }
+            }
+        }
+        for p in self.polygon.iter().chain(&self.wall) {
+            for x in p
+                .get_ref()
+                .points
+                .iter()
+                .flatten()
+                .chain(&p.get_ref().thickness)
+            {
+                if !ok(*x) {
+                    return bad(p.span(), "point", *x);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct DatumSpec {
@@ -739,6 +798,18 @@ polygon = [ { points = [[5.0, 5.0], [6.0, 5.0], [5.5, 7.0]] } ]
             n += 1;
         }
         assert!(n >= 3, "{n} worlds in {}", dir.display());
+    }
+
+    proptest::proptest! {
+        /// Damaged world files are refused, never a panic.
+        #[test]
+        fn damaged_files_never_panic(pos in 0usize..400, junk in "[-0-9a-z.=,\\[\\]{} \n]{0,12}") {
+            let mut text = MEADOW.to_owned();
+            let at = text.char_indices().map(|(i, _)| i).nth(pos % MEADOW.chars().count()).unwrap_or(0);
+            text.insert_str(at, &junk);
+            let _ = World::from_toml(&text, "m.toml");
+            let _ = World::from_barn_grid(&text, "m.txt", "m", None);
+        }
     }
 
     #[test]
