@@ -118,6 +118,9 @@ impl<C: Connector> Actor<C> {
                             let refused = matches!(error, LaserError::UnsupportedFirmware { .. });
                             let msg = format!("{}: {error}", self.connector.describe());
                             self.record(error.kind(), msg);
+                            if let LaserError::UnsupportedFirmware { model, firmware } = &error {
+                                self.health.device = Some(format!("{model} {firmware}"));
+                            }
                             if refused {
                                 self.health.state = LinkState::Refused;
                             }

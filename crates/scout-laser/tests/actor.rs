@@ -304,6 +304,7 @@ async fn detection_only_tim3xx_is_refused() {
         .wait_health("refused", |h| h.state == LinkState::Refused)
         .await;
     assert_eq!(h.errors.counts.get("unsupported_firmware"), Some(&1));
+    assert_eq!(h.device.as_deref(), Some("TiM361 V2.59"));
     assert!(h.errors.last_message.unwrap().contains("no ranging output"));
     r.stop().await;
 }
