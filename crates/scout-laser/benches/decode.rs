@@ -158,3 +158,40 @@ mod cola_a_token_check {
         });
     }
 }
+
+/// The stages of the CoLa B path separately.
+mod cola_b_stages {
+    use super::*;
+    use scout_laser::scandata::LmdScanData;
+    use scout_laser::telegram::Telegram;
+
+    #[divan::bench]
+    fn frame(b: Bencher) {
+        let wire = cola_b_811();
+        let mut framer = Framer::new(Dialect::B);
+        b.bench_local(|| {
+            framer.push(black_box(&wire));
+            framer.next_frame().unwrap().unwrap().payload.len()
+        });
+    }
+
+    #[divan::bench]
+    fn parse(b: Bencher) {
+        let wire = cola_b_811();
+        let payload = &wire[8..wire.len() - 1];
+        b.bench_local(|| {
+            let t = Telegram::parse_payload(black_box(payload), Dialect::B, 8).unwrap();
+            LmdScanData::parse(&t).unwrap().scan_counter
+        });
+    }
+
+    #[divan::bench]
+    fn to_scan(b: Bencher) {
+        let wire = cola_b_811();
+        let payload = &wire[8..wire.len() - 1];
+        let t = Telegram::parse_payload(payload, Dialect::B, 8).unwrap();
+        let s = LmdScanData::parse(&t).unwrap();
+        let stamp = Stamp::now();
+        b.bench_local(|| black_box(&s).to_scan(&ScanOptions::default(), stamp));
+    }
+}

@@ -760,12 +760,14 @@ impl<'a> Values<'a> {
     #[inline]
     pub fn map_into(&self, out: &mut Vec<f32>, f: impl Fn(u16) -> f32) {
         match (self.dialect, self.bits) {
-            (Dialect::B, 16) => out.extend(
-                self.raw
-                    .chunks_exact(2)
-                    .take(self.count)
-                    .map(|c| f(u16::from_be_bytes([c[0], c[1]]))),
-            ),
+            (Dialect::B, 16) => {
+                // Written in place so that the loop vectorises.
+                let base = out.len();
+                out.resize(base + self.count, 0.0);
+                for (o, c) in out[base..].iter_mut().zip(self.raw.chunks_exact(2)) {
+                    *o = f(u16::from_be_bytes([c[0], c[1]]));
+                }
+            }
             (Dialect::B, _) => {
                 out.extend(self.raw.iter().take(self.count).map(|&b| f(u16::from(b))))
             }
