@@ -230,7 +230,8 @@ pub async fn simulate(spec: RunSpec, token: CancellationToken) -> anyhow::Result
                 });
                 if progress && s.time_s >= next_progress {
                     next_progress = s.time_s.floor() + 1.0;
-                    println!("{}", progress_line(&s, behaviour));
+                    let reason = stack.bus.trace.borrow().reason.clone();
+                    println!("{}", progress_line(&s, behaviour, &reason));
                 }
                 if let Some(x) = pace.filter(|x| *x > 0.0) {
                     // Hold the (paused) clock back until real time catches up.
@@ -302,7 +303,7 @@ fn round3(x: f64) -> f64 {
     (x * 1000.0).round() / 1000.0
 }
 
-fn progress_line(s: &SimStatus, behaviour: Behaviour) -> String {
+fn progress_line(s: &SimStatus, behaviour: Behaviour, reason: &str) -> String {
     let b = serde_json::to_value(behaviour)
         .ok()
         .and_then(|v| v.as_str().map(str::to_owned))
@@ -313,7 +314,7 @@ fn progress_line(s: &SimStatus, behaviour: Behaviour) -> String {
         format!("  faults {}", s.faults.join(","))
     };
     format!(
-        "t {:6.1} s  goal {:6.1} m  speed {:5.2} m/s  {:<13} clearance {:4.2} m  path {:6.1} m{faults}",
+        "t {:6.1} s  goal {:6.1} m  speed {:5.2} m/s  {:<13} clearance {:4.2} m  path {:6.1} m{faults}  ({reason})",
         s.time_s, s.distance_to_goal, s.speed, b, s.clearance_m, s.path_m
     )
 }
