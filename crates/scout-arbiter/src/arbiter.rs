@@ -49,6 +49,10 @@ const LEAVE_GAIN_M: f64 = 0.2;
 const ESCAPE_SPEED: f64 = 0.6;
 /// Beyond this heading error the boundary follower turns in place, rad.
 const FOLLOW_TURN_RAD: f64 = 0.6;
+/// A blocked street is driven through when the footprint is free along γ for this long, m.
+const THROUGH_LOOK_M: f64 = 0.6;
+/// ... at this fraction of `speed.v_max_mps`.
+const THROUGH_SPEED: f64 = 0.4;
 /// A side counts as free for a rotation in place only with this much room to turn, rad.
 const ROOM_TO_TURN_RAD: f64 = std::f64::consts::FRAC_PI_4;
 /// Ultrasonic cone: the axis and this much either side, rad.
@@ -714,6 +718,27 @@ impl Arbiter {
                 || gamma.abs().to_degrees() >= self.config.arbiter.goal_gamma_threshold_deg
         };
         if let Some(t) = av.rotate {
+            // The seed's street is a rectangle from the laser that also counts points beside
+            // the robot; when the footprint itself has a clear way along γ, go through slowly
+            // instead of turning on the spot (turning is what goes wrong next to posts).
+            if full && self.config.safety.footprint_check {
+                let w = clamp_abs(
+                    finite_or(self.config.arbiter.avoid_turn_gain, 2.0) * gamma,
+                    max_turn,
+                );
+                let v = finite_or(self.config.speed.v_max_mps, 0.5).max(0.0) * THROUGH_SPEED;
+                if v > V_MIN && self.way_through(v, w) {
+                    return Desire {
+                        v,
+                        w,
+                        behaviour: Behaviour::Avoidance,
+                        reason: format!(
+                            "street blocked, but the footprint has {THROUGH_LOOK_M} m clear along γ = {:.1}°: going through",
+                            gamma.to_degrees()
+                        ),
+                    };
+                }
+            }
             let t = if hysteresis {
                 *self.committed.get_or_insert(t)
             } else {
@@ -788,6 +813,16 @@ impl Arbiter {
             behaviour: Behaviour::GoalSeeking,
             reason,
         }
+    }
+
+    /// Whether the arc of `(v, ω)` is free for the footprint over [`THROUGH_LOOK_M`].
+    fn way_through(&mut self, v: f64, w: f64) -> bool {
+        let s = THROUGH_LOOK_M;
+        let sweep = Sweep {
+            s,
+            theta: w / v * s,
+        };
+        self.check_sweep(sweep).is_free()
     }
 
     /// Enter avoidance above `enter_avoid_deg` (or when the street is blocked); return to goal

@@ -189,7 +189,7 @@ async fn cancellation_publishes_a_stop() {
 
 #[tokio::test(start_paused = true)]
 async fn live_config_is_taken() {
-    let (bus, controls, senders) = channels(config(NavMode::Full), Instant::now());
+    let (bus, controls, senders) = channels(config(NavMode::Seed), Instant::now());
     let tracker = TaskTracker::new();
     let token = CancellationToken::new();
     ArbiterHandle::spawn(
@@ -206,7 +206,7 @@ async fn live_config_is_taken() {
     senders
         .laser_health
         .send_modify(|h| h.state = LinkState::Connected);
-    let mut c = config(NavMode::Full);
+    let mut c = config(NavMode::Seed);
     c.speed.turn_rate_dps = 20.0;
     controls.config.send_replace(std::sync::Arc::new(c));
     for _ in 0..30 {

@@ -324,9 +324,15 @@ fn trapped(behind: bool) -> (Behaviour, String, f64) {
     loop {
         now = t0 + ms(k * 50);
         k += 1;
+        // Turn around toward a goal behind (in place: the way is free, the goal at 180°).
         let inputs = ArbiterInputs {
             scan: Some(scan(ray_cast(pose, laser, &world, 4.0), now)),
-            avoidance: Some(avoidance(0.0, 0.0, Some(Turn::Left), now)),
+            avoidance: Some(avoidance(0.0, 0.0, None, now)),
+            goal: seeking(
+                179.0_f64.min(180.0 - pose.theta.abs().to_degrees() + 1.0),
+                10.0,
+                now,
+            ),
             ..healthy(now)
         };
         let (cmd, _) = arb.step(&inputs, now);
@@ -436,6 +442,7 @@ fn turn_direction_is_committed_while_avoiding() {
     let mut arb = Arbiter::new(&c);
     let mut t = Stamp::now();
     let mut inputs = healthy(t);
+    inputs.scan = Some(blocked_scan(t));
     inputs.avoidance = Some(avoidance(0.0, 0.0, Some(Turn::Left), t));
     let (cmd, _) = run(&mut arb, &mut inputs, &mut t, 10, ms(50));
     assert!(cmd.angular.0 > 0.0);

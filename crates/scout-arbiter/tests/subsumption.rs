@@ -143,6 +143,7 @@ fn blocked_street_rotates_in_place_in_the_given_direction() {
         let (mut arb, mut inputs, mut t) = at_speed(mode);
         for turn in [Turn::Left, Turn::Right] {
             let mut arb2 = Arbiter::new(arb.config());
+            inputs.scan = Some(blocked_scan(t));
             inputs.avoidance = Some(avoidance(0.0, 0.0, Some(turn), t));
             let (cmd, trace) = run(&mut arb2, &mut inputs, &mut t, 30, ms(50));
             assert_eq!(cmd.behaviour, Behaviour::Avoidance, "{trace:?}");
@@ -212,9 +213,11 @@ fn no_fix_keep_heading_for_a_limited_time() {
             "keeps avoiding on the last heading: {trace:?}"
         );
         // Avoidance still acts while keeping the heading.
+        inputs.scan = Some(blocked_scan(t));
         inputs.avoidance = Some(avoidance(0.0, 0.0, Some(Turn::Left), t));
         let (cmd, _) = run(&mut arb, &mut inputs, &mut t, 5, ms(50));
         assert!(cmd.angular.0 > 0.0 && cmd.linear.0.abs() < 1e-9, "{cmd:?}");
+        inputs.scan = Some(free_scan(t));
         inputs.avoidance = Some(avoidance(0.0, 0.5, None, t));
         let (cmd, trace) = run(&mut arb, &mut inputs, &mut t, 20, ms(50));
         assert!(cmd.is_stop(), "after the timeout: {trace:?}");

@@ -37,6 +37,16 @@ pub fn scan(ranges: Vec<f32>, stamp: Stamp) -> Arc<Scan> {
     })
 }
 
+/// A wall 0.4 m ahead of the laser across ±30°: what makes the navigator say "blocked".
+pub fn blocked_scan(stamp: Stamp) -> Arc<Scan> {
+    scan(
+        (0..BEAMS)
+            .map(|i| if (105..=165).contains(&i) { 0.4 } else { 0.0 })
+            .collect(),
+        stamp,
+    )
+}
+
 pub fn free_scan(stamp: Stamp) -> Arc<Scan> {
     scan(vec![0.0; BEAMS], stamp)
 }
