@@ -9,6 +9,12 @@
 //! - a position in range and not 0/0;
 //! - no jump implying more than `gps.max_jump_speed_mps`.
 //!
+//! A jump is never trusted on the word of a few fixes that agree with each other: a receiver
+//! that loses a satellite or sees a multipath reflection can sit on a wrong position for
+//! seconds, and steering by it turns the robot. A jumped position starts a fresh track that
+//! must stay consistent for the full `gps.trust_after_s` before it replaces the old one; until
+//! then its fixes are rejected as `jump`. A fix that fits the old track again continues it.
+//!
 //! Then hysteresis: trusted after `gps.trust_after_s` of good epochs in a row, and
 //! distrusted after `gps.distrust_after_s` of bad ones (ArduPilot: 10 s / 5 s). A bad epoch
 //! itself is never trusted, even while the state is still "trusted". Every fix that is not
@@ -55,8 +61,20 @@ pub struct FixAcceptance {
     period: f64,
     /// Last position accepted by the jump test, with its time.
     anchor: Option<(GeoPoint, f64)>,
-    /// A position that jumped; a second fix consistent with it moves the anchor there.
-    jump_candidate: Option<(GeoPoint, f64)>,
+    /// A track that jumped away from the anchor and is waiting to prove itself.
+    jump_candidate: Option<JumpCandidate>,
+    /// Start of a jumped track that has just replaced the anchor: the hysteresis counts its
+    /// good time from there, not from the old track's.
+    relocated_since: Option<f64>,
+}
+
+/// A fresh track after a jump.
+#[derive(Debug, Clone, Copy)]
+struct JumpCandidate {
+    /// Time of its first fix.
+    since: f64,
+    /// Its latest fix and that fix's time.
+    last: (GeoPoint, f64),
 }
 
 impl FixAcceptance {
@@ -72,6 +90,7 @@ impl FixAcceptance {
             period: DEFAULT_PERIOD_S,
             anchor: None,
             jump_candidate: None,
+            relocated_since: None,
         }
     }
 
@@ -92,6 +111,11 @@ impl FixAcceptance {
         let verdict = self.rules(&fix, &flags, time);
         let rejection = match verdict {
             Err(r) => {
+                // A fresh track must be consistent for the whole trust time: any other failure
+                // breaks its run, just as it breaks the good run of the trusted track.
+                if r.kind != "jump" {
+                    self.jump_candidate = None;
+                }
                 self.bad(time);
                 Some(r)
             }
@@ -196,31 +220,45 @@ impl FixAcceptance {
             self.anchor = Some((p, t));
             return Ok(());
         };
+        // A fix that continues the jumped track belongs to it, even once the time since the
+        // anchor is long enough for the jump to look like a possible speed: otherwise a jump
+        // that persists would join the old track at 25 m / 5 m/s = 5 s, before the trust time.
+        // A silent gap longer than the distrust time breaks the new track's run.
+        let stale = self.params.distrust_after_s + self.period;
+        let candidate = self
+            .jump_candidate
+            .filter(|c| t - c.last.1 <= stale && speed(c.last).0 <= max);
         let (v, d) = speed(anchor);
-        if v <= max {
+        if candidate.is_none() && v <= max {
             self.anchor = Some((p, t));
             self.jump_candidate = None;
             return Ok(());
         }
-        // Two fixes in a row that agree with each other but not with the anchor: the anchor was
-        // the outlier (or the robot was carried). Move it, but still reject this fix; the
-        // hysteresis decides when to trust again.
-        if let Some(c) = self.jump_candidate
-            && speed(c).0 <= max
-        {
-            self.anchor = Some((p, t));
-            self.jump_candidate = None;
-            return Err(Rejection {
-                kind: "jump",
-                message: format!("position jumped {d:.1} m; re-anchored at the new position"),
-            });
-        }
-        self.jump_candidate = Some((p, t));
+        let trust_after = self.params.trust_after_s;
+        let since = match candidate {
+            Some(c) if t - c.since >= trust_after => {
+                // Consistent for the full trust time: the old anchor was wrong or the robot was
+                // carried. The new track takes over and the hysteresis counts from its start.
+                self.anchor = Some((p, t));
+                self.jump_candidate = None;
+                self.relocated_since = Some(c.since);
+                return Ok(());
+            }
+            Some(c) => c.since,
+            None => t,
+        };
+        self.jump_candidate = Some(JumpCandidate {
+            since,
+            last: (p, t),
+        });
         Err(Rejection {
             kind: "jump",
             message: format!(
-                "position jumped {d:.1} m in {:.2} s ({v:.1} m/s > {max} m/s)",
-                t - anchor.1
+                "position jumped {d:.1} m in {:.2} s ({v:.1} m/s > {max} m/s) from the last \
+                 accepted position; the new track has been consistent for {:.1} s of the \
+                 {trust_after} s needed",
+                t - anchor.1,
+                t - since
             ),
         })
     }
@@ -238,6 +276,11 @@ impl FixAcceptance {
             self.good_since = None;
         }
         self.bad_for = 0.0;
+        if let Some(start) = self.relocated_since.take() {
+            // The trust earned on the old track does not carry over to a new one.
+            self.trusted = false;
+            self.good_since = Some(start);
+        }
         let since = *self.good_since.get_or_insert(t);
         if !self.trusted && t - since >= self.params.trust_after_s {
             self.trusted = true;
@@ -427,16 +470,131 @@ mod tests {
         assert_eq!(r.as_ref().map(|r| r.kind), Some("jump"));
         assert!(r.unwrap().message.contains("m/s"));
         assert!(acc.judge(epoch(6.0, offset(HOME, 6.0, 0.0))).0.trusted);
-        // The robot was carried 200 m: two consistent fixes move the anchor.
+        // The robot was carried 200 m. With no trust time configured, a second fix that agrees
+        // with the first is consistency enough to move the anchor.
         let far = offset(HOME, 206.0, 0.0);
         assert_eq!(acc.judge(epoch(7.0, far)).1.map(|r| r.kind), Some("jump"));
-        assert_eq!(
-            acc.judge(epoch(8.0, offset(far, 0.5, 0.0)))
-                .1
-                .map(|r| r.kind),
-            Some("jump")
-        );
+        assert!(acc.judge(epoch(8.0, offset(far, 0.5, 0.0))).0.trusted);
         assert!(acc.judge(epoch(9.0, offset(far, 1.0, 0.0))).0.trusted);
+    }
+
+    /// Walks north at 1 m/s, fixes at 5 Hz from t = 0 for `until` s; `east(t)` is the error the
+    /// receiver adds. Returns (time, trusted, rejection kind) per fix.
+    fn walk(
+        acc: &mut FixAcceptance,
+        until: f64,
+        east: impl Fn(f64) -> f64,
+    ) -> Vec<(f64, bool, Option<&'static str>)> {
+        (0..)
+            .map(|i| f64::from(i) * 0.2)
+            .take_while(|&t| t <= until + 1e-9)
+            .map(|t| {
+                let (f, r) = acc.judge(epoch(100.0 + t, offset(HOME, east(t), t)));
+                assert_eq!(f.trusted, r.is_none());
+                (t, f.trusted, r.map(|r| r.kind))
+            })
+            .collect()
+    }
+
+    fn jumped(from: f64, to: f64) -> impl Fn(f64) -> f64 {
+        move |t| {
+            if t >= from - 1e-9 && t < to - 1e-9 {
+                25.0
+            } else {
+                0.0
+            }
+        }
+    }
+
+    #[test]
+    fn a_25_m_jump_for_2_s_is_never_trusted() {
+        let mut acc = FixAcceptance::new(&params());
+        let fixes = walk(&mut acc, 20.0, jumped(10.0, 12.0));
+        assert!(fixes.iter().any(|&(t, ok, _)| t < 10.0 && ok));
+        for &(t, ok, kind) in &fixes {
+            if (10.0 - 1e-9..12.0 - 1e-9).contains(&t) {
+                assert!(!ok, "jumped fix at {t:.1} s trusted");
+                assert_eq!(kind, Some("jump"), "at {t:.1} s");
+            }
+        }
+        // Two seconds without a fix on the old track withdraw trust (distrust_after_s = 2), so
+        // the returning track waits out the hysteresis, then is trusted again.
+        assert!(fixes.iter().any(|&(t, ok, _)| t > 12.0 && ok));
+    }
+
+    #[test]
+    fn a_jump_that_persists_is_trusted_only_after_the_trust_time() {
+        const AT: f64 = 15.0;
+        for (trust, distrust) in [(3.0, 2.0), (10.0, 5.0)] {
+            let mut acc = FixAcceptance::new(&GpsParams {
+                trust_after_s: trust,
+                distrust_after_s: distrust,
+                ..params()
+            });
+            let fixes = walk(&mut acc, AT + trust + 5.0, jumped(AT, f64::INFINITY));
+            assert!(fixes.iter().any(|&(t, ok, _)| t < AT && ok));
+            // 25 m stop looking like an impossible speed (5 m/s) after ~5 s; the jump must still
+            // be treated as a new track and wait the full trust time.
+            let first = fixes
+                .iter()
+                .find(|&&(t, ok, _)| t >= AT && ok)
+                .map(|&(t, ..)| t);
+            assert_eq!(
+                first.map(|t| (t - AT - trust).abs() < 1e-6),
+                Some(true),
+                "trust {trust}: first trusted at {first:?}"
+            );
+            assert!(
+                fixes
+                    .iter()
+                    .filter(|&&(t, ..)| t >= AT && t < AT + trust - 1e-9)
+                    .all(|&(_, ok, kind)| !ok && kind == Some("jump"))
+            );
+            assert!(
+                fixes
+                    .iter()
+                    .filter(|&&(t, ..)| t >= AT + trust - 1e-9)
+                    .all(|&(_, ok, _)| ok)
+            );
+        }
+    }
+
+    #[test]
+    fn a_return_to_the_old_track_continues_it() {
+        // A jump shorter than the distrust time: the old track keeps its trust.
+        let mut acc = FixAcceptance::new(&GpsParams {
+            distrust_after_s: 5.0,
+            ..params()
+        });
+        let fixes = walk(&mut acc, 20.0, jumped(10.0, 12.0));
+        for &(t, ok, kind) in &fixes {
+            let jumping = (10.0 - 1e-9..12.0 - 1e-9).contains(&t);
+            assert_eq!(ok, t >= 3.0 - 1e-9 && !jumping, "at {t:.1} s");
+            if jumping {
+                assert_eq!(kind, Some("jump"));
+            }
+        }
+    }
+
+    #[test]
+    fn a_jump_run_broken_by_a_bad_fix_starts_again() {
+        let mut acc = FixAcceptance::new(&params());
+        let mut trusted_from = None;
+        for i in 0..120 {
+            let t = f64::from(i) * 0.2;
+            let mut e = epoch(
+                100.0 + t,
+                offset(HOME, if t >= 10.0 { 25.0 } else { 0.0 }, t),
+            );
+            if i == 60 {
+                e.fix.hdop = Some(9.0);
+            }
+            if acc.judge(e).0.trusted && t >= 10.0 && trusted_from.is_none() {
+                trusted_from = Some(t);
+            }
+        }
+        // The new track restarts at 12.2 s, after the bad fix at 12.0 s.
+        assert_eq!(trusted_from.map(|t| (t - 15.2).abs() < 1e-6), Some(true));
     }
 
     #[test]
