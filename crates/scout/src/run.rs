@@ -36,6 +36,10 @@ pub struct RunArgs {
     /// Dashboard bearer token [default: telemetry.token]
     #[arg(long)]
     pub token: Option<String>,
+    /// Record this run to one MCAP file (not with --headless) [default: a file per run in
+    /// record.dir, when record.enabled]
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<std::path::PathBuf>,
     /// No dashboard, Foxglove or recording
     #[arg(long)]
     pub headless: bool,
@@ -243,6 +247,9 @@ pub async fn run(
         if let Some(t) = &args.token {
             opts.token = Some(t.clone());
         }
+        if let Some(path) = &args.record {
+            opts.record = Some(scout_telemetry::RecordTarget::File(path.clone()));
+        }
         Some(opts)
     };
     let tracker = TaskTracker::new();
@@ -250,7 +257,7 @@ pub async fn run(
     let stack = Stack::start(&tracker, stack_token.clone(), config, devices, telemetry)
         .context("starting the dashboard")?;
     if let Some(t) = &stack.telemetry {
-        println!("dashboard: http://{}/", t.http_addr());
+        println!("dashboard: {}", t.dashboard_url());
     }
     // Nothing moves until the checks pass and a goal is set.
     stack.controls.set_estop(true);

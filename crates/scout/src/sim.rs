@@ -71,6 +71,10 @@ pub struct SimArgs {
     /// Dashboard bearer token [default: telemetry.token]
     #[arg(long)]
     pub token: Option<String>,
+    /// Record this run to one MCAP file (not with --headless or --speed 0) [default: a file per
+    /// run in record.dir, when record.enabled]
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
 }
 
 fn parse_fault(s: &str) -> Result<Fault, String> {
@@ -197,7 +201,7 @@ pub async fn simulate(spec: RunSpec, token: CancellationToken) -> anyhow::Result
     )
     .context("starting the dashboard")?;
     if let Some(t) = &stack.telemetry {
-        println!("dashboard: http://{}/", t.http_addr());
+        println!("dashboard: {}", t.dashboard_url());
     }
     let goal = world
         .datum
@@ -435,6 +439,9 @@ pub async fn run(
         }
         if let Some(t) = &args.token {
             opts.token = Some(t.clone());
+        }
+        if let Some(path) = &args.record {
+            opts.record = Some(scout_telemetry::RecordTarget::File(path.clone()));
         }
         opts.world = world_info(&world);
         Some(opts)
