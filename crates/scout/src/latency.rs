@@ -108,6 +108,8 @@ const SCAN_PERIOD_S: f64 = 1.0 / 15.0;
 const GUARD_BEFORE: Duration = Duration::from_millis(2);
 /// …nor this long after one (the tick frame and its processing are gone by then).
 const GUARD_AFTER: Duration = Duration::from_millis(6);
+/// A tick frame this much later than predicted means the tick itself moved.
+const PHASE_SHIFT: Duration = Duration::from_millis(5);
 /// Burst mode: give up on an answer after this long.
 const BURST_TIMEOUT: Duration = Duration::from_millis(20);
 
@@ -267,8 +269,15 @@ impl TickPhase {
         }
     }
 
+    /// A frame no scan caused arrived at `at`. Frames come late (timer rounding, a busy
+    /// machine), never early: keep the earliest phase seen, unless the tick really moved (tokio
+    /// re-times an interval that fell more than 5 ms behind).
     fn saw(&mut self, at: Instant) {
-        self.last = Some(at);
+        let predicted = self.next_at_or_after(at.checked_sub(self.period / 2).unwrap_or(at));
+        self.last = match predicted {
+            Some(p) if at >= p && at - p < PHASE_SHIFT => Some(p),
+            _ => Some(at),
+        };
     }
 
     /// The first predicted tick frame at or after `t`.
@@ -1049,6 +1058,13 @@ mod tests {
             t0 + Duration::from_millis(101),
             t0 + Duration::from_millis(149)
         ));
+        // A late frame keeps the phase, an early one moves it, a much later one resets it.
+        p.saw(t0 + Duration::from_millis(52));
+        assert_eq!(p.last, Some(t0 + Duration::from_millis(50)));
+        p.saw(t0 + Duration::from_millis(99));
+        assert_eq!(p.last, Some(t0 + Duration::from_millis(99)));
+        p.saw(t0 + Duration::from_millis(99 + 57));
+        assert_eq!(p.last, Some(t0 + Duration::from_millis(156)));
     }
 
     #[test]
