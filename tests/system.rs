@@ -184,8 +184,6 @@ fn gps_outage_keep_heading_drives_on_for_the_configured_time() {
 }
 
 #[test]
-#[ignore = "fails: scout-gps re-anchors on a 25 m jump after two consistent fixes (0.4 s) and \
-            trusts the jumped position at once, so the robot turns ~30° toward the goal"]
 fn a_gps_jump_of_25_m_causes_no_sharp_turn() {
     let r = run(open_field(), 7, &["gps-jump@10+2:25"], 25.0);
     let tl = &r.timeline;
