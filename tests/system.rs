@@ -191,8 +191,9 @@ fn a_gps_jump_of_25_m_causes_no_sharp_turn() {
     assert!(at(tl, 9.9).speed > 0.2);
     // A 25 m jump east for 2 s, with the goal ~35 m north, would pull the goal direction
     // round by ~35°; the fix acceptance rejects the jump, so the heading hardly changes.
-    // (A jump that persists is taken as a relocation by scout-gps after two consistent
-    // fixes, and the robot then turns toward the goal from the new position.)
+    // (A jump that persists is taken as a relocation by scout-gps only after it has been
+    // consistent for gps.trust_after_s; until then the fix is untrusted and the no-fix policy
+    // applies, so the robot never steers by the jumped position.)
     let worst = window(tl, 10.0, 18.0)
         .map(|s| {
             scout_types::angle::wrap_pi(s.pose.yaw - before)
