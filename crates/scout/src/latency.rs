@@ -33,12 +33,14 @@ use scout_link::{Feed, FrameAccumulator, HostToBoard};
 use scout_sim::geo::Datum;
 use scout_sim::geom::Vec2;
 use scout_telemetry::TelemetryOptions;
+use scout_types::Scan;
 use scout_types::config::{Config, LaserTransport};
 use scout_types::io::{BoxDuplex, TcpConnector};
 use serde::Serialize;
 use std::io;
 use std::pin::Pin;
 use std::process::ExitCode;
+use std::sync::Arc;
 use std::task::{Context as TaskContext, Poll};
 use std::time::Duration;
 use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt, ReadBuf};
@@ -100,6 +102,11 @@ pub struct LatencyReport {
     pub dashboard_messages: u64,
     /// Wall time of the window, s.
     pub window_s: f64,
+    /// The first hop alone: scan written -> the laser actor has read it (the stamp of the
+    /// published scan): loopback TCP and the wake-up of a tokio worker. The rest of the
+    /// latency is parsing, fuzzy, arbiter, the link's frame, loopback and the board's wake-up.
+    pub ingest_p50_us: f64,
+    pub ingest_p99_us: f64,
 }
 
 /// A scan period of the TiM310, s.
@@ -345,6 +352,7 @@ fn peak_rss_mb() -> f64 {
 #[derive(Debug, Default)]
 struct DriverResult {
     latencies_ns: Vec<u64>,
+    ingest_ns: Vec<u64>,
     scans: u64,
     unanswered: u64,
     discarded: u64,
@@ -372,6 +380,7 @@ pub async fn measure(config: Config, opts: LatencyOptions) -> anyhow::Result<Lat
     let (moving_tx, moving_rx) = watch::channel(false);
     let (result_tx, result_rx) = oneshot::channel::<DriverResult>();
     let (release_tx, release_rx) = oneshot::channel::<()>();
+    let (scan_tx, scan_rx) = oneshot::channel::<watch::Receiver<Option<Arc<Scan>>>>();
     let emu_config = config.clone();
     let emu_opts = opts.clone();
     let emu = std::thread::Builder::new()
@@ -388,6 +397,7 @@ pub async fn measure(config: Config, opts: LatencyOptions) -> anyhow::Result<Lat
                     addr_tx,
                     dash_rx,
                     moving: moving_rx,
+                    scan: scan_rx,
                     result_tx,
                     release: release_rx,
                 },
@@ -431,6 +441,7 @@ pub async fn measure(config: Config, opts: LatencyOptions) -> anyhow::Result<Lat
     )
     .context("starting the dashboard")?;
     let _ = dash_tx.send(stack.telemetry.as_ref().map(|t| t.http_addr()));
+    let _ = scan_tx.send(stack.bus.scan.clone());
     let datum = bench_datum();
     let goal = datum
         .geo_point(Vec2 { x: 0.0, y: 100.0 })
@@ -472,6 +483,8 @@ pub async fn measure(config: Config, opts: LatencyOptions) -> anyhow::Result<Lat
     };
     let mut lat = r.latencies_ns;
     lat.sort_unstable();
+    let mut ingest = r.ingest_ns;
+    ingest.sort_unstable();
     let window = r.window_s.max(1e-9);
     let process_s = r.process_ticks as f64 / TICKS_PER_S;
     let own_s = r.own_ticks as f64 / TICKS_PER_S;
@@ -491,6 +504,8 @@ pub async fn measure(config: Config, opts: LatencyOptions) -> anyhow::Result<Lat
         discarded: r.discarded,
         dashboard_messages: r.dashboard_messages,
         window_s: round(r.window_s),
+        ingest_p50_us: percentile(&ingest, 500),
+        ingest_p99_us: percentile(&ingest, 990),
     })
 }
 
@@ -504,6 +519,8 @@ struct EmulatorLinks {
     dash_rx: oneshot::Receiver<Option<std::net::SocketAddr>>,
     /// True once the arbiter drives.
     moving: watch::Receiver<bool>,
+    /// The stack's scans (read, never awaited: their stamps give the first hop).
+    scan: oneshot::Receiver<watch::Receiver<Option<Arc<Scan>>>>,
     result_tx: oneshot::Sender<DriverResult>,
     /// The stack has stopped: the devices may go.
     release: oneshot::Receiver<()>,
@@ -520,6 +537,7 @@ async fn emulators(
         addr_tx,
         dash_rx,
         mut moving,
+        scan: stack_scan,
         result_tx,
         release,
     } = links;
@@ -646,7 +664,9 @@ async fn emulators(
         });
     }
 
+    let stack_scan = stack_scan.await.context("the stack did not start")?;
     let mut driver = Driver {
+        stack_scan,
         events: &mut events,
         scans: &scan_tx,
         ticks: TickPhase::new(&config),
@@ -688,6 +708,7 @@ async fn emulators(
     let dash1 = dash_count.load(std::sync::atomic::Ordering::Relaxed);
     let result = DriverResult {
         latencies_ns: stats.latencies_ns,
+        ingest_ns: stats.ingest_ns,
         scans: stats.scans,
         unanswered: stats.unanswered,
         discarded: stats.discarded,
@@ -708,12 +729,14 @@ async fn emulators(
 #[derive(Debug, Default)]
 struct Stats {
     latencies_ns: Vec<u64>,
+    ingest_ns: Vec<u64>,
     scans: u64,
     unanswered: u64,
     discarded: u64,
 }
 
 struct Driver<'a> {
+    stack_scan: watch::Receiver<Option<Arc<Scan>>>,
     events: &'a mut mpsc::UnboundedReceiver<Event>,
     scans: &'a mpsc::Sender<EmulatedScan>,
     ticks: TickPhase,
@@ -728,6 +751,12 @@ enum Answer {
 }
 
 impl Driver<'_> {
+    /// When the laser actor read the newest scan, if after `written`.
+    fn scan_read_after(&self, written: Instant) -> Option<Instant> {
+        let stamp = self.stack_scan.borrow().as_ref().map(|s| s.stamp)?;
+        (stamp >= written).then_some(stamp)
+    }
+
     /// Frames that arrive while no scan is pending are ticks or repeats: learn their phase.
     fn drain(&mut self) {
         while let Ok(ev) = self.events.try_recv() {
@@ -816,7 +845,12 @@ impl Driver<'_> {
         if let Some(s) = stats {
             s.scans += 1;
             match answer {
-                Answer::Frame(f) => s.latencies_ns.push(nanos(f - written)),
+                Answer::Frame(f) => {
+                    s.latencies_ns.push(nanos(f - written));
+                    if let Some(read) = self.scan_read_after(written) {
+                        s.ingest_ns.push(nanos(read - written));
+                    }
+                }
                 Answer::None => s.unanswered += 1,
             }
         }
@@ -840,6 +874,9 @@ impl Driver<'_> {
                     self.idle_until(Instant::now() + GUARD_AFTER).await;
                 } else {
                     stats.latencies_ns.push(nanos(f - written));
+                    if let Some(read) = self.scan_read_after(written) {
+                        stats.ingest_ns.push(nanos(read - written));
+                    }
                 }
             }
             Answer::None => stats.unanswered += 1,
@@ -953,6 +990,7 @@ pub fn table(r: &LatencyReport) -> String {
          {:<22} {:>12.2} {:>10}\n\
          {:<22} {:>12.2} {:>10}\n\
          {:<22} {:>12.2} {:>10}\n\
+         first hop (TiM write -> laser actor read): p50 {i50:.1} µs, p99 {i99:.1} µs\n\
          scans {scans}, unanswered {un}, discarded (tick/repeat ambiguity) {dis}, dashboard messages read {dash}\n\
          CPU: the stack only (process minus the emulators' thread, which also runs the dashboard client); RSS: the process's peak (VmHWM), emulators included",
         "",
@@ -988,6 +1026,8 @@ pub fn table(r: &LatencyReport) -> String {
         un = r.unanswered,
         dis = r.discarded,
         dash = r.dashboard_messages,
+        i50 = r.ingest_p50_us,
+        i99 = r.ingest_p99_us,
     )
 }
 
