@@ -100,6 +100,22 @@ fn cola_a_271_points(b: Bencher) {
     bench(b, Dialect::A, cola_a_271(), 271);
 }
 
+/// As the driver runs: each scan is dropped before the next is decoded (the `watch` channel
+/// replaces it), so the allocator hands the same block back. Above, divan keeps a sample's
+/// outputs alive until its end, and those allocations come from fresh heap pages.
+#[divan::bench]
+fn cola_a_271_points_dropped(b: Bencher) {
+    let wire = cola_a_271();
+    let mut framer = Framer::new(Dialect::A);
+    let stamp = Stamp::now();
+    b.bench_local(|| {
+        framer.push(black_box(&wire));
+        let frame = framer.next_frame().unwrap().unwrap();
+        let scan = decode_scan(&frame, &ScanOptions::default(), stamp).unwrap();
+        black_box(&scan);
+    });
+}
+
 #[divan::bench]
 fn cola_b_811_points(b: Bencher) {
     bench(b, Dialect::B, cola_b_811(), 811);
