@@ -650,8 +650,10 @@ fn scan_tokens(data: &[u8], start: usize, count: usize, max_digits: usize) -> Op
             word.copy_from_slice(&bytes[i + 8 * w..i + 8 * w + 8]);
             let x = u64::from_le_bytes(word);
             let sp = in_range(x, b' ', b' ');
-            let y = x | (0x20 * ONES); // 'A'-'F' to 'a'-'f'; digits stay
-            let hex = in_range(y, b'0', b'9') | in_range(y, b'a', b'f');
+            // 'A'-'F' to 'a'-'f'. Digits are tested on `x`: `| 0x20` would make 0x10..=0x19
+            // digits too.
+            let y = x | (0x20 * ONES);
+            let hex = in_range(x, b'0', b'9') | in_range(y, b'a', b'f');
             if x & HIGH != 0 || sp | hex != HIGH {
                 break 'blocks; // a byte that is neither: it may lie after the last token
             }
@@ -1071,7 +1073,7 @@ mod tests {
     proptest::proptest! {
         #[test]
         fn fast_token_scan_agrees_with_the_slow_one(
-            toks in proptest::collection::vec("[0-9A-Fa-fG ]{0,6}", 0..40),
+            toks in proptest::collection::vec("[0-9A-Fa-fG \\x10-\\x19@`]{0,6}", 0..40),
             count in 0usize..45,
             digits in proptest::sample::select(vec![2usize, 4]),
         ) {
@@ -1121,6 +1123,35 @@ mod tests {
             let want: Vec<f32> = vals.iter().map(|&x| f32::from(x)).collect();
             proptest::prop_assert_eq!(&out[1..], &want[..]);
             proptest::prop_assert_eq!(v.iter().collect::<Vec<_>>(), vals);
+        }
+    }
+
+    #[test]
+    fn control_bytes_are_not_digits() {
+        // 0x10..=0x19 | 0x20 is '0'..='9': the fast scan must not take them for digits.
+        for b in [0x10u8, 0x15, 0x19, 0x00, 0x7F] {
+            let mut text = vec![b'1'; 200];
+            for i in (1..200).step_by(2) {
+                text[i] = b' ';
+            }
+            text[150] = b;
+            let mut r = ArgReader::new(&text, Dialect::A, 0);
+            let mut out = Vec::new();
+            let e = r
+                .values_into(100, 16, "v", &mut out, f32::from)
+                .unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    DecodeError::BadField {
+                        offset: 150,
+                        index: 77,
+                        ..
+                    }
+                ),
+                "{b:#x}: {e}"
+            );
+            assert!(out.is_empty());
         }
     }
 
