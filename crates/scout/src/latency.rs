@@ -43,7 +43,7 @@ use std::process::ExitCode;
 use std::sync::Arc;
 use std::task::{Context as TaskContext, Poll};
 use std::time::Duration;
-use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt, ReadBuf};
+use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{mpsc, oneshot, watch};
 use tokio::time::Instant;
@@ -889,91 +889,27 @@ fn nanos(d: Duration) -> u64 {
     u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)
 }
 
-/// A dashboard: opens the telemetry WebSocket (`/ws`) and reads every state message.
-///
-/// A WebSocket client crate (tokio-tungstenite) is not a dependency of this crate; the
-/// handshake and unmasked server frames are all a reading client needs.
+/// A dashboard: opens the telemetry WebSocket (`/ws`) and reads every state message, as the
+/// browser page does (tokio-tungstenite answers pings itself).
 async fn dashboard_client(
     addr: std::net::SocketAddr,
     count: std::sync::Arc<std::sync::atomic::AtomicU64>,
 ) -> io::Result<()> {
-    let mut sock = TcpStream::connect(addr).await?;
-    sock.set_nodelay(true)?;
-    let req = format!(
-        "GET /ws HTTP/1.1\r\nHost: {addr}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
-         Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n"
-    );
-    sock.write_all(req.as_bytes()).await?;
-    let mut buf: Vec<u8> = Vec::with_capacity(64 * 1024);
-    let mut chunk = vec![0u8; 64 * 1024];
-    // The response head.
-    loop {
-        let n = sock.read(&mut chunk).await?;
-        if n == 0 {
-            return Err(io::Error::new(
-                io::ErrorKind::UnexpectedEof,
-                "closed during the handshake",
-            ));
-        }
-        buf.extend_from_slice(chunk.get(..n).unwrap_or_default());
-        if let Some(end) = buf.windows(4).position(|w| w == b"\r\n\r\n") {
-            if !buf.starts_with(b"HTTP/1.1 101") {
-                return Err(io::Error::other(format!(
-                    "the dashboard refused the WebSocket: {}",
-                    String::from_utf8_lossy(buf.get(..end).unwrap_or_default())
-                )));
+    use futures_util::StreamExt;
+    use tokio_tungstenite::tungstenite::Message;
+    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws"))
+        .await
+        .map_err(|e| io::Error::other(format!("the dashboard refused the WebSocket: {e}")))?;
+    while let Some(msg) = ws.next().await {
+        match msg.map_err(io::Error::other)? {
+            Message::Text(_) | Message::Binary(_) => {
+                count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             }
-            buf.drain(..end + 4);
-            break;
+            Message::Close(_) => return Ok(()),
+            _ => {}
         }
     }
-    loop {
-        // Whole frames in `buf`.
-        while let Some((opcode, payload_at, len)) = ws_frame(&buf) {
-            match opcode {
-                0x1 | 0x2 => {
-                    count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                }
-                0x8 => return Ok(()),
-                0x9 => {
-                    // Pong with the same payload (masked with a zero key, as a client must).
-                    let payload = buf.get(payload_at..payload_at + len).unwrap_or_default();
-                    let mut pong = vec![0x8A, 0x80 | (payload.len().min(125) as u8), 0, 0, 0, 0];
-                    pong.extend_from_slice(
-                        payload.get(..payload.len().min(125)).unwrap_or_default(),
-                    );
-                    sock.write_all(&pong).await?;
-                }
-                _ => {}
-            }
-            buf.drain(..payload_at + len);
-        }
-        let n = sock.read(&mut chunk).await?;
-        if n == 0 {
-            return Ok(());
-        }
-        buf.extend_from_slice(chunk.get(..n).unwrap_or_default());
-    }
-}
-
-/// `(opcode, payload offset, payload length)` of the first complete frame in `b`.
-fn ws_frame(b: &[u8]) -> Option<(u8, usize, usize)> {
-    let b0 = *b.first()?;
-    let b1 = *b.get(1)?;
-    let masked = b1 & 0x80 != 0;
-    let (len, mut at) = match b1 & 0x7F {
-        126 => (usize::from(u16::from_be_bytes([*b.get(2)?, *b.get(3)?])), 4),
-        127 => {
-            let mut l = [0u8; 8];
-            l.copy_from_slice(b.get(2..10)?);
-            (usize::try_from(u64::from_be_bytes(l)).ok()?, 10)
-        }
-        n => (usize::from(n), 2),
-    };
-    if masked {
-        at += 4;
-    }
-    (b.len() >= at + len).then_some((b0 & 0x0F, at, len))
+    Ok(())
 }
 
 /// The readable table.
@@ -1105,15 +1041,6 @@ mod tests {
         assert_eq!(p.last, Some(t0 + Duration::from_millis(99)));
         p.saw(t0 + Duration::from_millis(99 + 57));
         assert_eq!(p.last, Some(t0 + Duration::from_millis(156)));
-    }
-
-    #[test]
-    fn websocket_frames() {
-        assert_eq!(ws_frame(&[0x81, 0x03, b'a', b'b', b'c']), Some((1, 2, 3)));
-        assert_eq!(ws_frame(&[0x81, 0x03, b'a']), None);
-        let mut long = vec![0x81, 126, 0x01, 0x00];
-        long.extend(std::iter::repeat_n(b'x', 256));
-        assert_eq!(ws_frame(&long), Some((1, 4, 256)));
     }
 
     /// The whole benchmark for about 2 s (plus the warm-up): it measures something, and the
