@@ -41,13 +41,19 @@ fn world(seed: u64, n: usize) -> Vec<Post> {
 }
 
 fn run_world(mode: NavMode, posts: &[Post]) -> Outcome {
-    closed_loop(
-        &config(mode),
-        posts,
-        Pose::default(),
-        Point::new(10.0, 0.0),
-        100.0,
-    )
+    let mut c = config(mode);
+    // Tuning aid: ARBITER_SET="safety.escape_timeout_s=15,safety.no_progress_s=6".
+    if let Ok(set) = std::env::var("ARBITER_SET") {
+        for kv in set.split(',').filter(|kv| !kv.is_empty()) {
+            if let Some((k, v)) = kv.split_once('=')
+                && let Ok(v) = v.parse::<f64>()
+                && let Ok(next) = c.with_param(k, &serde_json::Value::from(v))
+            {
+                c = next;
+            }
+        }
+    }
+    closed_loop(&c, posts, Pose::default(), Point::new(10.0, 0.0), 100.0)
 }
 
 proptest! {
