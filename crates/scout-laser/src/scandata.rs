@@ -507,8 +507,8 @@ pub fn decode_scan(
     scan_from_telegram(&t, opts, stamp)
 }
 
-/// A checked LMDscandata telegram → robot-frame [`Scan`], decoding DIST1 straight into the
-/// scan's ranges while checking it (one pass, one allocation).
+/// A checked LMDscandata telegram → robot-frame [`Scan`], decoding DIST1 into the scan's
+/// ranges as soon as it is checked (one allocation).
 pub fn scan_from_telegram(
     t: &Telegram<'_>,
     opts: &ScanOptions,

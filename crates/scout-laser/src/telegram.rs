@@ -643,21 +643,24 @@ fn scan_tokens(data: &[u8], start: usize, count: usize, max_digits: usize) -> Op
     let mut last_space = true; // "after a separator": a space here is an empty token
     let mut i = 0;
     // 64 bytes at a time: a space bit mask per block, then the token checks on the mask.
-    'blocks: while i + 64 <= bytes.len() {
+    while i + 64 <= bytes.len() {
         let mut mask = 0u64;
-        for w in 0..8 {
+        let mut bad = 0u64;
+        for (w, c) in bytes[i..i + 64].chunks_exact(8).enumerate() {
             let mut word = [0u8; 8];
-            word.copy_from_slice(&bytes[i + 8 * w..i + 8 * w + 8]);
+            word.copy_from_slice(c);
             let x = u64::from_le_bytes(word);
             let sp = in_range(x, b' ', b' ');
             // 'A'-'F' to 'a'-'f'. Digits are tested on `x`: `| 0x20` would make 0x10..=0x19
             // digits too.
             let y = x | (0x20 * ONES);
             let hex = in_range(x, b'0', b'9') | in_range(y, b'a', b'f');
-            if x & HIGH != 0 || sp | hex != HIGH {
-                break 'blocks; // a byte that is neither: it may lie after the last token
-            }
+            // One test per block: a byte ≥ 0x80, or one that is neither space nor digit.
+            bad |= x | !(sp | hex);
             mask |= u64::from(movemask(sp)) << (8 * w);
+        }
+        if bad & HIGH != 0 {
+            break; // a byte that is neither: it may lie after the last token
         }
         let n = mask.count_ones() as usize;
         if spaces + n >= count {
