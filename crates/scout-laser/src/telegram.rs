@@ -482,8 +482,8 @@ impl<'a> ArgReader<'a> {
                 Ok(v)
             }
             Dialect::A => {
-                // Check (64 bytes at a time), then decode with the space mask: two fast passes
-                // over the text beat one byte-by-byte pass that checks and decodes.
+                // Check (64 bytes at a time), then decode: two passes over the text, the first
+                // fast, beat one byte-by-byte pass that checks and decodes.
                 let v = self.values(count, bits, field)?;
                 v.map_into(out, f);
                 Ok(v)
@@ -737,105 +737,6 @@ static HEX: [u8; 256] = {
     t
 };
 
-/// The bytes of a token of `len` digits in the four bytes before its end (index `len & 7`).
-static TOKEN_MASK: [u32; 8] = [0, 0xFF, 0xFFFF, 0x00FF_FFFF, !0, !0, !0, !0];
-
-/// The value of the hex token of `len` (1..=4) digits whose digit values (see
-/// [`nibbles`]) are the bytes of `w`, its last digit in the lowest byte.
-#[inline(always)]
-fn hex_token_value(w: u32, len: usize) -> u16 {
-    let nib = w & TOKEN_MASK[len & 7];
-    // Byte 0 = d0 | d1 << 4, byte 2 = d2 | d3 << 4 (d0 the last digit).
-    let t = nib | (nib >> 4);
-    ((t & 0xFF) | ((t >> 8) & 0xFF00)) as u16
-}
-
-/// '0'..'9' → 0..9, 'A'..'F' and 'a'..'f' → 10..15 in each byte of `x` (other bytes become
-/// values below 25 that [`TOKEN_MASK`] removes).
-#[inline(always)]
-fn nibbles(x: u64) -> u64 {
-    (x & (0x0F * ONES)) + ((x >> 6) & ONES) * 9
-}
-
-/// The space bits of 64 bytes (bit k = byte k), eight bytes at a time.
-#[inline(always)]
-fn space_mask(block: &[u8]) -> u64 {
-    let mut mask = 0u64;
-    for (w, c) in block.chunks_exact(8).take(8).enumerate() {
-        let mut word = [0u8; 8];
-        word.copy_from_slice(c);
-        let x = u64::from_le_bytes(word);
-        // Exact zero-byte test of x ^ "        " (no false positives across bytes).
-        let y = x ^ (u64::from(b' ') * ONES);
-        let zero = !(((y & !HIGH).wrapping_add(!HIGH)) | y) & HIGH;
-        mask |= u64::from(movemask(zero)) << (8 * w);
-    }
-    mask
-}
-
-/// Decodes checked CoLa A hex tokens (`raw` as [`ArgReader::values`] keeps it: tokens of at
-/// most 4 digits, each followed by one space, the last one maybe by the end) into `out`,
-/// `f(value)` each. The spaces are found 64 bytes at a time and every token is then read
-/// from the four bytes before its end, so no token waits for the one before it (a byte loop
-/// stalls on a mispredicted branch at every token end); `f` then runs over the block's
-/// values in a loop of its own, which vectorises.
-#[inline]
-fn decode_tokens_a(raw: &[u8], out: &mut [f32], f: impl Fn(u16) -> f32) {
-    let mut k = 0usize; // values written
-    let mut start = 0usize; // first byte of the current token
-    let mut at = 0usize; // first byte of the block
-    // The block's 64 bytes after the 4 before it (zeros before the first token: masked off).
-    let mut block = [0u8; 72];
-    let mut nib = [0u8; 72];
-    let mut vals = [0u16; 64];
-    while at < raw.len() && k < out.len() {
-        match raw.get(at.wrapping_sub(4)..at + 64) {
-            Some(b) if at >= 4 => block[..68].copy_from_slice(b),
-            _ => {
-                block = [0u8; 72];
-                let lb = at.min(4);
-                let n = (raw.len() - at).min(64);
-                block[4 - lb..4 + n].copy_from_slice(&raw[at - lb..at + n]);
-            }
-        }
-        let mut mask = space_mask(&block[4..]);
-        for (d, c) in nib.chunks_exact_mut(8).zip(block.chunks_exact(8)) {
-            let mut word = [0u8; 8];
-            word.copy_from_slice(c);
-            d.copy_from_slice(&nibbles(u64::from_le_bytes(word)).to_le_bytes());
-        }
-        let mut j = 0usize;
-        while mask != 0 {
-            let p = mask.trailing_zeros() as usize & 63;
-            let end = at + p;
-            let w = u32::from_be_bytes([nib[p], nib[p + 1], nib[p + 2], nib[p + 3]]);
-            vals[j & 63] = hex_token_value(w, end.wrapping_sub(start));
-            j += 1;
-            start = end + 1;
-            mask &= mask - 1;
-        }
-        let j = j.min(64).min(out.len() - k);
-        for (o, &v) in out[k..k + j].iter_mut().zip(&vals[..j]) {
-            *o = f(v);
-        }
-        k += j;
-        at += 64;
-    }
-    // The last token when the text ends without a space.
-    if start < raw.len()
-        && let Some(o) = out.get_mut(k)
-    {
-        *o = f(slow_token_value(&raw[start..]));
-    }
-}
-
-#[cold]
-fn slow_token_value(tok: &[u8]) -> u16 {
-    tok.iter().fold(0u16, |v, &b| {
-        (v << 4) | u16::from(HEX[usize::from(b)] & 0x0F)
-    })
-}
-
 /// A checked run of channel values, decoded on iteration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Values<'a> {
@@ -875,7 +776,26 @@ impl<'a> Values<'a> {
             (Dialect::A, _) => {
                 let base = out.len();
                 out.resize(base + self.count, 0.0);
-                decode_tokens_a(self.raw, &mut out[base..], f);
+                // Written into the sized output (no `push` and its capacity test per value).
+                // Most values have the same number of digits, so the branch at each token end
+                // predicts well: this byte loop beat a decoder driven by a 64-byte space mask.
+                let mut slots = out[base..].iter_mut();
+                let mut v = 0u16;
+                for &b in self.raw {
+                    let h = HEX[usize::from(b)];
+                    if h == SPACE {
+                        if let Some(o) = slots.next() {
+                            *o = f(v);
+                        }
+                        v = 0;
+                    } else {
+                        v = (v << 4) | u16::from(h);
+                    }
+                }
+                // The last value, when the text ends without a space.
+                if let Some(o) = slots.next() {
+                    *o = f(v);
+                }
             }
         }
     }
