@@ -4,9 +4,9 @@
 #   SCOUT_URL=http://127.0.0.1:8080/?token=… tests/browser/run.sh   # against a running page
 #   tests/browser/run.sh                                             # starts a server itself
 #
-# Without SCOUT_URL it starts `scout sim --http 127.0.0.1:PORT` (release build) when the
-# binary has that command, else the telemetry crate's demo example (fabricated data).
-# SCOUT_BROWSER_SERVER=sim|demo forces one. The screenshot goes to
+# Without SCOUT_URL it starts `scout sim --http 127.0.0.1:PORT` ($SCOUT_BIN, or a debug
+# build); SCOUT_BROWSER_SERVER=demo uses the telemetry crate's demo example (fabricated data)
+# instead. The screenshot goes to
 # ${CARGO_TARGET_DIR:-target}/browser/dashboard.png (or SCOUT_SCREENSHOT).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -35,23 +35,21 @@ if [ -z "${SCOUT_URL:-}" ]; then
   port="${SCOUT_PORT:-$(node -e "const s=require('net').createServer().listen(0,'127.0.0.1',()=>{console.log(s.address().port);s.close()})")}"
   mode="${SCOUT_BROWSER_SERVER:-auto}"
   cd "$root"
-  built=""
-  if [ "$mode" = auto ]; then
-    mode=demo
-    if cargo build --release -q -p scout 2>/dev/null \
-      && "$target/release/scout" sim --help 2>/dev/null | grep -q -- '--http'; then
-      mode=sim
-      built=1
-    fi
-  fi
+  [ "$mode" = auto ] && mode=sim
   log="$target/browser/server.log"
   mkdir -p "$target/browser"
   case "$mode" in
     sim)
-      [ -n "$built" ] || cargo build --release -q -p scout
+      # SCOUT_BIN: a scout binary to use (.ci/run passes the debug one its test stage built;
+      # the dashboard needs no optimised build). Otherwise build one.
+      bin="${SCOUT_BIN:-}"
+      if [ -z "$bin" ]; then
+        cargo build -q -p scout
+        bin="$target/debug/scout"
+      fi
       # Recordings under target/, Foxglove on a free port: nothing left in the checkout,
       # no clash with a Scout already running on 8765.
-      "$target/release/scout" sim --http "127.0.0.1:$port" \
+      "$bin" sim --http "127.0.0.1:$port" \
         --set "record.dir=$target/browser/recordings" \
         --set "telemetry.foxglove_bind=127.0.0.1:0" >"$log" 2>&1 &
       ;;
