@@ -98,8 +98,10 @@ async fn run(
     } else {
         20.0
     };
-    let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / hz));
+    let period = Duration::from_secs_f64(1.0 / hz);
+    let mut tick = tokio::time::interval(period);
     tick.set_missed_tick_behavior(MissedTickBehavior::Delay);
+    let mut stale_age = stale_age_of(&cfg);
     let mut open = Open {
         config: true,
         avoidance: true,
@@ -138,6 +140,7 @@ async fn run(
                 open.config = r.is_ok();
                 let next = config.borrow_and_update().clone();
                 arbiter.set_config(&next);
+                stale_age = stale_age_of(&next);
             }
             _ = tick.tick() => {}
         }
@@ -150,7 +153,13 @@ async fn run(
             laser: ch.laser_health.borrow().state,
             estop: *ch.estop.borrow_and_update(),
         };
-        let (cmd, trace) = arbiter.step(&inputs, Instant::now());
+        let now = Instant::now();
+        // While scans arrive, a tick could only repeat the last decision (at 15 Hz scans a
+        // 20 Hz tick doubled the decisions and drive frames). What a tick must notice is a scan
+        // turning stale, so the next one is due exactly then, and never sooner than a period.
+        let stale_at = inputs.scan.as_ref().map(|s| s.stamp + stale_age);
+        tick.reset_at(stale_at.map_or(now + period, |t| t.max(now + period)));
+        let (cmd, trace) = arbiter.step(&inputs, now);
         drive_tx.send_replace(cmd);
         trace_tx.send_if_modified(|t| {
             let changed = t.behaviour != trace.behaviour || t.reason != trace.reason;
@@ -168,4 +177,15 @@ async fn run(
         reason: "arbiter shut down: motors stopped".into(),
     });
     tracing::debug!("arbiter stopped");
+}
+
+/// The age at which the core stops for a stale scan (`arbiter.stale_scan_periods` periods).
+fn stale_age_of(cfg: &Config) -> Duration {
+    let s = cfg.arbiter.stale_scan_periods * cfg.arbiter.scan_period_s;
+    if s.is_finite() && s > 0.0 {
+        // A hair past the limit, so the core sees the scan as stale when the tick fires.
+        Duration::from_secs_f64(s) + Duration::from_millis(1)
+    } else {
+        Duration::from_millis(200)
+    }
 }
