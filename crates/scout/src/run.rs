@@ -13,7 +13,6 @@ use crate::stack::{Devices, Stack};
 use anyhow::Context;
 use scout_arm::SerialConnector;
 use scout_laser::UsbConnector;
-use scout_telemetry::TelemetryOptions;
 use scout_types::GeoPoint;
 use scout_types::config::{ArmTransport, Config, LaserTransport};
 use scout_types::health::LinkState;
@@ -238,19 +237,12 @@ pub async fn run(
     let telemetry = if args.headless {
         None
     } else {
-        let mut opts = TelemetryOptions::from_config(&config)?;
-        if let Some(a) = &args.http {
-            opts.http_bind = a
-                .parse()
-                .with_context(|| format!("--http {a:?} is not an address like 0.0.0.0:8080"))?;
-        }
-        if let Some(t) = &args.token {
-            opts.token = Some(t.clone());
-        }
-        if let Some(path) = &args.record {
-            opts.record = Some(scout_telemetry::RecordTarget::File(path.clone()));
-        }
-        Some(opts)
+        Some(crate::stack::telemetry_options(
+            &config,
+            args.http.as_deref(),
+            args.token.as_deref(),
+            args.record.as_deref(),
+        )?)
     };
     let tracker = TaskTracker::new();
     let stack_token = token.child_token();

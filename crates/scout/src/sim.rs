@@ -431,18 +431,12 @@ pub async fn run(
         }
         None
     } else {
-        let mut opts = TelemetryOptions::from_config(&config)?;
-        if let Some(a) = &args.http {
-            opts.http_bind = a
-                .parse()
-                .with_context(|| format!("--http {a:?} is not an address like 127.0.0.1:8080"))?;
-        }
-        if let Some(t) = &args.token {
-            opts.token = Some(t.clone());
-        }
-        if let Some(path) = &args.record {
-            opts.record = Some(scout_telemetry::RecordTarget::File(path.clone()));
-        }
+        let mut opts = crate::stack::telemetry_options(
+            &config,
+            args.http.as_deref(),
+            args.token.as_deref(),
+            args.record.as_deref(),
+        )?;
         opts.world = world_info(&world);
         Some(opts)
     };

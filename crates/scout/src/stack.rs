@@ -136,3 +136,27 @@ impl Stack {
         })
     }
 }
+
+/// The dashboard, Foxglove and recording options of `scout run` and `scout sim`: the
+/// `[telemetry]`/`[record]` config with the command line's `--http`, `--token` and `--record`.
+pub fn telemetry_options(
+    config: &Config,
+    http: Option<&str>,
+    token: Option<&str>,
+    record: Option<&std::path::Path>,
+) -> anyhow::Result<TelemetryOptions> {
+    use anyhow::Context as _;
+    let mut opts = TelemetryOptions::from_config(config)?;
+    if let Some(a) = http {
+        opts.http_bind = a
+            .parse()
+            .with_context(|| format!("--http {a:?} is not an address like 127.0.0.1:8080"))?;
+    }
+    if let Some(t) = token {
+        opts.token = Some(t.to_owned());
+    }
+    if let Some(path) = record {
+        opts.record = Some(scout_telemetry::RecordTarget::File(path.to_owned()));
+    }
+    Ok(opts)
+}
