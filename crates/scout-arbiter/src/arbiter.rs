@@ -39,6 +39,13 @@ const REAR_VIEW_TRAVEL_M: f64 = 1.0;
 const BACKOFF_LOOK_M: f64 = 0.10;
 /// Turn rate mixed into a back-off arc, rad/s.
 const BACKOFF_TURN: f64 = 0.4;
+/// A back-off episode ends once the robot is this far from where it began (or
+/// `backoff_max_m` + 0.2 m when that is more): it got out of the spot, not just back into it.
+const BACKOFF_CLEAR_M: f64 = 0.6;
+/// A back-off episode also ends after this long without backing, s.
+const BACKOFF_QUIET_S: f64 = 5.0;
+/// Backed less than this in the episode counts as not backed yet, m.
+const NOT_BACKED_M: f64 = 1e-3;
 /// Look-ahead of the boundary follower's free-direction test, m (beyond the front).
 const FOLLOW_LOOK_M: f64 = 0.8;
 /// Look-ahead of the "goal direction free" leave test, m (at most the goal distance).
@@ -254,7 +261,22 @@ pub struct Arbiter {
     escape: Option<EscapeState>,
     failed_escapes: u32,
     gave_up: bool,
-    backoff_from: Option<Pose>,
+    backoff: Option<BackoffEpisode>,
+}
+
+/// One back-off episode: the path backed since it began, so that `backoff_max_m` bounds
+/// the episode even when forward steps in between (creeping, a command that passes)
+/// bring the robot back to where it started. It ends only on real progress: the robot
+/// got clear of the spot, or went a while without backing.
+#[derive(Debug, Clone, Copy)]
+struct BackoffEpisode {
+    start: Pose,
+    backed: f64,
+    /// `odom.travelled()` when the last command was decided.
+    mark: f64,
+    /// Whether that command was a back-off (what it drove counts as backed).
+    backing: bool,
+    last_backoff: Stamp,
 }
 
 impl Arbiter {
@@ -285,7 +307,7 @@ impl Arbiter {
             escape: None,
             failed_escapes: 0,
             gave_up: false,
-            backoff_from: None,
+            backoff: None,
         }
     }
 
@@ -299,7 +321,7 @@ impl Arbiter {
             self.gave_up = false;
             self.committed = None;
             self.refused = None;
-            self.backoff_from = None;
+            self.backoff = None;
             self.handover = Handover::GoalSeeking;
         }
         self.config = config.clone();
@@ -1045,11 +1067,12 @@ impl Arbiter {
     fn actuate(&mut self, desire: Desire, now: Stamp, full: bool) -> (Shaped, Behaviour, String) {
         if desire.is_stop() {
             if !matches!(desire.behaviour, Behaviour::BoxedIn) {
-                self.backoff_from = None;
+                self.backoff = None;
             }
             return (self.shaper.stop(now), desire.behaviour, desire.reason);
         }
         let guard_on = full && self.config.safety.footprint_check;
+        self.account_backoff(now);
         let mut desire = desire;
         let mut urgent = false;
         if guard_on {
@@ -1060,7 +1083,7 @@ impl Arbiter {
                 return (self.shaper.stop(now), desire.behaviour, desire.reason);
             }
         } else {
-            self.backoff_from = None;
+            self.backoff = None;
         }
         let robot = self.config.robot.clone();
         let shaped = self.shaper.shape(desire.v, desire.w, now, urgent, &robot);
@@ -1128,11 +1151,9 @@ impl Arbiter {
         }
         let r = self.check(d.v, d.w);
         if r.is_free() {
-            self.backoff_from = None;
             return (d, false);
         }
         if let Some((v, w)) = self.limit_motion(d.v, d.w) {
-            self.backoff_from = None;
             let reason = format!(
                 "{}; limited to {v:.2} m/s by {}",
                 d.reason,
@@ -1219,7 +1240,6 @@ impl Arbiter {
             reason,
         };
         if r.is_free() {
-            self.backoff_from = None;
             if unchanged {
                 return (d.clone(), false);
             }
@@ -1231,7 +1251,6 @@ impl Arbiter {
         let other = flip(dir);
         let room_other = self.room_sweep(other, rate);
         if self.check_sweep(room_other).is_free() {
-            self.backoff_from = None;
             self.committed = Some(other);
             let reason = format!(
                 "{}; {context}turning {} would touch {}: turning {}",
@@ -1249,9 +1268,12 @@ impl Arbiter {
         if let Some(back) = self.try_backoff(d, &why) {
             return (back, true);
         }
-        // Nothing behind either: creep forward to make room, where the scanner can see.
+        // Nothing behind either: creep forward to make room, where the scanner can see, but
+        // only before this episode backed at all: creeping forward into the spot just backed
+        // out of is the back-off/creep ping-pong. Then the turn as far as it goes, the
+        // boxed-in stop and the escape layer (which switches sides) take over.
         let creep = finite_or(self.config.safety.backoff_speed_mps, 0.0).abs();
-        if creep > V_MIN {
+        if creep > V_MIN && self.backed_so_far() < NOT_BACKED_M {
             for w in [0.0, BACKOFF_TURN * dir.sign(), -BACKOFF_TURN * dir.sign()] {
                 let mut sweep = self.horizon(creep, w);
                 let extra = (sweep.s.abs() + BACKOFF_LOOK_M) / sweep.s.abs().max(1e-6);
@@ -1323,10 +1345,48 @@ impl Arbiter {
         })
     }
 
-    fn backed_so_far(&mut self) -> f64 {
+    /// Books what the previous command drove against the back-off episode, and ends the
+    /// episode on real progress: clear of its start by [`BACKOFF_CLEAR_M`] (beyond the
+    /// budget itself), or [`BACKOFF_QUIET_S`] without backing.
+    fn account_backoff(&mut self, now: Stamp) {
+        let Some(ep) = self.backoff.as_mut() else {
+            return;
+        };
+        let travelled = self.odom.travelled();
+        if ep.backing {
+            ep.backed += (travelled - ep.mark).max(0.0);
+        }
+        ep.mark = travelled;
+        ep.backing = false;
         let pose = self.odom.pose();
-        let from = *self.backoff_from.get_or_insert(pose);
-        (pose.x - from.x).hypot(pose.y - from.y)
+        let away = (pose.x - ep.start.x).hypot(pose.y - ep.start.y);
+        let clear = BACKOFF_CLEAR_M.max(finite_or(self.config.safety.backoff_max_m, 0.0) + 0.2);
+        let quiet = now.saturating_duration_since(ep.last_backoff).as_secs_f64();
+        if away > clear || quiet > BACKOFF_QUIET_S {
+            self.backoff = None;
+        }
+    }
+
+    /// The path backed in the current episode, m (0 when none is running).
+    fn backed_so_far(&self) -> f64 {
+        self.backoff.map_or(0.0, |ep| ep.backed)
+    }
+
+    /// Opens the episode (at the current pose) or extends it by the back-off just chosen.
+    fn note_backoff(&mut self) {
+        let now = self.last_step.unwrap_or_else(Stamp::now);
+        let pose = self.odom.pose();
+        let travelled = self.odom.travelled();
+        let ep = self.backoff.get_or_insert(BackoffEpisode {
+            start: pose,
+            backed: 0.0,
+            mark: travelled,
+            backing: false,
+            last_backoff: now,
+        });
+        ep.backing = true;
+        ep.mark = travelled;
+        ep.last_backoff = now;
     }
 
     /// Backs away slowly if the region behind is clear (scan up to ±135° plus the memory).
@@ -1348,11 +1408,15 @@ impl Arbiter {
             // back along the robot's own trail.
             let known = seen || (w == 0.0 && self.odom.retraces(sweep.s.abs() + 0.05));
             if known && self.check_sweep(sweep).is_free() {
+                self.note_backoff();
                 return Some(Desire {
                     v: -b,
                     w,
                     behaviour: Behaviour::BackOff,
-                    reason: format!("{}; {why}: backing away ({backed:.2} m so far)", d.reason),
+                    reason: format!(
+                        "{}; {why}: backing away ({backed:.2} of {max:.2} m this episode)",
+                        d.reason
+                    ),
                 });
             }
         }

@@ -26,10 +26,11 @@ fn wall(from: (f64, f64), to: (f64, f64), r: f64) -> Vec<Post> {
 
 fn report(name: &str, mode: NavMode, o: &Outcome) {
     println!(
-        "{name} {mode:?}: reached={} t={:.1}s min_clear={:.3} pose=({:.2},{:.2}) switches={} behaviours={:?} last={}",
+        "{name} {mode:?}: reached={} t={:.1}s min_clear={:.3} backed={:.2} m pose=({:.2},{:.2}) switches={} behaviours={:?} last={}",
         o.reached,
         o.time_s,
         o.min_clearance,
+        o.backed_m,
         o.pose.x,
         o.pose.y,
         o.behaviours.len(),
@@ -119,4 +120,38 @@ fn u_shaped_pocket_in_front_of_the_goal() {
     assert!(o.min_clearance > 0.0, "{o:?}");
     assert!(o.reached, "the pocket must be left: {o:?}");
     assert!(o.behaviours.contains(&Behaviour::Escape) || o.reached);
+}
+
+#[test]
+fn backing_off_in_front_of_a_wall_with_a_post_beside_is_bounded_per_episode() {
+    // The wall stands where the navigator's street turns blocked, a post beside the robot
+    // lies inside its turning circle, the way in behind is known (its trail). The street
+    // blocks, the rotation cannot start, the layer backs a step, the street opens, the
+    // navigator drives forward into the same spot: the back-off/creep ping-pong of the BARN
+    // runs (docs/barn, root cause 1). The back-off path of one episode must stay within
+    // `backoff_max_m` however often forward steps come in between (the arbiter before this
+    // bound backed 0.67 m here within 20 s, 0.1 m/s at a time), until the escape takes over.
+    let c = config(NavMode::Full);
+    // The wall where the navigator's street turns blocked, a post at the rear-left corner
+    // inside the turning circle.
+    let front = c.robot.laser_x_m + c.speed.dto_min_m;
+    let mut posts = wall((front, -1.5), (front, 1.5), 0.03);
+    posts.push(Post {
+        x: -0.12,
+        y: 0.29,
+        r: 0.03,
+    });
+    let max = c.safety.backoff_max_m;
+    let o = closed_loop_from_trail(&c, &posts, Point::new(3.0, 0.0), 20.0);
+    report("wall with a post beside", NavMode::Full, &o);
+    assert!(o.min_clearance > 0.0, "{o:?}");
+    assert!(
+        o.behaviours.contains(&Behaviour::BackOff),
+        "the scenario must make it back off: {o:?}"
+    );
+    assert!(
+        o.backed_m <= max + 0.05,
+        "backed {:.2} m: {o:?}",
+        o.backed_m
+    );
 }

@@ -247,6 +247,8 @@ pub struct Outcome {
     pub behaviours: Vec<scout_types::Behaviour>,
     pub pose: Pose,
     pub last_reason: String,
+    /// Path driven backwards, m.
+    pub backed_m: f64,
 }
 
 /// A closed loop: posts in a world, the robot's true pose, scans by ray casting, the mini
@@ -302,6 +304,7 @@ fn closed_loop_with(
     let mut last_reason = String::new();
     let mut k = 0u64;
     let mut history: Vec<Pose> = Vec::new();
+    let mut backed_m = 0.0;
     loop {
         let t_s = k as f64 * period;
         if t_s > timeout_s {
@@ -312,6 +315,7 @@ fn closed_loop_with(
                 behaviours,
                 pose,
                 last_reason,
+                backed_m,
             };
         }
         let now = t0 + Duration::from_secs_f64(t_s);
@@ -339,6 +343,7 @@ fn closed_loop_with(
                 behaviours,
                 pose,
                 last_reason,
+                backed_m,
             };
         }
         let inputs = ArbiterInputs {
@@ -379,6 +384,7 @@ fn closed_loop_with(
             let before = pose;
             for _ in 0..n {
                 pose = integrate(pose, cmd.0, cmd.1, sub);
+                backed_m += (-cmd.0).max(0.0) * sub;
                 for p in posts {
                     let c = clearance(&fp, pose, p);
                     if c <= 0.0 && min_clear > 0.0 && std::env::var("ARBITER_DEBUG").is_ok() {
