@@ -202,24 +202,8 @@ impl Obb {
         let p = self.to_local(a);
         let d = self.to_local(b) - p;
         let (mut t0, mut t1) = (0.0f64, 1.0f64);
-        for (pk, dk, h) in [(p.x, d.x, self.half.x), (p.y, d.y, self.half.y)] {
-            if dk.abs() < 1e-15 {
-                if pk.abs() > h {
-                    return false;
-                }
-            } else {
-                let (mut ta, mut tb) = ((-h - pk) / dk, (h - pk) / dk);
-                if ta > tb {
-                    std::mem::swap(&mut ta, &mut tb);
-                }
-                t0 = t0.max(ta);
-                t1 = t1.min(tb);
-                if t0 > t1 {
-                    return false;
-                }
-            }
-        }
-        true
+        clip_slab(p.x, d.x, -self.half.x, self.half.x, &mut t0, &mut t1)
+            && clip_slab(p.y, d.y, -self.half.y, self.half.y, &mut t0, &mut t1)
     }
 
     /// Distance between the rectangle and a segment (0 when they intersect).
@@ -297,6 +281,18 @@ pub fn point_in_polygon(p: Vec2, poly: &[Vec2]) -> bool {
         }
     }
     inside
+}
+
+/// One axis of a Liang–Barsky clip: narrows the parameter interval `[t0, t1]` of the segment
+/// `p + t·d` to where its coordinate lies in `[lo, hi]`; false when nothing is left.
+pub(crate) fn clip_slab(p: f64, d: f64, lo: f64, hi: f64, t0: &mut f64, t1: &mut f64) -> bool {
+    if d.abs() < 1e-15 {
+        return (lo..=hi).contains(&p);
+    }
+    let (ta, tb) = ((lo - p) / d, (hi - p) / d);
+    *t0 = t0.max(ta.min(tb));
+    *t1 = t1.min(ta.max(tb));
+    *t0 <= *t1
 }
 
 #[cfg(test)]

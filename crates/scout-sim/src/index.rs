@@ -7,7 +7,7 @@
 //! its bounding box touches, so a ray walks the cells in order (Amanatides–Woo) and stops at
 //! the first cell whose exit lies beyond the nearest hit found so far.
 
-use crate::geom::{Obb, Vec2, ray_circle, ray_segment};
+use crate::geom::{Obb, Vec2, clip_slab, ray_circle, ray_segment};
 
 /// One primitive, stored inline in each cell it touches.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -396,29 +396,14 @@ impl Grid {
     }
 }
 
-/// Whether segment `a`–`b` touches the axis-aligned cell `[lo, lo + size]²`.
+/// Whether segment `a`–`b` touches the axis-aligned cell `[lo, lo + size]²` (with a hair of
+/// tolerance, so a ray along a cell edge visits both neighbours).
 fn segment_touches_cell(a: Vec2, b: Vec2, lo: Vec2, size: f64) -> bool {
+    const EPS: f64 = 1e-9;
     let d = b - a;
     let (mut t0, mut t1) = (0.0f64, 1.0f64);
-    for (pk, dk, l) in [(a.x, d.x, lo.x), (a.y, d.y, lo.y)] {
-        let h = l + size;
-        if dk.abs() < 1e-15 {
-            if pk < l - 1e-9 || pk > h + 1e-9 {
-                return false;
-            }
-        } else {
-            let (mut ta, mut tb) = ((l - 1e-9 - pk) / dk, (h + 1e-9 - pk) / dk);
-            if ta > tb {
-                std::mem::swap(&mut ta, &mut tb);
-            }
-            t0 = t0.max(ta);
-            t1 = t1.min(tb);
-            if t0 > t1 {
-                return false;
-            }
-        }
-    }
-    true
+    clip_slab(a.x, d.x, lo.x - EPS, lo.x + size + EPS, &mut t0, &mut t1)
+        && clip_slab(a.y, d.y, lo.y - EPS, lo.y + size + EPS, &mut t0, &mut t1)
 }
 
 #[cfg(test)]
