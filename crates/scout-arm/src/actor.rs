@@ -4,7 +4,8 @@
 //! [`HostSession`](crate::session::HostSession); this
 //! loop only waits on the byte stream, the drive channel, the token and three timers:
 //! the drive repeat (keeps the board's watchdog fed), the heartbeat, and the silence timer
-//! (no valid frame for `arm.link_timeout_ms` = link lost).
+//! (no valid frame for `arm.link_timeout_ms` = link lost). The repeat is sent with the answer
+//! to a board frame when one comes, so while the board streams it costs no wake-up.
 
 use crate::ArmError;
 use crate::link::{HEARTBEAT, Link};
@@ -20,6 +21,10 @@ use tokio::sync::{mpsc, watch};
 use tokio::time::{Instant, sleep_until};
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
+
+/// A frame from the board is answered with a repeat of the latest command when the last drive
+/// frame went out at least this long ago (so a command that just went is not sent twice).
+const REPEAT_ANSWER_AFTER: Duration = Duration::from_millis(10);
 
 /// Handle of the running ARM link actor.
 #[derive(Debug, Clone)]
@@ -262,7 +267,18 @@ impl<C: Connector> Actor<C> {
                     let r = r.map(|()| self.handle(std::mem::take(&mut events)));
                     match r {
                         Ok(Some(e)) => Err(e),
-                        Ok(None) => Ok(()),
+                        Ok(None) => {
+                            // The repeat rides on this wake-up (the board's sensor frames come
+                            // every 50 ms) instead of a timer wake-up of its own: earlier than
+                            // due, never later. The timer stays for a board that falls silent.
+                            let now = Instant::now();
+                            if now + t.repeat >= next_repeat + REPEAT_ANSWER_AFTER {
+                                next_repeat = now + t.repeat;
+                                self.send_drive(link, &latest).await
+                            } else {
+                                Ok(())
+                            }
+                        }
                         Err(e) => Err(e),
                     }
                 }

@@ -241,6 +241,17 @@ async fn sensors_arrive_in_si_and_nmea_is_forwarded() {
     s.stop().await;
 }
 
+/// The repeats of the latest command, measured from `t0`, as the board saw them.
+async fn repeat_times(b: &mut Board, t0: Instant, n: usize) -> Vec<Duration> {
+    let mut times = Vec::new();
+    for _ in 0..n {
+        b.wheels.changed().await.unwrap();
+        times.push(Instant::now() - t0);
+        assert!(matches!(b.wheels.borrow().cause, WheelCause::Drive { .. }));
+    }
+    times
+}
+
 #[tokio::test(start_paused = true)]
 async fn a_new_command_goes_out_at_once_and_the_latest_repeats_every_50_ms() {
     let (connector, mut b) = board(EmulatorOptions::default());
@@ -257,12 +268,41 @@ async fn a_new_command_goes_out_at_once_and_the_latest_repeats_every_50_ms() {
     b.wheels.changed().await.unwrap();
     assert_eq!(Instant::now() - t0, Duration::ZERO, "sent at once");
     assert_eq!(b.wheels.borrow().left.0, 0.4);
-    let mut times = Vec::new();
-    for _ in 0..10 {
-        b.wheels.changed().await.unwrap();
-        times.push(Instant::now() - t0);
-        assert!(matches!(b.wheels.borrow().cause, WheelCause::Drive { .. }));
+    let times = repeat_times(&mut b, t0, 10).await;
+    // The repeats ride on the answers to the board's sensor frames (every 50 ms): never
+    // later than 50 ms after the previous frame, never sooner than 10 ms.
+    let mut last = Duration::ZERO;
+    for t in &times {
+        let gap = *t - last;
+        assert!(
+            gap >= Duration::from_millis(10) && gap <= Duration::from_millis(50),
+            "{times:?}"
+        );
+        last = *t;
     }
+    s.stop().await;
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_board_without_sensor_frames_still_gets_a_repeat_every_50_ms() {
+    let (connector, mut b) = board(EmulatorOptions {
+        sensor_period: Duration::from_secs(3600),
+        ..EmulatorOptions::default()
+    });
+    let mut s = start(
+        connector,
+        DriveCommand::stop(Stamp::now(), Behaviour::Idle),
+        Config::default(),
+    );
+    s.wait_state(LinkState::Connected).await;
+    let t0 = Instant::now();
+    b.wheels.borrow_and_update();
+    s.drive.send_replace(moving(0.4, 0.2));
+    b.wheels.changed().await.unwrap();
+    assert_eq!(Instant::now() - t0, Duration::ZERO, "sent at once");
+    // Nothing to answer: the timer sends them, exactly on the 50 ms grid (the heartbeat
+    // answers keep the link alive meanwhile).
+    let times = repeat_times(&mut b, t0, 6).await;
     for (i, t) in times.iter().enumerate() {
         assert_eq!(*t, Duration::from_millis(50 * (i as u64 + 1)), "{times:?}");
     }

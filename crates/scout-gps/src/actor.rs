@@ -7,8 +7,10 @@
 //!
 //! The navigator runs on every new fix, compass reading and mission, and on a tick, so that a
 //! fix that grows older than `gps.max_fix_age_s` turns the goal state into `NoFix` even when
-//! the receiver falls silent. The tick also closes an epoch after a quiet gap, so the first
-//! epochs (before the assembler has learned the receiver's cycle) are not reported one epoch late.
+//! the receiver falls silent. Every wake-up also closes an epoch after a quiet gap, so the first
+//! epochs (before the assembler has learned the receiver's cycle) are not reported one epoch
+//! late. The tick is pushed back by every input: it costs no wake-up while the board's sensor
+//! frames (20 Hz) flow, and fires every [`TICK`] once everything is silent.
 
 use crate::GpsError;
 use crate::ingest::{GpsIngest, IngestEvent};
@@ -125,27 +127,41 @@ impl Actor {
                     Err(_) => mission_open = false,
                 },
                 _ = tick.tick() => {
-                    let now = Stamp::now();
-                    if self.ingest.pending()
-                        && self.last_bytes.is_some_and(|t| now.saturating_duration_since(t) >= QUIET_GAP)
-                    {
-                        let mut fixes = Vec::new();
-                        self.ingest.flush(|e| {
-                            if let IngestEvent::Fix { fix, .. } = e {
-                                fixes.push(fix.clone());
-                            }
-                        });
-                        self.publish_health();
-                        for fix in fixes {
-                            self.on_fix(fix);
-                        }
-                    }
                     self.publish_health();
                     self.navigate();
                 }
             }
+            // Every wake-up (a sensor frame comes at 20 Hz) checks the quiet gap and pushes the
+            // tick back, so the tick fires only when every input falls silent: then it still
+            // closes the epoch and ages the fix, without a wake-up of its own while data flows.
+            self.flush_if_quiet();
+            // The trusted flag ages with the fix, also while only sensor frames come.
+            self.publish_health();
+            tick.reset();
         }
         tracing::debug!("gps actor stopped");
+    }
+
+    /// Closes the open epoch when no bytes came for [`QUIET_GAP`].
+    fn flush_if_quiet(&mut self) {
+        let now = Stamp::now();
+        if !(self.ingest.pending()
+            && self
+                .last_bytes
+                .is_some_and(|t| now.saturating_duration_since(t) >= QUIET_GAP))
+        {
+            return;
+        }
+        let mut fixes = Vec::new();
+        self.ingest.flush(|e| {
+            if let IngestEvent::Fix { fix, .. } = e {
+                fixes.push(fix.clone());
+            }
+        });
+        self.publish_health();
+        for fix in fixes {
+            self.on_fix(fix);
+        }
     }
 
     fn on_chunk(&mut self, chunk: &NmeaChunk) {

@@ -198,6 +198,36 @@ async fn fixes_become_trusted_and_steer_to_the_goal() {
         .expect("actor stops on cancellation");
 }
 
+/// The tick is pushed back by every input, so it never fires while the board's sensor frames
+/// stream: a receiver that falls silent must still turn the goal and the health untrusted.
+#[tokio::test(start_paused = true)]
+async fn a_silent_receiver_is_noticed_while_compass_frames_stream() {
+    let r = rig();
+    r.mission.send_replace(Mission {
+        waypoints: vec![offset(HOME, 100.0, 0.0)],
+        revision: 1,
+    });
+    for t in 0..5 {
+        send(&r, epoch(36000 + t, HOME)).await;
+        for _ in 0..20 {
+            r.sensors.send_replace(compass(0.0));
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    }
+    settle().await;
+    assert!(r.health.borrow().trusted);
+    assert!(matches!(r.goal.borrow().state, GoalState::Seeking { .. }));
+    // 3 s of compass frames at 20 Hz, no NMEA.
+    for _ in 0..60 {
+        r.sensors.send_replace(compass(0.0));
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    settle().await;
+    assert_eq!(r.goal.borrow().state, GoalState::NoFix { waypoint: 0 });
+    assert!(!r.health.borrow().trusted);
+    r.token.cancel();
+}
+
 #[tokio::test(start_paused = true)]
 async fn arrival_advances_and_a_new_mission_restarts() {
     let r = rig();

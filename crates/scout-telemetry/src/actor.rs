@@ -270,8 +270,14 @@ impl Task {
         let mut nmea_open = true;
         let mut directions_dirty = true;
         let mut last_behaviour = None;
+        // The dashboard frame goes out right after a decision (which follows each scan), so
+        // it shows the scan with the decision it caused and costs no wake-up of its own; the
+        // tick, pushed back by each decision and frame, covers the times no decisions come.
+        let min_gap = self.period.mul_f64(0.8);
+        let mut last_frame: Option<Stamp> = None;
         loop {
             let now = Stamp::now();
+            let mut frame_due = false;
             tokio::select! {
                 biased;
                 _ = token.cancelled() => break,
@@ -334,6 +340,10 @@ impl Task {
                     Ok(()) => {
                         let d = *bus.drive.borrow_and_update();
                         self.topics.drive.log(&d, unix_nanos(d.stamp, now));
+                        frame_due = last_frame
+                            .is_none_or(|t| now.saturating_duration_since(t) >= min_gap);
+                        // Decisions flow: the tick must not fire between them.
+                        tick.reset();
                     }
                     Err(_) => open[5] = false,
                 },
@@ -399,23 +409,7 @@ impl Task {
                 Some(e) = self.events_rx.recv() => {
                     self.topics.log_event(&e, unix_nanos(now, now));
                 }
-                _ = tick.tick() => {
-                    if self.app.has_clients() {
-                        self.app.publish_state(now);
-                    }
-                    if directions_dirty {
-                        directions_dirty = false;
-                        let cfg = bus.config.borrow().clone();
-                        let d = Directions::new(
-                            bus.avoidance.borrow().as_ref(),
-                            bus.sensors.borrow().as_ref(),
-                            &bus.goal.borrow().state,
-                            &cfg,
-                        );
-                        self.topics.log_directions(&d, unix_nanos(now, now));
-                    }
-                    self.rotate_recording();
-                }
+                _ = tick.tick() => frame_due = true,
                 _ = slow.tick() => {
                     let ns = unix_nanos(now, now);
                     self.topics.log_tf(ns);
@@ -424,6 +418,26 @@ impl Task {
                         self.topics.log_goal_fix(p.lat_deg, p.lon_deg, ns);
                     }
                 }
+            }
+            if frame_due {
+                let now = Stamp::now();
+                last_frame = Some(now);
+                tick.reset();
+                if self.app.has_clients() {
+                    self.app.publish_state(now);
+                }
+                if directions_dirty {
+                    directions_dirty = false;
+                    let cfg = bus.config.borrow().clone();
+                    let d = Directions::new(
+                        bus.avoidance.borrow().as_ref(),
+                        bus.sensors.borrow().as_ref(),
+                        &bus.goal.borrow().state,
+                        &cfg,
+                    );
+                    self.topics.log_directions(&d, unix_nanos(now, now));
+                }
+                self.rotate_recording();
             }
         }
         self.shutdown(fox).await;
