@@ -74,6 +74,10 @@ pub struct LatencyArgs {
     /// Without the dashboard client (by default one reads the telemetry WebSocket)
     #[arg(long)]
     pub no_dashboard: bool,
+    /// Measure the machine's floor instead of Scout: a forwarder that answers each scan with a
+    /// fixed drive frame at once, through the same loopback sockets and thread wake-ups
+    #[arg(long)]
+    pub floor: bool,
 }
 
 /// The BARN timeout, s on the motion clock.

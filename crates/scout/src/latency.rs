@@ -18,12 +18,16 @@
 //! soon as the previous one was answered (or after a timeout).
 //!
 //! **What the CPU figure contains.** The emulators, the taps, the benchmark's driver and the
-//! dashboard client run on a thread and runtime of their own; `cpu_percent` is the process's
-//! CPU time (`/proc/self/stat`, every thread, exited ones included) minus that thread's
-//! (`/proc/thread-self/stat`), over the measurement window, in % of one core: the Scout stack
-//! (all actors, the tokio workers, telemetry with one dashboard client). `cpu_percent_process`
-//! is the whole process. Resolution: one clock tick (10 ms) of CPU time. `rss_mb` is the
-//! process's peak resident set (`VmHWM`), emulators included (they allocate a few buffers).
+//! dashboard client run on a thread and runtime of their own; `cpu_percent` is the CPU time of
+//! every other thread of the process over the measurement window (the scheduler's exact
+//! account, `/proc/self/task/*/schedstat`; clock ticks where that is missing), in % of one
+//! core: the Scout stack (all actors, the runtime, telemetry with one dashboard client).
+//! `cpu_percent_process` is the whole process. `rss_mb` is the process's peak resident set
+//! (`VmHWM`), emulators included (they allocate a few buffers).
+//!
+//! **The floor** (`--floor`): the same harness with a forwarder in place of the stack, which
+//! answers every scan at once ([`floor_forwarder`]). Its latency is what the machine's
+//! loopback and thread wake-ups cost before Scout does anything.
 
 use crate::stack::{Devices, Stack};
 use anyhow::Context;
@@ -59,6 +63,9 @@ pub struct LatencyOptions {
     pub burst: bool,
     /// Connect one dashboard client to the telemetry WebSocket.
     pub dashboard: bool,
+    /// Measure the machine instead of Scout: a forwarder that answers every scan telegram
+    /// with a fixed drive frame at once stands where the stack would (see [`floor_forwarder`]).
+    pub floor: bool,
     /// Longest wait for the stack to connect and start driving.
     pub warmup_timeout: Duration,
 }
@@ -69,6 +76,7 @@ impl Default for LatencyOptions {
             seconds: 10.0,
             burst: false,
             dashboard: true,
+            floor: false,
             warmup_timeout: Duration::from_secs(20),
         }
     }
@@ -107,6 +115,10 @@ pub struct LatencyReport {
     /// latency is parsing, fuzzy, arbiter, the link's frame, loopback and the board's wake-up.
     pub ingest_p50_us: f64,
     pub ingest_p99_us: f64,
+    /// How often the stack's threads went to sleep and were woken, per second (voluntary
+    /// context switches, emulators' thread excluded). On a virtual machine each wake-up costs
+    /// more CPU than the work it does, so this explains `cpu_percent`.
+    pub wakeups_per_s: f64,
 }
 
 /// A scan period of the TiM310, s.
@@ -334,7 +346,111 @@ fn stat_ticks(path: &str) -> Option<u64> {
 }
 
 /// Linux reports CPU time in USER_HZ ticks, 100 per second on every current architecture.
-const TICKS_PER_S: f64 = 100.0;
+const TICKS_PER_NS: u64 = 10_000_000;
+
+/// The first field of a `schedstat` file: the scheduler's exact account of the time a thread
+/// ran, ns (tick sampling, 10 ms, is too coarse for a stack that runs ~20 ms a second).
+fn schedstat_ns(path: &std::path::Path) -> Option<u64> {
+    std::fs::read_to_string(path)
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
+/// `voluntary_ctxt_switches` of a `/proc/.../status` file.
+fn voluntary_switches(path: &std::path::Path) -> Option<u64> {
+    let text = std::fs::read_to_string(path).ok()?;
+    text.lines()
+        .find_map(|l| l.strip_prefix("voluntary_ctxt_switches:"))?
+        .trim()
+        .parse()
+        .ok()
+}
+
+/// This thread's id (the name of `/proc/thread-self`).
+fn own_tid() -> Option<u64> {
+    std::fs::read_link("/proc/thread-self")
+        .ok()?
+        .file_name()?
+        .to_str()?
+        .parse()
+        .ok()
+}
+
+/// CPU time so far: every live thread of the process (by thread id) and the calling thread.
+struct CpuSnapshot {
+    threads: std::collections::BTreeMap<u64, u64>,
+    /// Voluntary context switches (a thread went to sleep: one wake-up each) by thread id.
+    sleeps: std::collections::BTreeMap<u64, u64>,
+    own_ns: Option<u64>,
+    /// Fallback when `schedstat` is missing (a kernel without `CONFIG_SCHED_INFO`).
+    process_ticks: Option<u64>,
+    own_ticks: Option<u64>,
+}
+
+impl CpuSnapshot {
+    fn take() -> Self {
+        let mut threads = std::collections::BTreeMap::new();
+        let mut sleeps = std::collections::BTreeMap::new();
+        if let Ok(dir) = std::fs::read_dir("/proc/self/task") {
+            for entry in dir.flatten() {
+                let Some(tid) = entry.file_name().to_str().and_then(|t| t.parse().ok()) else {
+                    continue;
+                };
+                if let Some(ns) = schedstat_ns(&entry.path().join("schedstat")) {
+                    threads.insert(tid, ns);
+                }
+                if let Some(n) = voluntary_switches(&entry.path().join("status")) {
+                    sleeps.insert(tid, n);
+                }
+            }
+        }
+        Self {
+            threads,
+            sleeps,
+            own_ns: schedstat_ns(std::path::Path::new("/proc/thread-self/schedstat")),
+            process_ticks: stat_ticks("/proc/self/stat"),
+            own_ticks: stat_ticks("/proc/thread-self/stat"),
+        }
+    }
+
+    /// Wake-ups since `earlier` of every thread but the calling one.
+    fn wakeups_since(&self, earlier: &Self, own_tid: Option<u64>) -> u64 {
+        self.sleeps
+            .iter()
+            .filter(|(tid, _)| Some(**tid) != own_tid)
+            .map(|(tid, n)| n.saturating_sub(earlier.sleeps.get(tid).copied().unwrap_or(0)))
+            .sum()
+    }
+
+    /// (process, calling thread) CPU ns since `earlier`. A thread that ended in between is
+    /// missed (the stack starts none while it runs; the runtime's blocking pool idles).
+    fn since(&self, earlier: &Self) -> (u64, u64) {
+        match (self.own_ns, earlier.own_ns, self.threads.is_empty()) {
+            (Some(own1), Some(own0), false) => {
+                let process = self
+                    .threads
+                    .iter()
+                    .map(|(tid, ns)| {
+                        ns.saturating_sub(earlier.threads.get(tid).copied().unwrap_or(0))
+                    })
+                    .sum();
+                (process, own1.saturating_sub(own0))
+            }
+            _ => {
+                let d = |a: Option<u64>, b: Option<u64>| {
+                    a.unwrap_or(0).saturating_sub(b.unwrap_or(0)) * TICKS_PER_NS
+                };
+                (
+                    d(self.process_ticks, earlier.process_ticks),
+                    d(self.own_ticks, earlier.own_ticks),
+                )
+            }
+        }
+    }
+}
 
 /// Peak resident set, MiB.
 fn peak_rss_mb() -> f64 {
@@ -358,8 +474,9 @@ struct DriverResult {
     discarded: u64,
     dashboard_messages: u64,
     window_s: f64,
-    process_ticks: u64,
-    own_ticks: u64,
+    process_cpu_ns: u64,
+    own_cpu_ns: u64,
+    stack_wakeups: u64,
 }
 
 /// The emulated devices' loopback addresses.
@@ -412,59 +529,83 @@ pub async fn measure(config: Config, opts: LatencyOptions) -> anyhow::Result<Lat
     config.laser.tcp_addr = side.tim_addr.to_string();
     let tracker = TaskTracker::new();
     let token = CancellationToken::new();
-    let telemetry = if opts.dashboard {
-        let mut t = TelemetryOptions::from_config(&config)?;
-        t.http_bind = std::net::SocketAddr::from(([127, 0, 0, 1], 0));
-        t.token = None;
-        t.foxglove = None;
-        t.record = None;
-        Some(t)
+    // Kept alive until the end: the floor's stand-in for the stack's scan channel.
+    let (_floor_scan_tx, floor_scan_rx) = watch::channel(None);
+    let (_stack, watcher) = if opts.floor {
+        let _ = dash_tx.send(None);
+        let _ = scan_tx.send(floor_scan_rx);
+        let _ = moving_tx.send(true);
+        let stop = token.clone();
+        tracker.spawn(async move {
+            tokio::select! {
+                _ = stop.cancelled() => {}
+                r = floor_forwarder(side.tim_addr, side.board_addr) => {
+                    if let Err(e) = r {
+                        tracing::warn!("latency floor forwarder: {e}");
+                    }
+                }
+            }
+        });
+        (None, None)
     } else {
-        None
-    };
-    let connect_timeout = Duration::from_secs(2);
-    let stack = Stack::start(
-        &tracker,
-        token.clone(),
-        config,
-        Devices {
-            laser: TcpConnector {
-                addr: side.tim_addr.to_string(),
-                timeout: connect_timeout,
+        let telemetry = if opts.dashboard {
+            let mut t = TelemetryOptions::from_config(&config)?;
+            t.http_bind = std::net::SocketAddr::from(([127, 0, 0, 1], 0));
+            t.token = None;
+            t.foxglove = None;
+            t.record = None;
+            Some(t)
+        } else {
+            None
+        };
+        let connect_timeout = Duration::from_secs(2);
+        let stack = Stack::start(
+            &tracker,
+            token.clone(),
+            config,
+            Devices {
+                laser: TcpConnector {
+                    addr: side.tim_addr.to_string(),
+                    timeout: connect_timeout,
+                },
+                arm: TcpConnector {
+                    addr: side.board_addr.to_string(),
+                    timeout: connect_timeout,
+                },
             },
-            arm: TcpConnector {
-                addr: side.board_addr.to_string(),
-                timeout: connect_timeout,
-            },
-        },
-        telemetry,
-    )
-    .context("starting the dashboard")?;
-    let _ = dash_tx.send(stack.telemetry.as_ref().map(|t| t.http_addr()));
-    let _ = scan_tx.send(stack.bus.scan.clone());
-    let datum = bench_datum();
-    let goal = datum
-        .geo_point(Vec2 { x: 0.0, y: 100.0 })
-        .context("the benchmark's goal is not a valid position")?;
-    stack.controls.set_waypoints(vec![goal]);
+            telemetry,
+        )
+        .context("starting the dashboard")?;
+        let _ = dash_tx.send(stack.telemetry.as_ref().map(|t| t.http_addr()));
+        let _ = scan_tx.send(stack.bus.scan.clone());
+        let datum = bench_datum();
+        let goal = datum
+            .geo_point(Vec2 { x: 0.0, y: 100.0 })
+            .context("the benchmark's goal is not a valid position")?;
+        stack.controls.set_waypoints(vec![goal]);
 
-    // Tell the driver when the arbiter drives (the GPS is trusted, the goal is set).
-    let mut drive = stack.bus.drive.clone();
-    let watcher = tokio::spawn(async move {
-        loop {
-            if drive.changed().await.is_err() {
-                return;
+        // Tell the driver when the arbiter drives (the GPS is trusted, the goal is set).
+        let mut drive = stack.bus.drive.clone();
+        let watcher = tokio::spawn(async move {
+            loop {
+                if drive.changed().await.is_err() {
+                    return;
+                }
+                let d = *drive.borrow_and_update();
+                if d.left.0 != 0.0 || d.right.0 != 0.0 {
+                    let _ = moving_tx.send(true);
+                    return;
+                }
             }
-            let d = *drive.borrow_and_update();
-            if d.left.0 != 0.0 || d.right.0 != 0.0 {
-                let _ = moving_tx.send(true);
-                return;
-            }
-        }
-    });
+        });
+        // The stack's handles (and so its channels) live until the measurement ends.
+        (Some(stack), Some(watcher))
+    };
 
     let outcome = result_rx.await;
-    watcher.abort();
+    if let Some(w) = watcher {
+        w.abort();
+    }
     // Stop the stack while the emulated devices still listen (its stop reaches the board).
     token.cancel();
     tracker.close();
@@ -486,8 +627,8 @@ pub async fn measure(config: Config, opts: LatencyOptions) -> anyhow::Result<Lat
     let mut ingest = r.ingest_ns;
     ingest.sort_unstable();
     let window = r.window_s.max(1e-9);
-    let process_s = r.process_ticks as f64 / TICKS_PER_S;
-    let own_s = r.own_ticks as f64 / TICKS_PER_S;
+    let process_s = r.process_cpu_ns as f64 / 1e9;
+    let own_s = r.own_cpu_ns as f64 / 1e9;
     let round = |x: f64| (x * 1000.0).round() / 1000.0;
     Ok(LatencyReport {
         samples: lat.len(),
@@ -498,7 +639,12 @@ pub async fn measure(config: Config, opts: LatencyOptions) -> anyhow::Result<Lat
         cpu_percent: round(100.0 * (process_s - own_s).max(0.0) / window),
         rss_mb: round(peak_rss_mb()),
         cpu_percent_process: round(100.0 * process_s / window),
-        mode: if opts.burst { "burst" } else { "15hz" },
+        mode: match (opts.floor, opts.burst) {
+            (false, false) => "15hz",
+            (false, true) => "burst",
+            (true, false) => "floor-15hz",
+            (true, true) => "floor-burst",
+        },
         scans: r.scans,
         unanswered: r.unanswered,
         discarded: r.discarded,
@@ -506,7 +652,41 @@ pub async fn measure(config: Config, opts: LatencyOptions) -> anyhow::Result<Lat
         window_s: round(r.window_s),
         ingest_p50_us: percentile(&ingest, 500),
         ingest_p99_us: percentile(&ingest, 990),
+        wakeups_per_s: round(r.stack_wakeups as f64 / window),
     })
+}
+
+/// The machine's floor for this measurement: the same two loopback hops and thread wake-ups
+/// as the stack's path, with no work between them. It switches the emulated TiM's stream on
+/// (CoLa A `sEN LMDscandata 1`) and answers every telegram end (ETX) it reads with one fixed
+/// `Drive` frame to the emulated board. Scout's latency minus this is what Scout adds.
+async fn floor_forwarder(tim: std::net::SocketAddr, board: std::net::SocketAddr) -> io::Result<()> {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let mut tim = TcpStream::connect(tim).await?;
+    tim.set_nodelay(true)?;
+    let mut board = TcpStream::connect(board).await?;
+    board.set_nodelay(true)?;
+    let mut frame_buf = [0u8; scout_link::MAX_FRAME_LEN];
+    let drive = HostToBoard::Drive(scout_link::Drive {
+        seq: 0,
+        left_mm_s: 100,
+        right_mm_s: 100,
+        ttl_ms: scout_link::DEFAULT_DRIVE_TTL_MS,
+    });
+    let frame = scout_link::encode(&drive, &mut frame_buf)
+        .map_err(|e| io::Error::other(format!("encoding the floor's drive frame: {e}")))?
+        .to_vec();
+    tim.write_all(b"\x02sEN LMDscandata 1\x03").await?;
+    let mut buf = vec![0u8; 16 * 1024];
+    loop {
+        let n = tim.read(&mut buf).await?;
+        if n == 0 {
+            return Ok(());
+        }
+        if buf.get(..n).is_some_and(|b| b.contains(&0x03)) {
+            board.write_all(&frame).await?;
+        }
+    }
 }
 
 fn bench_datum() -> Datum {
@@ -690,8 +870,7 @@ async fn emulators(
         driver.scan_15hz(&mut next, None).await?;
     }
     let mut stats = Stats::default();
-    let process0 = stat_ticks("/proc/self/stat").unwrap_or(0);
-    let own0 = stat_ticks("/proc/thread-self/stat").unwrap_or(0);
+    let cpu0 = CpuSnapshot::take();
     let dash0 = dash_count.load(std::sync::atomic::Ordering::Relaxed);
     let t0 = Instant::now();
     let end = t0 + Duration::from_secs_f64(opts.seconds.max(0.1));
@@ -703,8 +882,9 @@ async fn emulators(
         }
     }
     let window_s = t0.elapsed().as_secs_f64();
-    let process1 = stat_ticks("/proc/self/stat").unwrap_or(0);
-    let own1 = stat_ticks("/proc/thread-self/stat").unwrap_or(0);
+    let cpu1 = CpuSnapshot::take();
+    let (process_cpu_ns, own_cpu_ns) = cpu1.since(&cpu0);
+    let stack_wakeups = cpu1.wakeups_since(&cpu0, own_tid());
     let dash1 = dash_count.load(std::sync::atomic::Ordering::Relaxed);
     let result = DriverResult {
         latencies_ns: stats.latencies_ns,
@@ -714,8 +894,9 @@ async fn emulators(
         discarded: stats.discarded,
         dashboard_messages: dash1.saturating_sub(dash0),
         window_s,
-        process_ticks: process1.saturating_sub(process0),
-        own_ticks: own1.saturating_sub(own0),
+        process_cpu_ns,
+        own_cpu_ns,
+        stack_wakeups,
     };
     let _ = result_tx.send(result);
     // Serve on until the stack has stopped (or gave up), then end the devices.
@@ -927,6 +1108,7 @@ pub fn table(r: &LatencyReport) -> String {
          {:<22} {:>12.2} {:>10}\n\
          {:<22} {:>12.2} {:>10}\n\
          first hop (TiM write -> laser actor read): p50 {i50:.1} µs, p99 {i99:.1} µs\n\
+         the stack's threads woke {wake:.0} times a second\n\
          scans {scans}, unanswered {un}, discarded (tick/repeat ambiguity) {dis}, dashboard messages read {dash}\n\
          CPU: the stack only (process minus the emulators' thread, which also runs the dashboard client); RSS: the process's peak (VmHWM), emulators included",
         "",
@@ -964,6 +1146,7 @@ pub fn table(r: &LatencyReport) -> String {
         dash = r.dashboard_messages,
         i50 = r.ingest_p50_us,
         i99 = r.ingest_p99_us,
+        wake = r.wakeups_per_s,
     )
 }
 
@@ -976,7 +1159,8 @@ pub async fn run(
     let opts = LatencyOptions {
         seconds: args.seconds as f64,
         burst: args.burst,
-        dashboard: !args.no_dashboard,
+        dashboard: !args.no_dashboard && !args.floor,
+        floor: args.floor,
         ..LatencyOptions::default()
     };
     let report = tokio::select! {

@@ -153,7 +153,11 @@ fn main() -> ExitCode {
         }
     };
 
-    let runtime = match tokio::runtime::Builder::new_multi_thread()
+    // One thread runs every actor: a scan's path (laser -> fuzzy -> arbiter -> link) then
+    // hands over between tasks without waking another thread, which on an idle machine costs
+    // more than the work (`docs/benchmarks.md`, latency). The heavy one-off jobs (a BARN run,
+    // a log check) go to the blocking pool or threads of their own.
+    let runtime = match tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
     {
