@@ -69,8 +69,6 @@ wall = [
 }
 
 #[test]
-#[ignore = "fails (scout-arbiter): the escape follows the inner hedge out of the pocket and \
-            round the end of an arm, then turns back and re-enters; timeout at 180 s"]
 fn the_pocket_in_front_of_the_goal_is_left() {
     let w = World::load(
         &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/worlds/dead_end.toml"),

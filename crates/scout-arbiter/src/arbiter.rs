@@ -64,6 +64,17 @@ const THROUGH_SPEED: f64 = 0.4;
 const ROOM_TO_TURN_RAD: f64 = std::f64::consts::FRAC_PI_4;
 /// Ultrasonic cone: the axis and this much either side, rad.
 const ULTRASONIC_HALF_CONE: f64 = 0.13;
+/// However much new ground it reaches, one escape fails after this many `escape_timeout_s`
+/// (so that a goal that never comes closer still ends in "escapes failed").
+const ESCAPE_CAP_TIMEOUTS: f64 = 4.0;
+/// Backing along the trail aims at a pose of it this far away, m…
+const TRAIL_NEAR_M: f64 = 0.15;
+const TRAIL_FAR_M: f64 = 0.5;
+/// …held at most this far from the current heading, rad.
+const TRAIL_MAX_TURN_RAD: f64 = 0.6;
+/// An escape's goal side, when the goal is behind, changes only when the goal is more than
+/// this far from straight behind on the other side.
+const BEHIND_HYSTERESIS_RAD: f64 = 30.0 * std::f64::consts::PI / 180.0;
 
 /// The latest value of everything the arbiter decides on.
 #[derive(Debug, Clone)]
@@ -113,8 +124,63 @@ pub struct EscapeState {
     /// The committed side: `Left` turns left around the obstacle, keeping it on the right.
     pub side: Turn,
     pub started: Stamp,
+    /// When this escape last reached ground the robot had not been on (for this waypoint):
+    /// `escape_timeout_s` runs from here, so following a long boundary out of a deep pocket
+    /// goes on while circling the same ground fails.
+    pub last_new_ground: Stamp,
     /// Goal distance where the escape began (the Bug2 leave condition must beat it).
     pub enter_distance: f64,
+}
+
+/// Cells of the ground the robot has been on since the current waypoint was set: a coarse
+/// grid in the odometry frame (drift over a few minutes is far below a cell), each with the
+/// time it was first entered.
+#[derive(Debug, Clone, Default)]
+struct Visited {
+    cells: std::collections::HashMap<(i32, i32), Stamp>,
+}
+
+impl Visited {
+    /// A cell's side, m.
+    const CELL_M: f64 = 0.5;
+    /// Cells entered this recently are the robot's own track, not ground it comes back to.
+    const RECENT_S: f64 = 5.0;
+    /// Bound on memory over a very long mission leg (200 000 cells of 0.25 m², 5 ha, a few
+    /// MB); past it the grid starts again.
+    const MAX_CELLS: usize = 200_000;
+
+    /// Marks the cell under (`x`, `y`); whether it is new ground: no cell of its 3×3
+    /// neighbourhood (±0.75 m) was entered before the last few seconds. A boundary followed
+    /// onward keeps reaching new ground; a lap round the same obstacle does not, even when
+    /// it runs a few decimetres beside the last one.
+    fn visit(&mut self, x: f64, y: f64, now: Stamp) -> bool {
+        if !(x.is_finite() && y.is_finite()) {
+            return false;
+        }
+        if self.cells.len() >= Self::MAX_CELLS {
+            self.cells.clear();
+        }
+        let cell = |v: f64| {
+            (v / Self::CELL_M)
+                .floor()
+                .clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32
+        };
+        let (cx, cy) = (cell(x), cell(y));
+        let recent = std::time::Duration::from_secs_f64(Self::RECENT_S);
+        let been_before = (-1..=1).any(|dx| {
+            (-1..=1).any(|dy| {
+                self.cells
+                    .get(&(cx.saturating_add(dx), cy.saturating_add(dy)))
+                    .is_some_and(|&t| now.saturating_duration_since(t) > recent)
+            })
+        });
+        self.cells.entry((cx, cy)).or_insert(now);
+        !been_before
+    }
+
+    fn clear(&mut self) {
+        self.cells.clear();
+    }
 }
 
 /// What a behaviour wants, before the safety layer and shaping.
@@ -262,6 +328,10 @@ pub struct Arbiter {
     failed_escapes: u32,
     gave_up: bool,
     backoff: Option<BackoffEpisode>,
+    visited: Visited,
+    /// While an escape has the goal behind (beyond ±90°): the side it lay on when it went
+    /// there, so the boundary sweep keeps starting on that side (see `follow_boundary`).
+    goal_behind_side: Option<f64>,
 }
 
 /// One back-off episode: the path backed since it began, so that `backoff_max_m` bounds
@@ -308,6 +378,8 @@ impl Arbiter {
             failed_escapes: 0,
             gave_up: false,
             backoff: None,
+            visited: Visited::default(),
+            goal_behind_side: None,
         }
     }
 
@@ -317,6 +389,7 @@ impl Arbiter {
         if config.nav.mode != self.config.nav.mode {
             self.escape = None;
             self.progress = None;
+            self.visited.clear();
             self.failed_escapes = 0;
             self.gave_up = false;
             self.committed = None;
@@ -889,6 +962,7 @@ impl Arbiter {
                 self.escape = None;
                 self.failed_escapes = 0;
                 self.gave_up = false;
+                self.visited.clear();
                 Progress {
                     waypoint: goal.waypoint,
                     best: d,
@@ -911,7 +985,13 @@ impl Arbiter {
                 ),
             ));
         }
+        let pose = self.odom.pose();
+        let new_ground = self.visited.visit(pose.x, pose.y, now);
         if let Some(mut esc) = self.escape {
+            if new_ground {
+                esc.last_new_ground = now;
+                self.escape = Some(esc);
+            }
             let look = LEAVE_LOOK_M.min(d);
             let hw = self.corridor_half_width();
             let goal_free = corridor_clearance(&self.points, goal.relative, hw, look) >= look;
@@ -923,8 +1003,13 @@ impl Arbiter {
                 }
                 return None;
             }
-            if now.saturating_duration_since(esc.started).as_secs_f64()
-                > finite_or(s.escape_timeout_s, 30.0)
+            let timeout = finite_or(s.escape_timeout_s, 30.0);
+            if now
+                .saturating_duration_since(esc.last_new_ground)
+                .as_secs_f64()
+                > timeout
+                || now.saturating_duration_since(esc.started).as_secs_f64()
+                    > ESCAPE_CAP_TIMEOUTS * timeout
             {
                 self.failed_escapes += 1;
                 if self.failed_escapes >= s.max_escapes {
@@ -938,8 +1023,10 @@ impl Arbiter {
                 esc = EscapeState {
                     side: flip(esc.side),
                     started: now,
+                    last_new_ground: now,
                     enter_distance: esc.enter_distance.min(d),
                 };
+                self.goal_behind_side = None;
                 self.escape = Some(esc);
             }
             return Some(self.follow_boundary(esc, av, goal, d));
@@ -962,8 +1049,10 @@ impl Arbiter {
             let esc = EscapeState {
                 side,
                 started: now,
+                last_new_ground: now,
                 enter_distance: d,
             };
+            self.goal_behind_side = None;
             self.escape = Some(esc);
             return Some(self.follow_boundary(esc, av, goal, d));
         }
@@ -1031,7 +1120,30 @@ impl Arbiter {
             esc.enter_distance,
             goal.relative.to_degrees()
         );
-        match self.first_free_direction(esc.side, goal.relative) {
+        // With the goal behind, the sweep starts at ±90° on the goal's side. Near ±180° that
+        // side flips with every few degrees of heading (or GPS noise), and each flip turned
+        // the robot from the wall it followed back into the pocket it was leaving; so the
+        // side is kept from when the goal went behind until it comes in front again.
+        let quarter = std::f64::consts::FRAC_PI_2;
+        let sweep_from = if goal.relative.is_finite() && goal.relative.abs() > quarter {
+            let now_side = goal.relative.signum();
+            let side = match self.goal_behind_side {
+                // Crossing over behind (within ±BEHIND_HYSTERESIS of 180°) keeps the side.
+                Some(s)
+                    if s != now_side
+                        && goal.relative.abs() > std::f64::consts::PI - BEHIND_HYSTERESIS_RAD =>
+                {
+                    s
+                }
+                _ => now_side,
+            };
+            self.goal_behind_side = Some(side);
+            side * quarter
+        } else {
+            self.goal_behind_side = None;
+            goal.relative
+        };
+        match self.first_free_direction(esc.side, sweep_from) {
             Some(phi) if phi.abs() > FOLLOW_TURN_RAD => Desire {
                 v: 0.0,
                 w: phi.signum() * turn_rate,
@@ -1420,7 +1532,31 @@ impl Arbiter {
                 });
             }
         }
-        None
+        // Straight back is blocked or unknown: back along the arc to a pose of the robot's
+        // own trail (it drove in turning, so its way out is curved). The body was there
+        // moments ago; the check keeps it off every point seen or remembered since.
+        let target = self
+            .odom
+            .trail_behind(TRAIL_NEAR_M, TRAIL_FAR_M, TRAIL_MAX_TURN_RAD)?;
+        let d2 = target.x * target.x + target.y * target.y;
+        let w = clamp_abs(-b * 2.0 * target.y / d2.max(1e-6), 2.0 * BACKOFF_TURN);
+        let mut sweep = self.horizon(-b, w);
+        let extra = (sweep.s.abs() + BACKOFF_LOOK_M) / sweep.s.abs().max(1e-6);
+        sweep.s *= extra;
+        sweep.theta *= extra;
+        if !self.check_sweep(sweep).is_free() {
+            return None;
+        }
+        self.note_backoff();
+        Some(Desire {
+            v: -b,
+            w,
+            behaviour: Behaviour::BackOff,
+            reason: format!(
+                "{}; {why}: backing along its own track ({backed:.2} of {max:.2} m this episode)",
+                d.reason
+            ),
+        })
     }
 
     fn behind_reason(&mut self) -> &'static str {
@@ -1501,7 +1637,27 @@ fn describe(p: Option<Point>) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::fast_atan2;
+    use super::{Visited, fast_atan2};
+    use std::time::Duration;
+
+    #[test]
+    fn new_ground_is_ground_not_entered_before_the_last_seconds() {
+        let t0 = scout_types::Stamp::now();
+        let at = |s: f64| t0 + Duration::from_secs_f64(s);
+        let mut v = Visited::default();
+        // Driving on: each cell is new, the own track just behind does not count.
+        for i in 0..20 {
+            assert!(v.visit(0.2 * i as f64, 0.0, at(0.4 * i as f64)), "step {i}");
+        }
+        // Back along the same line a minute later: nothing is new, also 0.4 m beside it.
+        assert!(!v.visit(2.0, 0.0, at(60.0)));
+        assert!(!v.visit(1.0, 0.4, at(61.0)));
+        // 2 m beside it is.
+        assert!(v.visit(1.0, 2.0, at(62.0)));
+        assert!(!v.visit(f64::NAN, 0.0, at(63.0)));
+        v.clear();
+        assert!(v.visit(2.0, 0.0, at(64.0)));
+    }
 
     #[test]
     fn fast_atan2_is_close() {

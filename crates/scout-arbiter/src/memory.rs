@@ -137,6 +137,24 @@ impl Odometry {
         })
     }
 
+    /// A pose the robot itself passed through, behind it now: the most recent trail pose
+    /// between `near` and `far` metres away that lies behind the robot (x < −`near`/2 in
+    /// the robot frame) and was held within `max_turn` rad of the current heading, in the
+    /// robot frame. Backing toward it along an arc keeps the body on ground it occupied
+    /// moments ago, also where the scanner (±135°) never looked.
+    pub fn trail_behind(&self, near: f64, far: f64, max_turn: f64) -> Option<Pose> {
+        let to_robot = self.pose.inverse();
+        self.trail.iter().rev().find_map(|p| {
+            let local = to_robot.compose(*p);
+            let d = local.x.hypot(local.y);
+            (d >= near
+                && d <= far
+                && local.x < -near / 2.0
+                && wrap_pi(local.theta).abs() <= max_turn)
+                .then_some(local)
+        })
+    }
+
     /// Where the robot was at `t`: the last recorded pose at or before `t` (the oldest known
     /// for earlier times, the current pose for later ones).
     pub fn pose_at(&self, t: Stamp) -> Pose {
@@ -274,6 +292,30 @@ mod tests {
         assert!((p.theta - w).abs() < 1e-9);
         let mid = o.pose_at(t0 + Duration::from_millis(500));
         assert!((mid.theta - w / 2.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_trail_behind_follows_a_curved_way_in() {
+        // In along a left arc (0.6 m at 0.5 rad/m), then a small turn in place.
+        let t0 = Stamp::now();
+        let mut o = Odometry::new();
+        for i in 1..=60 {
+            o.advance(t0 + Duration::from_millis(10 * i), 1.0, 0.5, 0.01, None);
+        }
+        for i in 61..=70 {
+            o.advance(t0 + Duration::from_millis(10 * i), 0.0, 1.0, 0.01, None);
+        }
+        let p = o.trail_behind(0.15, 0.5, 0.6).expect("a trail pose behind");
+        let d = p.x.hypot(p.y);
+        assert!((0.15..=0.5).contains(&d) && p.x < 0.0, "{p:?}");
+        assert!(p.theta.abs() <= 0.6, "{p:?}");
+        // The most recent such pose: the nearest to 0.15 m along the way back.
+        assert!(d < 0.2, "{p:?}");
+        // Turned round in place: the trail now lies ahead, nothing of it behind.
+        for i in 71..=(70 + 314) {
+            o.advance(t0 + Duration::from_millis(10 * i), 0.0, 1.0, 0.01, None);
+        }
+        assert_eq!(o.trail_behind(0.15, 0.5, 0.6), None);
     }
 
     #[test]

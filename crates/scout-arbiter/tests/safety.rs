@@ -505,10 +505,14 @@ fn no_progress_starts_an_escape_and_failed_escapes_are_bounded() {
     assert_eq!(trace.behaviour, Behaviour::Escape, "{trace:?}");
     assert!(arb.escape().is_some());
     let side = arb.escape().unwrap().side;
-    let (_, _) = run(&mut arb, &mut inputs, &mut t, 45, ms(50));
+    // Open ground: the escape keeps reaching new ground, so only the cap of four
+    // escape_timeout_s (8 s) ends it.
+    let (_, _) = run(&mut arb, &mut inputs, &mut t, 140, ms(50));
+    assert_eq!(arb.failed_escapes(), 0);
+    let (_, _) = run(&mut arb, &mut inputs, &mut t, 25, ms(50));
     assert_eq!(arb.failed_escapes(), 1);
     assert_ne!(arb.escape().unwrap().side, side, "tries the other side");
-    let (cmd, trace) = run(&mut arb, &mut inputs, &mut t, 45, ms(50));
+    let (cmd, trace) = run(&mut arb, &mut inputs, &mut t, 165, ms(50));
     assert!(cmd.is_stop(), "{trace:?}");
     assert_eq!(trace.behaviour, Behaviour::Escape);
     assert!(

@@ -36,7 +36,9 @@ pub struct SafetyParams {
     pub max_escapes: u32,
     /// Speed when backing away, m/s.
     pub backoff_speed_mps: f64,
-    /// An escape that has not left the pocket after this long counts as failed, s.
+    /// An escape that has not reached new ground (a 0.5 m cell the robot had not been on for
+    /// this waypoint) for this long counts as failed, and the other side is tried; so does
+    /// one that ran four times this long in all, s.
     pub escape_timeout_s: f64,
     /// Farthest the robot backs away in one boxed-in episode, m.
     pub backoff_max_m: f64,
@@ -177,7 +179,7 @@ pub(super) const SPECS: &[ParamSpec] = &[
         min: 1.0,
         max: 600.0,
         unit: "s",
-        doc: "an escape not done after this long has failed",
+        doc: "an escape that reached no new ground for this long has failed",
         live: true,
     },
     ParamSpec {
