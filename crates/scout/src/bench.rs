@@ -6,7 +6,7 @@
 //! start and goal of the grid files, success within 1 m, a collision ends the run, 100 s
 //! timeout on the clock that starts at the first 0.1 m of motion.
 
-use crate::sim::run_world;
+use crate::sim::run_world_traced;
 use anyhow::Context;
 use scout_sim::World;
 use scout_types::config::Config;
@@ -57,6 +57,13 @@ pub struct BarnArgs {
     /// Only the first N worlds
     #[arg(long, value_name = "N")]
     pub limit: Option<usize>,
+    /// Only the world of this name (e.g. world_86, gen_11_55)
+    #[arg(long, value_name = "NAME")]
+    pub only: Option<String>,
+    /// Print each run's progress (behaviour and decision reason every simulated second);
+    /// meant for one world (--only)
+    #[arg(long)]
+    pub progress: bool,
 }
 
 /// `scout bench latency` options.
@@ -167,6 +174,7 @@ pub fn barn(
     jobs: usize,
     ots: &HashMap<String, f64>,
     svg_dir: Option<&Path>,
+    progress: bool,
 ) -> BarnSummary {
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<(usize, WorldResult)>> = Mutex::new(Vec::new());
@@ -176,7 +184,7 @@ pub fn barn(
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(world) = worlds.get(i) else { break };
-                    let r = run_one(world, config, seed, ots, svg_dir);
+                    let r = run_one(world, config, seed, ots, svg_dir, progress);
                     if let Ok(mut v) = results.lock() {
                         v.push((i, r));
                     }
@@ -212,17 +220,19 @@ fn run_one(
     seed: u64,
     ots: &HashMap<String, f64>,
     svg_dir: Option<&Path>,
+    progress: bool,
 ) -> WorldResult {
     let ot = ots
         .get(&world.name)
         .copied()
         .or(world.reference_path_m.map(|m| m / 2.0));
-    let report = run_world(
+    let report = run_world_traced(
         world.clone(),
         config.clone(),
         seed,
         Vec::new(),
         BARN_TIMEOUT_S + STARTUP_ALLOWANCE_S,
+        progress,
     );
     let fp = scout_sim::geom::Footprint::from_config(&config.robot);
     match report {
@@ -346,6 +356,12 @@ fn run_barn(args: BarnArgs, config: Config) -> anyhow::Result<ExitCode> {
             (load_worlds(&dir)?, official_ot(&dir))
         }
     };
+    if let Some(name) = &args.only {
+        worlds.retain(|w| &w.name == name);
+        if worlds.is_empty() {
+            anyhow::bail!("no world named {name} (--only)");
+        }
+    }
     if let Some(n) = args.limit {
         worlds.truncate(n);
     }
@@ -363,6 +379,7 @@ fn run_barn(args: BarnArgs, config: Config) -> anyhow::Result<ExitCode> {
         jobs,
         &ots,
         args.svg_dir.as_deref(),
+        args.progress,
     );
     println!(
         "{:<14} {:<10} {:>8} {:>7} {:>7} {:>8}",

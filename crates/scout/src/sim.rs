@@ -332,6 +332,19 @@ pub fn run_world(
     faults: Vec<Fault>,
     timeout_s: f64,
 ) -> anyhow::Result<SimReport> {
+    run_world_traced(world, config, seed, faults, timeout_s, false)
+}
+
+/// [`run_world`], printing a progress line (behaviour and decision reason) every simulated
+/// second when `progress` is set, as `scout sim --headless` does.
+pub fn run_world_traced(
+    world: World,
+    config: Config,
+    seed: u64,
+    faults: Vec<Fault>,
+    timeout_s: f64,
+    progress: bool,
+) -> anyhow::Result<SimReport> {
     let mut config = config;
     config.sim.timeout_s = timeout_s;
     let rt = tokio::runtime::Builder::new_current_thread()
@@ -346,7 +359,7 @@ pub fn run_world(
             seed,
             faults,
             telemetry: None,
-            progress: false,
+            progress,
             pace: None,
         },
         CancellationToken::new(),
