@@ -104,3 +104,32 @@ circle = [ { x = -0.45, y = 5.0, r = 0.25 }, { x = 0.45, y = 5.0, r = 0.25 } ]
         assert_ne!(r.result.result, "collision", "seed {seed}: {:?}", r.result);
     }
 }
+
+/// The BARN robot (`config/robots/jackal.toml`: 2 m/s, 25 rad/s² turns) in the generated world
+/// where it once hit a post: goal seeking spun it right at ~4 rad/s beside a post, avoidance
+/// then turned it left, and the corner swept into the post while the right turn unwound. The
+/// safety layer now checks that unwinding arc too. Both sides of the fix are covered: the
+/// world must not be collided with, and it must still be reached.
+#[test]
+fn a_fast_turn_that_unwinds_toward_a_post_does_not_touch_it() {
+    let profile =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/jackal.toml");
+    let config = scout::bench::apply_profile(&config(), &profile).unwrap();
+    let config = scout::bench::barn_config(&config, false);
+    let worlds =
+        scout_sim::generate::generate_for(63, 23, config.robot.length_m, config.robot.width_m);
+    let world = worlds.into_iter().find(|w| w.name == "gen_23_62").unwrap();
+    let summary = scout::bench::barn(
+        vec![world],
+        &config,
+        23,
+        1,
+        &std::collections::HashMap::new(),
+        None,
+        false,
+    );
+    let r = &summary.per_world[0];
+    eprintln!("{r:?}");
+    assert!(r.min_clearance_m > 0.0, "{r:?}");
+    assert_eq!(r.result, "reached", "{r:?}");
+}

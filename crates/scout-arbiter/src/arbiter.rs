@@ -329,6 +329,9 @@ pub struct Arbiter {
     gave_up: bool,
     backoff: Option<BackoffEpisode>,
     visited: Visited,
+    /// The command sent before the one being decided (linear, angular): the turn the wheels
+    /// still have to brake when the new command turns the other way (see `check`).
+    previous_sent: (f64, f64),
     /// While an escape has the goal behind (beyond ±90°): the side it lay on when it went
     /// there, so the boundary sweep keeps starting on that side (see `follow_boundary`).
     goal_behind_side: Option<f64>,
@@ -379,6 +382,7 @@ impl Arbiter {
             gave_up: false,
             backoff: None,
             visited: Visited::default(),
+            previous_sent: (0.0, 0.0),
             goal_behind_side: None,
         }
     }
@@ -1177,6 +1181,7 @@ impl Arbiter {
     // safety layer and shaping
 
     fn actuate(&mut self, desire: Desire, now: Stamp, full: bool) -> (Shaped, Behaviour, String) {
+        self.previous_sent = self.shaper.last();
         if desire.is_stop() {
             if !matches!(desire.behaviour, Behaviour::BoxedIn) {
                 self.backoff = None;
@@ -1220,7 +1225,40 @@ impl Arbiter {
 
     fn check(&mut self, v: f64, w: f64) -> SweepResult {
         let sweep = self.horizon(v, w);
-        self.check_sweep(sweep)
+        let r = self.check_sweep(sweep);
+        if !r.is_free() {
+            return r;
+        }
+        // Turning the other way now: the wheels first brake the old turn, and the robot
+        // sweeps that arc before the new one starts (it moves on at about the faster of the
+        // two speeds while it does). An in-place check misses the corner that goes forward
+        // into a post while the turn unwinds.
+        let (v0, w0) = self.previous_sent;
+        if w0.is_finite() && w0 * w <= 0.0 && w0.abs() > W_EPS {
+            let ang = self
+                .config
+                .robot
+                .max_angular_accel_dps2
+                .to_radians()
+                .max(1e-3);
+            let t_brake = w0.abs() / ang;
+            let v_on = if v0.is_finite() && v0 * v > 0.0 && v0.abs() > v.abs() {
+                v0
+            } else {
+                v
+            };
+            let brake = Sweep {
+                s: v_on * t_brake,
+                theta: w0 * t_brake / 2.0,
+            };
+            if brake.theta.abs() > 0.02 {
+                let b = self.check_sweep(brake);
+                if !b.is_free() {
+                    return b;
+                }
+            }
+        }
+        r
     }
 
     /// The command itself if it passes, or the same arc slowed down so that it does, or

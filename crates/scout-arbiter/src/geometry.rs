@@ -188,17 +188,28 @@ pub struct Sweep {
 impl Sweep {
     /// The sweep of a command `(v, ω)` held for `react_s` and then braked to a stop at
     /// `decel` (m/s²) along the same curvature, or, in place, at `ang_decel` (rad/s²).
+    ///
+    /// On a tight arc (much turn, little speed) the turn takes longer to brake than the speed:
+    /// then the sweep is the arc of the same curvature as long as braking the turn takes.
+    /// (Braking only the speed's share of it under-estimated the rotation: at 0.1 m/s and
+    /// 3 rad/s the robot still turns ~40° before it stands, and its corners swept into
+    /// the post that goal seeking had turned it back toward.)
     pub fn of_command(v: f64, omega: f64, react_s: f64, decel: f64, ang_decel: f64) -> Self {
         let react_s = react_s.max(0.0);
+        let turn = omega.abs() * react_s + omega * omega / (2.0 * ang_decel.max(1e-3));
         if v.abs() > 1e-6 {
-            let dist = v.abs() * react_s + v * v / (2.0 * decel.max(1e-3));
-            let theta = omega / v.abs() * dist;
+            let mut dist = v.abs() * react_s + v * v / (2.0 * decel.max(1e-3));
+            let curvature = omega / v.abs();
+            let mut theta = curvature * dist;
+            if turn > theta.abs() {
+                theta = omega.signum() * turn;
+                dist = turn / curvature.abs();
+            }
             Self {
                 s: v.signum() * dist,
                 theta,
             }
         } else {
-            let turn = omega.abs() * react_s + omega * omega / (2.0 * ang_decel.max(1e-3));
             Self {
                 s: 0.0,
                 theta: omega.signum() * turn,
@@ -431,6 +442,25 @@ mod tests {
             c.check(&far, &fp(), 0.05, Sweep { s: 0.0, theta: 3.0 })
                 .is_free()
         );
+    }
+
+    #[test]
+    fn a_tight_arc_sweeps_as_much_turn_as_braking_the_turn_takes() {
+        // 0.1 m/s and 3 rad/s, 25 rad/s² to brake the turn, 20 m/s² the speed: the speed is
+        // gone in 5 ms, the turn only after 0.12 s, and the robot turns on for all of it.
+        let s = Sweep::of_command(0.1, 3.0, 0.0, 20.0, 25.0);
+        assert!((s.theta - 9.0 / 50.0).abs() < 1e-9, "{s:?}");
+        // Still on the commanded arc (curvature 30 /m).
+        assert!((s.theta / s.s - 30.0).abs() < 1e-9, "{s:?}");
+        // A wide arc is limited by the speed, as before.
+        let w = Sweep::of_command(1.0, 0.1, 0.0, 2.0, 25.0);
+        assert!(
+            (w.s - 0.25).abs() < 1e-9 && (w.theta - 0.025).abs() < 1e-9,
+            "{w:?}"
+        );
+        // In place: the braking rotation.
+        let r = Sweep::of_command(0.0, -2.0, 0.1, 2.0, 20.0);
+        assert!(r.s == 0.0 && (r.theta + 0.3).abs() < 1e-9, "{r:?}");
     }
 
     #[test]
