@@ -105,31 +105,58 @@ circle = [ { x = -0.45, y = 5.0, r = 0.25 }, { x = 0.45, y = 5.0, r = 0.25 } ]
     }
 }
 
-/// The BARN robot (`config/robots/jackal.toml`: 2 m/s, 25 rad/s² turns) in the generated world
-/// where it once hit a post: goal seeking spun it right at ~4 rad/s beside a post, avoidance
-/// then turned it left, and the corner swept into the post while the right turn unwound. The
-/// safety layer now checks that unwinding arc too. Both sides of the fix are covered: the
-/// world must not be collided with, and it must still be reached.
-#[test]
-fn a_fast_turn_that_unwinds_toward_a_post_does_not_touch_it() {
+/// One BARN run (the rules of `scout bench barn`) of `world` with the BARN robot's profile
+/// (`config/robots/jackal.toml`: 2 m/s, 25 rad/s² turns), after `tweak` on the config.
+fn barn_run(world: World, seed: u64, tweak: impl FnOnce(&mut Config)) -> scout::bench::WorldResult {
     let profile =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/jackal.toml");
-    let config = scout::bench::apply_profile(&config(), &profile).unwrap();
+    let mut config = scout::bench::apply_profile(&config(), &profile).unwrap();
+    tweak(&mut config);
     let config = scout::bench::barn_config(&config, false);
-    let worlds =
-        scout_sim::generate::generate_for(63, 23, config.robot.length_m, config.robot.width_m);
-    let world = worlds.into_iter().find(|w| w.name == "gen_23_62").unwrap();
     let summary = scout::bench::barn(
         vec![world],
         &config,
-        23,
+        seed,
         1,
         &std::collections::HashMap::new(),
         None,
         false,
     );
-    let r = &summary.per_world[0];
+    let r = summary.per_world.into_iter().next().unwrap();
     eprintln!("{r:?}");
+    r
+}
+
+/// The generated world where the BARN robot once hit a post: goal seeking spun it right at
+/// ~4 rad/s beside a post, avoidance then turned it left, and the corner swept into the post
+/// while the right turn unwound. The safety layer now checks that unwinding arc too. Both
+/// sides of the fix are covered: no contact, and the goal is still reached.
+#[test]
+fn a_fast_turn_that_unwinds_toward_a_post_does_not_touch_it() {
+    let world = scout_sim::generate::generate_for(63, 23, 0.508, 0.430)
+        .into_iter()
+        .find(|w| w.name == "gen_23_62")
+        .unwrap();
+    let r = barn_run(world, 23, |_| {});
+    assert!(r.min_clearance_m > 0.0, "{r:?}");
+    assert_eq!(r.result, "reached", "{r:?}");
+}
+
+/// BARN world 197 with turn gains 3.5 (device seed 5): goal seeking spins the robot in place
+/// at 4 rad/s toward a goal at 130°, the layer then stops it, and the next command (forward,
+/// turning the other way) came while the wheels were still turning at 2.5 rad/s: the last
+/// command *sent* was the stop, so the unwinding arc was not checked. The layer now follows
+/// the robot's motion at its acceleration limits, not just the commands.
+#[test]
+fn a_stop_that_has_not_stopped_the_turn_yet_is_accounted_for() {
+    let Some(dir) = scout_types::fixtures::dir("barn/worlds") else {
+        return;
+    };
+    let world = World::load(&dir.join("world_197.txt")).unwrap();
+    let r = barn_run(world, 5, |c| {
+        c.arbiter.goal_turn_gain = 3.5;
+        c.arbiter.avoid_turn_gain = 3.5;
+    });
     assert!(r.min_clearance_m > 0.0, "{r:?}");
     assert_eq!(r.result, "reached", "{r:?}");
 }

@@ -329,8 +329,12 @@ pub struct Arbiter {
     gave_up: bool,
     backoff: Option<BackoffEpisode>,
     visited: Visited,
-    /// The command sent before the one being decided (linear, angular): the turn the wheels
-    /// still have to brake when the new command turns the other way (see `check`).
+    /// How the robot is estimated to move (linear, angular): the commands sent, followed at
+    /// the robot's acceleration limits. A stop is sent at once, but the wheels take a while
+    /// to get there; what they still turn is what `check` must see.
+    moving: (f64, f64),
+    /// The motion a new command starts from: the faster of `moving` and the last command
+    /// sent (see `check`).
     previous_sent: (f64, f64),
     /// While an escape has the goal behind (beyond ±90°): the side it lay on when it went
     /// there, so the boundary sweep keeps starting on that side (see `follow_boundary`).
@@ -382,6 +386,7 @@ impl Arbiter {
             gave_up: false,
             backoff: None,
             visited: Visited::default(),
+            moving: (0.0, 0.0),
             previous_sent: (0.0, 0.0),
             goal_behind_side: None,
         }
@@ -491,6 +496,19 @@ impl Arbiter {
             None
         };
         self.odom.advance(now, v0, w0, dt, compass);
+        let robot = &self.config.robot;
+        let (mv, mw) = self.moving;
+        self.moving = (
+            approach(mv, v0, finite_or(robot.max_decel_mps2, 1.0).max(0.1) * dt),
+            approach(
+                mw,
+                w0,
+                finite_or(robot.max_angular_accel_dps2, 90.0)
+                    .to_radians()
+                    .max(0.1)
+                    * dt,
+            ),
+        );
         if full {
             self.perceive(inputs, now);
         } else {
@@ -1181,7 +1199,16 @@ impl Arbiter {
     // safety layer and shaping
 
     fn actuate(&mut self, desire: Desire, now: Stamp, full: bool) -> (Shaped, Behaviour, String) {
-        self.previous_sent = self.shaper.last();
+        let (sv, sw) = self.shaper.last();
+        let (mv, mw) = self.moving;
+        let faster = |sent: f64, est: f64| {
+            if sent * est > 0.0 && sent.abs() > est.abs() {
+                sent
+            } else {
+                est
+            }
+        };
+        self.previous_sent = (faster(sv, mv), faster(sw, mw));
         if desire.is_stop() {
             if !matches!(desire.behaviour, Behaviour::BoxedIn) {
                 self.backoff = None;
@@ -1608,6 +1635,14 @@ impl Arbiter {
             "behind blocked too"
         }
     }
+}
+
+/// `from` moved toward `to` by at most `step` (a finite result for any input).
+fn approach(from: f64, to: f64, step: f64) -> f64 {
+    if !from.is_finite() || !to.is_finite() {
+        return if to.is_finite() { to } else { 0.0 };
+    }
+    from + (to - from).clamp(-step.abs(), step.abs())
 }
 
 /// atan2 to within 0.01° (a beam is 1°), several times cheaper than `f64::atan2`; it runs
