@@ -15,7 +15,7 @@ use scout_types::{
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::watch;
-use tokio::time::{Instant, MissedTickBehavior};
+use tokio::time::Instant;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
@@ -99,8 +99,10 @@ async fn run(
         20.0
     };
     let period = Duration::from_secs_f64(1.0 / hz);
-    let mut tick = tokio::time::interval(period);
-    tick.set_missed_tick_behavior(MissedTickBehavior::Delay);
+    // A deadline, not a pushed-back `Interval`: tokio keeps a timer that is moved later at
+    // its old slot and wakes the thread there for nothing (one spurious wake-up per scan). A
+    // `sleep_until` made anew each turn is deregistered when another branch wins.
+    let mut tick_at = Instant::now();
     let mut stale_age = stale_age_of(&cfg);
     let mut open = Open {
         config: true,
@@ -142,7 +144,7 @@ async fn run(
                 arbiter.set_config(&next);
                 stale_age = stale_age_of(&next);
             }
-            _ = tick.tick() => {}
+            () = tokio::time::sleep_until(tick_at) => {}
         }
         let inputs = ArbiterInputs {
             scan: ch.scan.borrow_and_update().clone(),
@@ -158,7 +160,7 @@ async fn run(
         // 20 Hz tick doubled the decisions and drive frames). What a tick must notice is a scan
         // turning stale, so the next one is due exactly then, and never sooner than a period.
         let stale_at = inputs.scan.as_ref().map(|s| s.stamp + stale_age);
-        tick.reset_at(stale_at.map_or(now + period, |t| t.max(now + period)));
+        tick_at = stale_at.map_or(now + period, |t| t.max(now + period));
         let (cmd, trace) = arbiter.step(&inputs, now);
         drive_tx.send_replace(cmd);
         trace_tx.send_if_modified(|t| {

@@ -38,7 +38,8 @@ impl ArmHandle {
     /// every sensor frame on `sensors_tx` and the link's health on `health_tx`, passes NMEA
     /// bytes to `nmea_tx` (never waiting: a full queue drops the chunk and counts
     /// `nmea-overflow`), sends each new `drive_rx` value at once and repeats the latest at
-    /// least every `min(arm.drive_repeat_ms, 50)` ms, and reconnects with capped exponential
+    /// least every `min(arm.drive_repeat_ms, 50)` ms (with each of the board's sensor frames
+    /// while they come, then at most half the TTL apart), and reconnects with capped exponential
     /// backoff whenever the link drops. When `token` is cancelled it sends `Stop` to the
     /// board (if connected), publishes `LinkState::Closed` and ends.
     #[allow(clippy::too_many_arguments)]
@@ -64,6 +65,7 @@ impl ArmHandle {
             health_tx,
             nmea_tx,
             health: LinkHealth::default(),
+            last_sensor_frame: None,
             target: target.clone(),
         };
         tracker.spawn(actor.run());
@@ -92,6 +94,9 @@ struct Actor<C> {
     nmea_tx: mpsc::Sender<NmeaChunk>,
     health: LinkHealth,
     target: String,
+    /// When the board's last sensor frame arrived: while they come, the drive repeat rides
+    /// on the answers to them (see `serve`).
+    last_sensor_frame: Option<Instant>,
 }
 
 /// How a connection ended.
@@ -106,6 +111,9 @@ struct Timing {
     connect_timeout: Duration,
     ttl_ms: u16,
     repeat: Duration,
+    /// The repeat's fallback while the board's sensor frames come: half the TTL, never
+    /// sooner than the repeat.
+    talking_repeat: Duration,
     link_timeout: Duration,
 }
 
@@ -122,6 +130,7 @@ impl Timing {
             connect_timeout: Duration::from_secs_f64(c.connect_timeout_s.clamp(0.01, 3600.0)),
             ttl_ms: ttl_ms as u16,
             repeat: Duration::from_millis(u64::from(repeat_ms)),
+            talking_repeat: Duration::from_millis(u64::from((ttl_ms / 2).max(repeat_ms))),
             link_timeout: Duration::from_millis(u64::from(c.link_timeout_ms.max(10))),
         }
     }
@@ -219,11 +228,22 @@ impl<C: Connector> Actor<C> {
         if let Err(e) = self.send_drive(link, &latest).await {
             return End::Failed(e);
         }
-        let mut next_repeat = Instant::now() + t.repeat;
+        let mut last_sent = Instant::now();
         let mut heartbeat = tokio::time::interval_at(Instant::now() + HEARTBEAT, HEARTBEAT);
         let mut events = Vec::new();
         loop {
             let silent_since = self.health.last_frame.unwrap_or_else(Instant::now);
+            // The repeat timer is the fallback for a board that does not talk. While its
+            // sensor frames come (every 50 ms, as often as the repeat), each is answered with
+            // the latest command, and the timer waits until half the TTL: a timer on the
+            // repeat period races the next frame (and wins whenever it is a little late), and
+            // one less than ~64 ms beyond the next frame costs a wake-up anyway (tokio's timer
+            // wheel wakes at the start of a deadline's 64 ms block to move it down a level).
+            // Half the TTL between drive frames still keeps the board's watchdog fed twice.
+            let talking = self.last_sensor_frame.is_some_and(|f| {
+                Instant::now().saturating_duration_since(f) < t.repeat + t.repeat / 2
+            });
+            let repeat_at = last_sent + if talking { t.talking_repeat } else { t.repeat };
             let result = tokio::select! {
                 biased;
                 _ = self.token.cancelled() => {
@@ -246,14 +266,11 @@ impl<C: Connector> Actor<C> {
                             latest = DriveCommand::stop(Instant::now(), scout_types::Behaviour::SafetyStop);
                         }
                     }
-                    next_repeat = Instant::now() + t.repeat;
+                    last_sent = Instant::now();
                     self.send_drive(link, &latest).await
                 }
-                _ = sleep_until(next_repeat) => {
-                    next_repeat += t.repeat;
-                    if next_repeat < Instant::now() {
-                        next_repeat = Instant::now() + t.repeat;
-                    }
+                _ = sleep_until(repeat_at) => {
+                    last_sent = Instant::now();
                     self.send_drive(link, &latest).await
                 }
                 _ = heartbeat.tick() => {
@@ -268,12 +285,11 @@ impl<C: Connector> Actor<C> {
                     match r {
                         Ok(Some(e)) => Err(e),
                         Ok(None) => {
-                            // The repeat rides on this wake-up (the board's sensor frames come
-                            // every 50 ms) instead of a timer wake-up of its own: earlier than
-                            // due, never later. The timer stays for a board that falls silent.
+                            // The repeat rides on this wake-up instead of a timer wake-up
+                            // of its own; a command that just went is not sent twice.
                             let now = Instant::now();
-                            if now + t.repeat >= next_repeat + REPEAT_ANSWER_AFTER {
-                                next_repeat = now + t.repeat;
+                            if now.saturating_duration_since(last_sent) >= REPEAT_ANSWER_AFTER {
+                                last_sent = now;
                                 self.send_drive(link, &latest).await
                             } else {
                                 Ok(())
@@ -303,6 +319,7 @@ impl<C: Connector> Actor<C> {
         for ev in events {
             match ev {
                 LinkEvent::Sensors(s) => {
+                    self.last_sensor_frame = Some(Instant::now());
                     self.sensors_tx.send_replace(Some(s));
                 }
                 LinkEvent::Nmea(bytes) => {

@@ -270,15 +270,37 @@ async fn a_new_command_goes_out_at_once_and_the_latest_repeats_every_50_ms() {
     assert_eq!(b.wheels.borrow().left.0, 0.4);
     let times = repeat_times(&mut b, t0, 10).await;
     // The repeats ride on the answers to the board's sensor frames (every 50 ms): never
-    // later than 50 ms after the previous frame, never sooner than 10 ms.
+    // sooner than 10 ms after the previous drive frame, never later than half the TTL (the
+    // fallback timer waits that long while the board talks, so it does not race the frames).
     let mut last = Duration::ZERO;
     for t in &times {
         let gap = *t - last;
         assert!(
-            gap >= Duration::from_millis(10) && gap <= Duration::from_millis(50),
+            gap >= Duration::from_millis(10) && gap <= Duration::from_millis(125),
             "{times:?}"
         );
         last = *t;
+    }
+    s.stop().await;
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_board_a_little_slower_than_the_repeat_is_answered_not_raced() {
+    // Sensor frames every 55 ms: a repeat timer on the exact 50 ms period would fire just
+    // before each frame (a wake-up of its own, and the frame then goes unanswered). The
+    // repeats must come with the frames instead.
+    let (connector, mut b) = board(EmulatorOptions {
+        sensor_period: Duration::from_millis(55),
+        ..EmulatorOptions::default()
+    });
+    let mut s = start(connector, moving(0.4, 0.2), Config::default());
+    s.wait_state(LinkState::Connected).await;
+    sleep(Duration::from_millis(200)).await;
+    b.wheels.borrow_and_update();
+    let t0 = Instant::now();
+    let times = repeat_times(&mut b, t0, 8).await;
+    for w in times.windows(2) {
+        assert_eq!(w[1] - w[0], Duration::from_millis(55), "{times:?}");
     }
     s.stop().await;
 }
@@ -295,6 +317,9 @@ async fn a_board_without_sensor_frames_still_gets_a_repeat_every_50_ms() {
         Config::default(),
     );
     s.wait_state(LinkState::Connected).await;
+    // The emulator's one sensor frame at connect is older than 1.5 repeats by now: the
+    // board counts as silent.
+    sleep(Duration::from_millis(100)).await;
     let t0 = Instant::now();
     b.wheels.borrow_and_update();
     s.drive.send_replace(moving(0.4, 0.2));

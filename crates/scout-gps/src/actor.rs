@@ -9,8 +9,9 @@
 //! fix that grows older than `gps.max_fix_age_s` turns the goal state into `NoFix` even when
 //! the receiver falls silent. Every wake-up also closes an epoch after a quiet gap, so the first
 //! epochs (before the assembler has learned the receiver's cycle) are not reported one epoch
-//! late. The tick is pushed back by every input: it costs no wake-up while the board's sensor
-//! frames (20 Hz) flow, and fires every [`TICK`] once everything is silent.
+//! late. The tick is pushed back by every input (to 3 [`TICK`]s, or the end of an open
+//! epoch's quiet gap if sooner): it costs no wake-up while the board's sensor frames (20 Hz)
+//! flow, and fires every 3 [`TICK`]s once everything is silent.
 
 use crate::GpsError;
 use crate::ingest::{GpsIngest, IngestEvent};
@@ -96,8 +97,10 @@ struct Actor {
 
 impl Actor {
     async fn run(mut self) {
-        let mut tick = tokio::time::interval(TICK);
-        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        // A deadline, not a pushed-back `Interval`: tokio keeps a timer that is moved later
+        // at its old slot and wakes the thread there for nothing. A `sleep_until` made anew
+        // each turn is dropped (deregistered) when another branch wins.
+        let mut tick_at = tokio::time::Instant::now() + TICK;
         let (mut nmea_open, mut sensors_open, mut mission_open, mut config_open) =
             (true, true, true, true);
         self.navigate();
@@ -126,7 +129,7 @@ impl Actor {
                     Ok(()) => self.navigate(),
                     Err(_) => mission_open = false,
                 },
-                _ = tick.tick() => {
+                () = tokio::time::sleep_until(tick_at) => {
                     self.publish_health();
                     self.navigate();
                 }
@@ -137,7 +140,17 @@ impl Actor {
             self.flush_if_quiet();
             // The trusted flag ages with the fix, also while only sensor frames come.
             self.publish_health();
-            tick.reset();
+            // Three ticks: the sensor frames come as often as the tick, a tick on the period
+            // would race the next frame (and win whenever it is a little late), and one less
+            // than ~64 ms beyond that frame costs a wake-up anyway (tokio's timer wheel wakes
+            // at the start of a deadline's 64 ms block to move it down a level). An open
+            // epoch is closed on time all the same.
+            let now = tokio::time::Instant::now();
+            let slack = now + TICK * 3;
+            tick_at = match self.last_bytes {
+                Some(t) if self.ingest.pending() => (t + QUIET_GAP).clamp(now, slack),
+                _ => slack,
+            };
         }
         tracing::debug!("gps actor stopped");
     }

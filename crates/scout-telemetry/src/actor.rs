@@ -262,8 +262,10 @@ impl Task {
     async fn run(mut self, token: CancellationToken) {
         let fox = self.start_foxglove().await;
         let mut bus = self.bus.clone();
-        let mut tick = tokio::time::interval(self.period);
-        tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
+        // A deadline, not a pushed-back `Interval`: tokio keeps a timer that is moved later
+        // at its old slot and wakes the thread there for nothing (one spurious wake-up per
+        // scan). A `sleep_until` made anew each turn is deregistered when another branch wins.
+        let mut tick_at = tokio::time::Instant::now() + self.period;
         let mut slow = tokio::time::interval(Duration::from_secs(1));
         slow.set_missed_tick_behavior(MissedTickBehavior::Skip);
         let mut open = [true; 9];
@@ -342,8 +344,11 @@ impl Task {
                         self.topics.drive.log(&d, unix_nanos(d.stamp, now));
                         frame_due = last_frame
                             .is_none_or(|t| now.saturating_duration_since(t) >= min_gap);
-                        // Decisions flow: the tick must not fire between them.
-                        tick.reset();
+                        // Decisions flow: the tick must not fire between them. 2.5 periods:
+                        // on the period it would race the next decision, and less than ~64 ms
+                        // beyond that decision costs a wake-up anyway (tokio's timer wheel
+                        // wakes at the start of a deadline's 64 ms block to move it down).
+                        tick_at = tokio::time::Instant::now() + self.period.mul_f64(2.5);
                     }
                     Err(_) => open[5] = false,
                 },
@@ -409,7 +414,10 @@ impl Task {
                 Some(e) = self.events_rx.recv() => {
                     self.topics.log_event(&e, unix_nanos(now, now));
                 }
-                _ = tick.tick() => frame_due = true,
+                () = tokio::time::sleep_until(tick_at) => {
+                    frame_due = true;
+                    tick_at = tokio::time::Instant::now() + self.period;
+                }
                 _ = slow.tick() => {
                     let ns = unix_nanos(now, now);
                     self.topics.log_tf(ns);
@@ -422,7 +430,6 @@ impl Task {
             if frame_due {
                 let now = Stamp::now();
                 last_frame = Some(now);
-                tick.reset();
                 if self.app.has_clients() {
                     self.app.publish_state(now);
                 }
