@@ -24,7 +24,9 @@ pub struct ArmConfig {
     pub connect_timeout_s: f64,
     /// The board stops the motors when no drive command arrives within this, ms.
     pub drive_ttl_ms: u32,
-    /// The latest drive command is repeated at least this often, ms.
+    /// The latest drive command is repeated at least this often, ms (at most 50, at most half
+    /// the TTL) while the board is silent. While its sensor frames come, each one is answered
+    /// with the latest command instead, and the repeat waits up to half the TTL.
     pub drive_repeat_ms: u32,
     pub backoff_initial_s: f64,
     pub backoff_max_s: f64,
