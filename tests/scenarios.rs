@@ -120,7 +120,7 @@ fn barn_run(world: World, seed: u64, tweak: impl FnOnce(&mut Config)) -> scout::
         1,
         &std::collections::HashMap::new(),
         None,
-        false,
+        scout::sim::Progress::Off,
     );
     let r = summary.per_world.into_iter().next().unwrap();
     eprintln!("{r:?}");

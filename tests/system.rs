@@ -260,7 +260,7 @@ fn explore() {
                 seed: 1,
                 faults,
                 telemetry: None,
-                progress: true,
+                progress: scout::sim::Progress::EverySecond,
                 pace: None,
             },
             tokio_util::sync::CancellationToken::new(),

@@ -6,7 +6,7 @@
 //! start and goal of the grid files, success within 1 m, a collision ends the run, 100 s
 //! timeout on the clock that starts at the first 0.1 m of motion.
 
-use crate::sim::run_world_traced;
+use crate::sim::{Progress, run_world_traced};
 use anyhow::Context;
 use scout_sim::World;
 use scout_types::config::Config;
@@ -64,6 +64,10 @@ pub struct BarnArgs {
     /// meant for one world (--only)
     #[arg(long)]
     pub progress: bool,
+    /// Print a trace line every S simulated seconds instead (pose, v, ω, behaviour, reason;
+    /// see `scout sim --trace-every`); meant for one world (--only)
+    #[arg(long, value_name = "S", value_parser = crate::sim::parse_trace_period)]
+    pub trace_every: Option<f64>,
 }
 
 /// `scout bench latency` options.
@@ -174,7 +178,7 @@ pub fn barn(
     jobs: usize,
     ots: &HashMap<String, f64>,
     svg_dir: Option<&Path>,
-    progress: bool,
+    progress: Progress,
 ) -> BarnSummary {
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<(usize, WorldResult)>> = Mutex::new(Vec::new());
@@ -220,7 +224,7 @@ fn run_one(
     seed: u64,
     ots: &HashMap<String, f64>,
     svg_dir: Option<&Path>,
-    progress: bool,
+    progress: Progress,
 ) -> WorldResult {
     let ot = ots
         .get(&world.name)
@@ -379,7 +383,7 @@ fn run_barn(args: BarnArgs, config: Config) -> anyhow::Result<ExitCode> {
         jobs,
         &ots,
         args.svg_dir.as_deref(),
-        args.progress,
+        Progress::of(args.progress, args.trace_every),
     );
     println!(
         "{:<14} {:<10} {:>8} {:>7} {:>7} {:>8}",

@@ -75,6 +75,50 @@ pub struct SimArgs {
     /// run in record.dir, when record.enabled]
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
+    /// Instead of a progress line a second, a trace line every S simulated seconds with the
+    /// pose and the motion (x, y, heading, v, ω), e.g. 0.05 to follow a manoeuvre scan by scan
+    #[arg(long, value_name = "S", value_parser = parse_trace_period)]
+    pub trace_every: Option<f64>,
+}
+
+/// A trace period: positive and finite, s.
+pub fn parse_trace_period(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|e| format!("not a number of seconds: {s:?} ({e})"))?;
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!(
+            "the trace period must be a positive number of seconds, not {s:?}"
+        ))
+    }
+}
+
+/// How a run reports on stdout as it goes.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Progress {
+    /// Nothing until the result.
+    #[default]
+    Off,
+    /// A line every simulated second: goal distance, speed, behaviour, clearance, path, and
+    /// the decision's reason.
+    EverySecond,
+    /// A line every `period_s` of simulated time with the pose and the motion (x, y, heading,
+    /// v, ω), behaviour, clearance and reason: to read a manoeuvre decision by decision.
+    Trace { period_s: f64 },
+}
+
+impl Progress {
+    /// `--progress` / `--trace-every` as one value.
+    pub fn of(progress: bool, trace_every: Option<f64>) -> Self {
+        match trace_every {
+            Some(period_s) => Self::Trace { period_s },
+            None if progress => Self::EverySecond,
+            None => Self::Off,
+        }
+    }
 }
 
 fn parse_fault(s: &str) -> Result<Fault, String> {
@@ -157,8 +201,8 @@ pub struct RunSpec {
     pub faults: Vec<Fault>,
     /// `None`: no dashboard.
     pub telemetry: Option<TelemetryOptions>,
-    /// Print a progress line every simulated second (stdout).
-    pub progress: bool,
+    /// What to print as the run goes (stdout).
+    pub progress: Progress,
     /// On a paused clock: keep to this many times real time (`None` = as fast as possible).
     pub pace: Option<f64>,
 }
@@ -232,10 +276,19 @@ pub async fn simulate(spec: RunSpec, token: CancellationToken) -> anyhow::Result
                     wheels_stopped: s.wheels.is_stopped(),
                     behaviour,
                 });
-                if progress && s.time_s >= next_progress {
-                    next_progress = s.time_s.floor() + 1.0;
+                if progress != Progress::Off && s.time_s >= next_progress {
                     let reason = stack.bus.trace.borrow().reason.clone();
-                    println!("{}", progress_line(&s, behaviour, &reason));
+                    let line = match progress {
+                        Progress::Trace { period_s } => {
+                            next_progress = s.time_s + period_s;
+                            trace_line(&s, behaviour, &reason)
+                        }
+                        _ => {
+                            next_progress = s.time_s.floor() + 1.0;
+                            progress_line(&s, behaviour, &reason)
+                        }
+                    };
+                    println!("{line}");
                 }
                 if let Some(x) = pace.filter(|x| *x > 0.0) {
                     // Hold the (paused) clock back until real time catches up.
@@ -276,7 +329,7 @@ pub async fn simulate(spec: RunSpec, token: CancellationToken) -> anyhow::Result
     sim_token.cancel();
     sim_tracker.close();
     let _ = tokio::time::timeout(Duration::from_secs(2), sim_tracker.wait()).await;
-    if progress && last.board_stops > stops_before {
+    if progress != Progress::Off && last.board_stops > stops_before {
         println!("board: stop command received at shutdown");
     }
     let result = SimResult {
@@ -307,11 +360,31 @@ fn round3(x: f64) -> f64 {
     (x * 1000.0).round() / 1000.0
 }
 
-fn progress_line(s: &SimStatus, behaviour: Behaviour, reason: &str) -> String {
-    let b = serde_json::to_value(behaviour)
+fn behaviour_name(behaviour: Behaviour) -> String {
+    serde_json::to_value(behaviour)
         .ok()
         .and_then(|v| v.as_str().map(str::to_owned))
-        .unwrap_or_else(|| format!("{behaviour:?}"));
+        .unwrap_or_else(|| format!("{behaviour:?}"))
+}
+
+/// One `--trace-every` line: where the robot is and how it moves (the simulator's truth), what
+/// decided and why.
+fn trace_line(s: &SimStatus, behaviour: Behaviour, reason: &str) -> String {
+    format!(
+        "t {:8.3} s  x {:7.2} y {:7.2} m  heading {:6.1}°  v {:5.2} m/s  ω {:5.2} rad/s  {:<13} clearance {:4.2} m  ({reason})",
+        s.time_s,
+        s.pose.x,
+        s.pose.y,
+        s.pose.yaw.to_degrees(),
+        s.speed,
+        s.turn_rate,
+        behaviour_name(behaviour),
+        s.clearance_m
+    )
+}
+
+fn progress_line(s: &SimStatus, behaviour: Behaviour, reason: &str) -> String {
+    let b = behaviour_name(behaviour);
     let faults = if s.faults.is_empty() {
         String::new()
     } else {
@@ -332,18 +405,18 @@ pub fn run_world(
     faults: Vec<Fault>,
     timeout_s: f64,
 ) -> anyhow::Result<SimReport> {
-    run_world_traced(world, config, seed, faults, timeout_s, false)
+    run_world_traced(world, config, seed, faults, timeout_s, Progress::Off)
 }
 
-/// [`run_world`], printing a progress line (behaviour and decision reason) every simulated
-/// second when `progress` is set, as `scout sim --headless` does.
+/// [`run_world`], printing progress lines (behaviour and decision reason) as `progress` says,
+/// as `scout sim --headless` does.
 pub fn run_world_traced(
     world: World,
     config: Config,
     seed: u64,
     faults: Vec<Fault>,
     timeout_s: f64,
-    progress: bool,
+    progress: Progress,
 ) -> anyhow::Result<SimReport> {
     let mut config = config;
     config.sim.timeout_s = timeout_s;
@@ -469,7 +542,7 @@ pub async fn run(
         seed: args.seed,
         faults: args.faults.clone(),
         telemetry,
-        progress: true,
+        progress: Progress::of(true, args.trace_every),
         pace: (args.speed > 0.0).then_some(args.speed),
     };
     let report = if args.speed == 1.0 {

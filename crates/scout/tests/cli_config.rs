@@ -164,3 +164,47 @@ fn bad_arguments_exit_2_and_3_for_sim() {
     );
     assert_eq!(out.status.code(), Some(3), "{}", text(&out.stderr));
 }
+
+#[test]
+fn sim_trace_every_prints_pose_lines_at_that_period_and_refuses_a_bad_period() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = scout(
+        &[
+            "sim",
+            "--headless",
+            "--speed",
+            "0",
+            "--timeout",
+            "6",
+            "--trace-every",
+            "0.5",
+        ],
+        &[],
+        dir.path(),
+    );
+    let stdout = text(&out.stdout);
+    let times: Vec<f64> = stdout
+        .lines()
+        .filter(|l| l.starts_with("t ") && l.contains(" heading "))
+        .filter_map(|l| l.split_whitespace().nth(1)?.parse().ok())
+        .collect();
+    // One line per half second of the 6 s (the first comes with the first status).
+    assert!(times.len() >= 10 && times.len() <= 14, "{stdout}");
+    for w in times.windows(2) {
+        assert!((w[1] - w[0] - 0.5).abs() < 0.06, "{times:?}");
+    }
+    assert!(stdout.contains(" v ") && stdout.contains(" ω "), "{stdout}");
+    for bad in ["0", "-1", "nan", "soon"] {
+        let out = scout(
+            &["sim", "--headless", &format!("--trace-every={bad}")],
+            &[],
+            dir.path(),
+        );
+        assert_eq!(out.status.code(), Some(3), "{bad}: {}", text(&out.stderr));
+        assert!(
+            text(&out.stderr).contains("--trace-every"),
+            "{}",
+            text(&out.stderr)
+        );
+    }
+}
