@@ -105,14 +105,17 @@ circle = [ { x = -0.45, y = 5.0, r = 0.25 }, { x = 0.45, y = 5.0, r = 0.25 } ]
     }
 }
 
-/// One BARN run (the rules of `scout bench barn`) of `world` with the BARN robot's profile
-/// (`config/robots/jackal.toml`: 2 m/s, 25 rad/s² turns), after `tweak` on the config.
-fn barn_run(world: World, seed: u64, tweak: impl FnOnce(&mut Config)) -> scout::bench::WorldResult {
+/// The BARN robot's configuration: `config/robots/jackal.toml` (0.508 × 0.430 m, 2 m/s,
+/// 25 rad/s² turns) over the defaults.
+fn jackal() -> Config {
     let profile =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/jackal.toml");
-    let mut config = scout::bench::apply_profile(&config(), &profile).unwrap();
-    tweak(&mut config);
-    let config = scout::bench::barn_config(&config, false);
+    scout::bench::apply_profile(&config(), &profile).unwrap()
+}
+
+/// One BARN run (the rules of `scout bench barn`) of `world` with `config`.
+fn barn_run(world: World, seed: u64, config: &Config) -> scout::bench::WorldResult {
+    let config = scout::bench::barn_config(config, false);
     let summary = scout::bench::barn(
         vec![world],
         &config,
@@ -133,11 +136,13 @@ fn barn_run(world: World, seed: u64, tweak: impl FnOnce(&mut Config)) -> scout::
 /// sides of the fix are covered: no contact, and the goal is still reached.
 #[test]
 fn a_fast_turn_that_unwinds_toward_a_post_does_not_touch_it() {
-    let world = scout_sim::generate::generate_for(63, 23, 0.508, 0.430)
-        .into_iter()
-        .find(|w| w.name == "gen_23_62")
-        .unwrap();
-    let r = barn_run(world, 23, |_| {});
+    let config = jackal();
+    let world =
+        scout_sim::generate::generate_for(63, 23, config.robot.length_m, config.robot.width_m)
+            .into_iter()
+            .find(|w| w.name == "gen_23_62")
+            .unwrap();
+    let r = barn_run(world, 23, &config);
     assert!(r.min_clearance_m > 0.0, "{r:?}");
     assert_eq!(r.result, "reached", "{r:?}");
 }
@@ -153,10 +158,10 @@ fn a_stop_that_has_not_stopped_the_turn_yet_is_accounted_for() {
         return;
     };
     let world = World::load(&dir.join("world_197.txt")).unwrap();
-    let r = barn_run(world, 5, |c| {
-        c.arbiter.goal_turn_gain = 3.5;
-        c.arbiter.avoid_turn_gain = 3.5;
-    });
+    let mut config = jackal();
+    config.arbiter.goal_turn_gain = 3.5;
+    config.arbiter.avoid_turn_gain = 3.5;
+    let r = barn_run(world, 5, &config);
     assert!(r.min_clearance_m > 0.0, "{r:?}");
     assert_eq!(r.result, "reached", "{r:?}");
 }

@@ -465,8 +465,16 @@ impl Arbiter {
             w,
             self.reaction_time_s(),
             self.config.robot.max_decel_mps2,
-            self.config.robot.max_angular_accel_dps2.to_radians(),
+            self.angular_accel(),
         )
+    }
+
+    /// The robot's angular acceleration limit, rad/s²: how fast a turn builds up and brakes,
+    /// for the sweeps and the motion estimate.
+    fn angular_accel(&self) -> f64 {
+        finite_or(self.config.robot.max_angular_accel_dps2, 90.0)
+            .to_radians()
+            .max(1e-3)
     }
 
     /// Checks `(v, ω)` against `points` (robot frame) as the safety layer does.
@@ -496,18 +504,11 @@ impl Arbiter {
             None
         };
         self.odom.advance(now, v0, w0, dt, compass);
-        let robot = &self.config.robot;
         let (mv, mw) = self.moving;
+        let decel = finite_or(self.config.robot.max_decel_mps2, 1.0).max(1e-3);
         self.moving = (
-            approach(mv, v0, finite_or(robot.max_decel_mps2, 1.0).max(0.1) * dt),
-            approach(
-                mw,
-                w0,
-                finite_or(robot.max_angular_accel_dps2, 90.0)
-                    .to_radians()
-                    .max(0.1)
-                    * dt,
-            ),
+            approach(mv, v0, decel * dt),
+            approach(mw, w0, self.angular_accel() * dt),
         );
         if full {
             self.perceive(inputs, now);
@@ -1262,13 +1263,7 @@ impl Arbiter {
         // into a post while the turn unwinds.
         let (v0, w0) = self.previous_sent;
         if w0.is_finite() && w0 * w <= 0.0 && w0.abs() > W_EPS {
-            let ang = self
-                .config
-                .robot
-                .max_angular_accel_dps2
-                .to_radians()
-                .max(1e-3);
-            let t_brake = w0.abs() / ang;
+            let t_brake = w0.abs() / self.angular_accel();
             let v_on = if v0.is_finite() && v0 * v > 0.0 && v0.abs() > v.abs() {
                 v0
             } else {

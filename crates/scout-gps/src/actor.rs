@@ -9,9 +9,9 @@
 //! fix that grows older than `gps.max_fix_age_s` turns the goal state into `NoFix` even when
 //! the receiver falls silent. Every wake-up also closes an epoch after a quiet gap, so the first
 //! epochs (before the assembler has learned the receiver's cycle) are not reported one epoch
-//! late. The tick is pushed back by every input (to 3 [`TICK`]s, or the end of an open
-//! epoch's quiet gap if sooner): it costs no wake-up while the board's sensor frames (20 Hz)
-//! flow, and fires every 3 [`TICK`]s once everything is silent.
+//! late. The tick is pushed back by every input (to [`TICK`], or the end of an open epoch's
+//! quiet gap if sooner): it costs no wake-up while the board's sensor frames (20 Hz) flow, and
+//! fires every [`TICK`] once everything is silent.
 
 use crate::GpsError;
 use crate::ingest::{GpsIngest, IngestEvent};
@@ -27,8 +27,12 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
-/// How often the navigator re-evaluates without new input, and the quiet-gap check runs.
-pub const TICK: Duration = Duration::from_millis(50);
+/// How long after the last input the navigator re-evaluates and the quiet-gap check runs.
+/// Three sensor-frame periods: a tick on the frames' own 50 ms period would race the next
+/// frame (and win whenever it is a little late), and one less than ~64 ms beyond that frame
+/// costs a wake-up anyway (tokio's timer wheel wakes at the start of a deadline's 64 ms block
+/// to move it down a level).
+pub const TICK: Duration = Duration::from_millis(150);
 /// No bytes for this long: the open epoch is complete.
 pub const QUIET_GAP: Duration = Duration::from_millis(120);
 
@@ -140,16 +144,11 @@ impl Actor {
             self.flush_if_quiet();
             // The trusted flag ages with the fix, also while only sensor frames come.
             self.publish_health();
-            // Three ticks: the sensor frames come as often as the tick, a tick on the period
-            // would race the next frame (and win whenever it is a little late), and one less
-            // than ~64 ms beyond that frame costs a wake-up anyway (tokio's timer wheel wakes
-            // at the start of a deadline's 64 ms block to move it down a level). An open
-            // epoch is closed on time all the same.
+            // An open epoch is closed on time all the same.
             let now = tokio::time::Instant::now();
-            let slack = now + TICK * 3;
             tick_at = match self.last_bytes {
-                Some(t) if self.ingest.pending() => (t + QUIET_GAP).clamp(now, slack),
-                _ => slack,
+                Some(t) if self.ingest.pending() => (t + QUIET_GAP).clamp(now, now + TICK),
+                _ => now + TICK,
             };
         }
         tracing::debug!("gps actor stopped");

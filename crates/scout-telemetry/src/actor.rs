@@ -274,7 +274,7 @@ impl Task {
         let mut last_behaviour = None;
         // The dashboard frame goes out right after a decision (which follows each scan), so
         // it shows the scan with the decision it caused and costs no wake-up of its own; the
-        // tick, pushed back by each decision and frame, covers the times no decisions come.
+        // tick, pushed back by each decision, covers the times no decisions come.
         let min_gap = self.period.mul_f64(0.8);
         let mut last_frame: Option<Stamp> = None;
         loop {
