@@ -14,6 +14,7 @@
 //! - [`health`]: counters each actor publishes about itself.
 //! - [`bus`]: the channels of one stack ([`bus::Bus`] receivers, [`bus::Controls`] for the GUI).
 //! - [`io`]: the [`io::Connector`] transport trait (TCP with timeout, in-memory), backoff.
+//! - [`timer`]: [`timer::sleep_until`], how every actor waits for its next deadline, and why.
 //! - [`fixtures`]: where tests find `../shared/fixtures`, and the skip/require rule.
 //!
 //! Why one crate: the cores and actors must agree on units and conventions; having exactly
@@ -26,6 +27,7 @@ pub mod fixtures;
 pub mod health;
 pub mod io;
 pub mod msg;
+pub mod timer;
 pub mod units;
 
 /// The time at which a value was measured (or received, where the device gives no time).
