@@ -4,27 +4,24 @@
 //! As in the BARN generator (Perille et al. 2020, `jackal-map-creation`): a random fill of the
 //! 28 × 30 interior of the obstacle field, smoothed by a cellular automaton (a cell becomes an
 //! obstacle with more than 4 occupied cells in its 3 × 3 neighbourhood, free with fewer than
-//! 4, else stays), then kept only if a robot of the given size can pass: a breadth-first
+//! 4, else stays), then kept only if a robot of the given size can pass: a shortest-path
 //! search over the cells that keep the BARN clearance from every cylinder (3 cells,
 //! Chebyshev, for the Jackal-sized robot) from the start to the far side of the field.
 //! Twelve parameter sets (fill 30–45 % × 1–3 smoothing steps; dense fills that come out
 //! blocked are thinned until passable) are cycled, as BARN cycles its 12; the field densities
-//! match BARN's (about 110 interior cylinders in the middle, a test checks).
+//! match BARN's (about 110 interior cylinders in the middle, a test checks). The layout, its
+//! constants and the path search are [`crate::barn`]'s.
 
-use crate::world::{
-    BARN_CELL, BARN_COLS, BARN_GOAL, BARN_ROWS, BARN_START, Origin, World, barn_cell_centre,
-};
+use crate::barn::{self, BARN_CELL, BARN_COLS, BARN_ROWS, FIELD_ROW0};
+use crate::world::{Origin, World};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::collections::BinaryHeap;
 
-/// First row of the obstacle field.
-const FIELD_ROW0: usize = 34;
 const FILLS: [f64; 4] = [0.30, 0.35, 0.40, 0.45];
 const SMOOTHS: [usize; 3] = [1, 2, 3];
 
-/// `n` passable BARN-like worlds for `seed` (world `i` depends only on `seed` and `i`), for
-/// a robot whose footprint is `length` × `width`.
+/// `n` BARN-like worlds for `seed` (world `i` depends only on `seed` and `i`), each passable
+/// for a robot of the default footprint, 0.50 × 0.43 m; [`generate_for`] takes another one.
 pub fn generate(n: usize, seed: u64) -> Vec<World> {
     generate_for(n, seed, 0.50, 0.43)
 }
@@ -53,7 +50,7 @@ pub fn generate_for(n: usize, seed: u64, length: f64, width: f64) -> Vec<World> 
                 occ = layout(&vec![false; (BARN_COLS - 2) * 30]);
             }
             let occ = hollow(&occ);
-            World::barn_from_cells(
+            barn::world_from_cells(
                 &format!("gen_{seed}_{i}"),
                 Origin::Generated { seed, index: i },
                 &occ,
@@ -139,103 +136,9 @@ fn hollow(occ: &[bool]) -> Vec<bool> {
     out
 }
 
-/// Cells whose centre keeps `k` cells (Chebyshev) from every occupied cell.
-fn free_cells(occ: &[bool], k: usize) -> Vec<bool> {
-    let k = k as i32;
-    let mut free = vec![true; occ.len()];
-    for (idx, _) in occ.iter().enumerate().filter(|(_, o)| **o) {
-        let (i, j) = ((idx % BARN_COLS) as i32, (idx / BARN_COLS) as i32);
-        for dj in -(k - 1)..k {
-            for di in -(k - 1)..k {
-                let (ii, jj) = (i + di, j + dj);
-                if ii >= 0 && jj >= 0 && (ii as usize) < BARN_COLS && (jj as usize) < BARN_ROWS {
-                    free[jj as usize * BARN_COLS + ii as usize] = false;
-                }
-            }
-        }
-    }
-    free
-}
-
-fn start_cell() -> usize {
-    let i = ((BARN_START.x - crate::world::BARN_X0) / BARN_CELL) as usize;
-    let j = (BARN_START.y / BARN_CELL) as usize;
-    j * BARN_COLS + i
-}
-
 /// Whether a robot needing `k` cells of clearance gets from the start beyond the field.
 fn passable(occ: &[bool], k: usize) -> bool {
-    shortest(occ, k).is_some()
-}
-
-/// Length of the shortest 8-connected path over clear cells from the start to the top row,
-/// plus the straight run to the goal, m.
-fn shortest(occ: &[bool], k: usize) -> Option<f64> {
-    let free = free_cells(occ, k);
-    let s = start_cell();
-    if !free.get(s).copied().unwrap_or(false) {
-        return None;
-    }
-    let mut dist = vec![f64::INFINITY; occ.len()];
-    let mut heap = BinaryHeap::new();
-    dist[s] = 0.0;
-    heap.push(Entry(0.0, s));
-    let mut best = f64::INFINITY;
-    while let Some(Entry(d, u)) = heap.pop() {
-        if d > dist[u] || d >= best {
-            continue;
-        }
-        let (i, j) = ((u % BARN_COLS) as i32, (u / BARN_COLS) as i32);
-        if j as usize == BARN_ROWS - 1 {
-            best = best.min(d + barn_cell_centre(i as usize, j as usize).dist(BARN_GOAL));
-            continue;
-        }
-        for (di, dj, w) in [
-            (1, 0, 1.0),
-            (-1, 0, 1.0),
-            (0, 1, 1.0),
-            (0, -1, 1.0),
-            (1, 1, std::f64::consts::SQRT_2),
-            (1, -1, std::f64::consts::SQRT_2),
-            (-1, 1, std::f64::consts::SQRT_2),
-            (-1, -1, std::f64::consts::SQRT_2),
-        ] {
-            let (ii, jj) = (i + di, j + dj);
-            if ii < 0 || jj < 0 || ii as usize >= BARN_COLS || jj as usize >= BARN_ROWS {
-                continue;
-            }
-            let v = jj as usize * BARN_COLS + ii as usize;
-            if !free[v] {
-                continue;
-            }
-            let nd = d + w * BARN_CELL;
-            if nd < dist[v] {
-                dist[v] = nd;
-                heap.push(Entry(nd, v));
-            }
-        }
-    }
-    best.is_finite()
-        .then(|| best + barn_cell_centre(s % BARN_COLS, s / BARN_COLS).dist(BARN_START))
-}
-
-/// Reference path length of a BARN-layout occupancy (for a Jackal-sized robot), m.
-pub(crate) fn reference_path(occ: &[bool]) -> Option<f64> {
-    shortest(occ, 3)
-}
-
-#[derive(PartialEq)]
-struct Entry(f64, usize);
-impl Eq for Entry {}
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(o))
-    }
-}
-impl Ord for Entry {
-    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-        o.0.total_cmp(&self.0).then(o.1.cmp(&self.1))
-    }
+    barn::shortest(occ, k).is_some()
 }
 
 #[cfg(test)]
@@ -288,30 +191,5 @@ mod tests {
         }
         assert!(!passable(&layout(&f), 3));
         assert!(passable(&layout(&vec![false; 28 * 30]), 3));
-    }
-
-    #[test]
-    fn reference_paths_agree_with_the_official_ones() {
-        let Some(dir) = scout_types::fixtures::dir("barn") else {
-            return;
-        };
-        let index = std::fs::read_to_string(dir.join("index.csv")).unwrap();
-        let mut n = 0;
-        for line in index.lines().skip(1).take(20) {
-            let f: Vec<&str> = line.split(',').collect();
-            let official: f64 = f[4].parse().unwrap();
-            let w = World::load(&dir.join(format!("worlds/world_{}.txt", f[0]))).unwrap();
-            let ours = w.reference_path_m.unwrap();
-            // BARN's A* paths detour more than the shortest path that keeps the 3-cell
-            // clearance (their planner's cost is not the length): ours is a lower bound.
-            eprintln!("world {}: {ours:.2} vs {official:.2}", f[0]);
-            assert!(
-                ours > official * 0.75 && ours < official * 1.1,
-                "world {}: {ours} vs {official}",
-                f[0]
-            );
-            n += 1;
-        }
-        assert_eq!(n, 20);
     }
 }

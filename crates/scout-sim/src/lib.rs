@@ -5,7 +5,10 @@
 //! # Layout
 //! - [`geom`]: vectors, poses, the footprint rectangle, exact collision and ray tests.
 //! - [`index`]: the uniform grid that makes ray casting and collision queries fast.
-//! - [`world`]: worlds from TOML files, BARN grid files or code; the embedded default world.
+//! - [`world`]: a world (obstacles, start, goal, datum) and its collision, clearance and ray
+//!   queries.
+//! - [`world_file`]: the TOML world format, the embedded default world, loading a file.
+//! - [`barn`]: the BARN layout: its constants, grid files and reference paths.
 //! - [`generate`]: BARN-like worlds from a seed (cellular automaton, checked passable).
 //! - [`geo`]: the GPS datum (world plane ↔ WGS84).
 //! - [`kinematics`]: skid-steer motion with acceleration and turn-rate limits.
@@ -18,6 +21,7 @@
 //!
 //! Everything but [`sim`] is pure (no channels, no clocks); the actor only moves values.
 
+pub mod barn;
 pub mod devices;
 pub mod fault;
 pub mod generate;
@@ -30,6 +34,7 @@ pub mod profile;
 pub mod sim;
 pub mod svg;
 pub mod world;
+pub mod world_file;
 
 pub use fault::{Fault, FaultKind};
 pub use generate::generate;

@@ -121,7 +121,7 @@ impl SimHandle {
     }
 
     /// Stops the simulation (the emulated devices go away).
-    pub fn stop(&self) {
+    pub fn shutdown(&self) {
         self.token.cancel();
     }
 }

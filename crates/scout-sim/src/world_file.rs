@@ -1,0 +1,540 @@
+//! World files: the TOML world format (see `docs/simulator.md`), the embedded default world,
+//! and [`World::load`], which reads a file of either kind (a BARN grid goes to [`crate::barn`]).
+
+use crate::geo::Datum;
+use crate::geom::{Footprint, Pose, Vec2, yaw_from_heading_deg};
+use crate::world::{Obstacle, Origin, World, WorldError};
+use serde::Deserialize;
+use std::path::Path;
+use toml::Spanned;
+/// Goal radius of a TOML world without `goal_radius`, m: the stack stops within
+/// `gps.arrival_radius_m` (1.5 m) of where its GPS says the goal is, and a receiver is off by a
+/// metre or two.
+pub const DEFAULT_GOAL_RADIUS_M: f64 = 3.0;
+
+/// The default world's file, embedded in the binary.
+pub const DEFAULT_WORLD_TOML: &str = include_str!("../worlds/default.toml");
+
+impl World {
+    /// The default world (an open field with scattered obstacles and a wall with a gap).
+    pub fn default_world() -> Self {
+        // The embedded file is checked by a unit test; a failure here is a build defect.
+        match Self::from_toml(DEFAULT_WORLD_TOML, "<default world>") {
+            Ok(w) => w,
+            Err(e) => {
+                tracing::error!("embedded default world is invalid: {e}");
+                Self::new(
+                    "empty",
+                    Origin::Builtin,
+                    Datum::new(51.0, 7.0),
+                    Pose::new(0.0, 0.0, yaw_from_heading_deg(0.0)),
+                    Vec2::new(0.0, 40.0),
+                    2.0,
+                    Vec::new(),
+                )
+            }
+        }
+        .with_origin(Origin::Builtin)
+    }
+
+    /// Loads a world file: TOML (`.toml`) or a BARN grid (anything else made of `#`/`.` lines).
+    pub fn load(path: &Path) -> Result<Self, WorldError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| WorldError::Io {
+            path: name.clone(),
+            message: e.to_string(),
+        })?;
+        let is_toml = path.extension().is_some_and(|e| e == "toml");
+        if is_toml {
+            Ok(Self::from_toml(&text, &name)?.with_origin(Origin::File(name)))
+        } else {
+            let index = path
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .and_then(|s| s.strip_prefix("world_"))
+                .and_then(|s| s.parse().ok());
+            let stem = path
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("barn")
+                .to_owned();
+            Self::from_barn_grid(&text, &name, &stem, index)
+        }
+    }
+
+    /// Parses a TOML world (see `docs/simulator.md`). `path` names the source in errors.
+    pub fn from_toml(text: &str, path: &str) -> Result<Self, WorldError> {
+        let invalid = |span: Option<std::ops::Range<usize>>, message: String| WorldError::Invalid {
+            path: path.to_owned(),
+            line: span.map_or(1, |s| line_of(text, s.start)),
+            message,
+        };
+        let file: WorldFile =
+            toml::from_str(text).map_err(|e| invalid(e.span(), e.message().to_owned()))?;
+        let datum_lat = file.datum.as_ref().map_or(51.0, |d| d.get_ref().lat);
+        let datum_lon = file.datum.as_ref().map_or(7.0, |d| d.get_ref().lon);
+        if let Some(d) = &file.datum
+            && (!(-89.0..=89.0).contains(&datum_lat) || !(-180.0..=180.0).contains(&datum_lon))
+        {
+            return Err(invalid(
+                Some(d.span()),
+                format!(
+                    "datum {datum_lat}, {datum_lon} is not a valid WGS84 position (|lat| ≤ 89)"
+                ),
+            ));
+        }
+        file.check_numbers().map_err(|(span, m)| invalid(span, m))?;
+        let datum = Datum::new(datum_lat, datum_lon);
+        let start = file.start.as_ref().map_or(
+            StartSpec {
+                x: 0.0,
+                y: 0.0,
+                heading_deg: 0.0,
+            },
+            |s| *s.get_ref(),
+        );
+        let goal_span = file.goal.span();
+        let g = file.goal.get_ref();
+        let goal = match (g.x, g.y, g.lat, g.lon) {
+            (Some(x), Some(y), None, None) => Vec2::new(x, y),
+            (None, None, Some(lat), Some(lon)) => {
+                if !(-90.0..=90.0).contains(&lat) || !(-180.0..=180.0).contains(&lon) {
+                    return Err(invalid(
+                        Some(goal_span),
+                        format!("goal {lat}, {lon} is not a valid WGS84 position"),
+                    ));
+                }
+                datum.to_local(lat, lon)
+            }
+            _ => {
+                return Err(invalid(
+                    Some(goal_span),
+                    "goal needs either x and y (metres) or lat and lon (degrees)".into(),
+                ));
+            }
+        };
+        let mut obstacles = Vec::new();
+        let mut spans = Vec::new();
+        for c in &file.circle {
+            let v = c.get_ref();
+            if !(v.r > 0.0 && v.r.is_finite() && v.x.is_finite() && v.y.is_finite()) {
+                return Err(invalid(
+                    Some(c.span()),
+                    format!("circle radius must be positive, got {}", v.r),
+                ));
+            }
+            obstacles.push(Obstacle::Circle {
+                c: Vec2::new(v.x, v.y),
+                r: v.r,
+            });
+            spans.push(c.span());
+        }
+        for b in &file.r#box {
+            let v = b.get_ref();
+            if !(v.w > 0.0 && v.h > 0.0 && v.w.is_finite() && v.h.is_finite()) {
+                return Err(invalid(
+                    Some(b.span()),
+                    format!("box needs w > 0 and h > 0, got w = {}, h = {}", v.w, v.h),
+                ));
+            }
+            let yaw = v.yaw_deg.to_radians();
+            let (s, c) = yaw.sin_cos();
+            let (hw, hh) = (v.w / 2.0, v.h / 2.0);
+            let points = [(hw, hh), (-hw, hh), (-hw, -hh), (hw, -hh)]
+                .map(|(x, y)| Vec2::new(v.x, v.y) + Vec2::new(x, y).rotate_sc(s, c))
+                .to_vec();
+            obstacles.push(Obstacle::Polygon { points });
+            spans.push(b.span());
+        }
+        for p in &file.polygon {
+            let v = p.get_ref();
+            if v.thickness.is_some() {
+                return Err(invalid(
+                    Some(p.span()),
+                    "a polygon has no thickness (walls do)".into(),
+                ));
+            }
+            if v.points.len() < 3 {
+                return Err(invalid(
+                    Some(p.span()),
+                    format!("a polygon needs at least 3 points, got {}", v.points.len()),
+                ));
+            }
+            obstacles.push(Obstacle::Polygon {
+                points: v.points.iter().map(|p| Vec2::new(p[0], p[1])).collect(),
+            });
+            spans.push(p.span());
+        }
+        for w in &file.wall {
+            let v = w.get_ref();
+            if v.points.len() < 2 {
+                return Err(invalid(
+                    Some(w.span()),
+                    format!("a wall needs at least 2 points, got {}", v.points.len()),
+                ));
+            }
+            let points: Vec<Vec2> = v.points.iter().map(|p| Vec2::new(p[0], p[1])).collect();
+            match v.thickness {
+                None | Some(0.0) => {
+                    obstacles.push(Obstacle::Wall { points });
+                    spans.push(w.span());
+                }
+                Some(t) if t > 0.0 && t.is_finite() => {
+                    // One box per segment, each extended by half the thickness so the joints
+                    // have no notches.
+                    for seg in points.windows(2) {
+                        let (a, b) = (seg[0], seg[1]);
+                        let len = a.dist(b);
+                        if len == 0.0 {
+                            continue;
+                        }
+                        let u = (b - a) * (1.0 / len);
+                        let n = Vec2::new(-u.y, u.x) * (t / 2.0);
+                        let (a, b) = (a - u * (t / 2.0), b + u * (t / 2.0));
+                        obstacles.push(Obstacle::Polygon {
+                            points: vec![a - n, b - n, b + n, a + n],
+                        });
+                        spans.push(w.span());
+                    }
+                }
+                Some(t) => {
+                    return Err(invalid(
+                        Some(w.span()),
+                        format!("wall thickness must be 0 or more, got {t}"),
+                    ));
+                }
+            }
+        }
+        let goal_radius = file.goal_radius.unwrap_or(DEFAULT_GOAL_RADIUS_M);
+        if !(goal_radius > 0.0 && goal_radius.is_finite()) {
+            return Err(invalid(
+                None,
+                format!("goal_radius must be positive, got {goal_radius}"),
+            ));
+        }
+        let world = Self::new(
+            file.name.clone().unwrap_or_else(|| "unnamed".into()),
+            Origin::File(path.to_owned()),
+            datum,
+            Pose::new(start.x, start.y, yaw_from_heading_deg(start.heading_deg)),
+            goal,
+            goal_radius,
+            obstacles,
+        );
+        // The start must be free for a robot of the default size; the real footprint is
+        // checked again when the simulation starts.
+        let fp = Footprint::from_config(&scout_types::config::RobotParams::default());
+        if let Some(i) = world.first_collision(&fp.at(&world.start)) {
+            return Err(invalid(
+                spans
+                    .get(i)
+                    .cloned()
+                    .or(file.start.as_ref().map(|s| s.span())),
+                "the robot's start position overlaps this obstacle".into(),
+            ));
+        }
+        Ok(world)
+    }
+}
+
+/// 1-based line of a byte offset.
+fn line_of(text: &str, offset: usize) -> usize {
+    text.as_bytes()
+        .iter()
+        .take(offset.min(text.len()))
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WorldFile {
+    name: Option<String>,
+    datum: Option<Spanned<DatumSpec>>,
+    start: Option<Spanned<StartSpec>>,
+    goal: Spanned<GoalSpec>,
+    goal_radius: Option<f64>,
+    #[serde(default)]
+    circle: Vec<Spanned<CircleSpec>>,
+    #[serde(default)]
+    r#box: Vec<Spanned<BoxSpec>>,
+    #[serde(default)]
+    polygon: Vec<Spanned<PointsSpec>>,
+    #[serde(default)]
+    wall: Vec<Spanned<PointsSpec>>,
+}
+
+/// Coordinates beyond this are refused, m (a world is a field, not a continent).
+const MAX_COORD_M: f64 = 1.0e5;
+
+impl WorldFile {
+    /// Every coordinate finite and within ±[`MAX_COORD_M`] (TOML allows `nan` and `inf`).
+    fn check_numbers(&self) -> Result<(), (Option<std::ops::Range<usize>>, String)> {
+        let ok = |v: f64| v.is_finite() && v.abs() <= MAX_COORD_M;
+        let bad = |span: std::ops::Range<usize>, what: &str, v: f64| {
+            Err((
+                Some(span),
+                format!("{what} {v} is not a coordinate within ±{MAX_COORD_M} m"),
+            ))
+        };
+        if let Some(s) = &self.start {
+            for v in [s.get_ref().x, s.get_ref().y, s.get_ref().heading_deg] {
+                if !ok(v) {
+                    return bad(s.span(), "start value", v);
+                }
+            }
+        }
+        let g = self.goal.get_ref();
+        for v in [g.x, g.y].into_iter().flatten() {
+            if !ok(v) {
+                return bad(self.goal.span(), "goal value", v);
+            }
+        }
+        for c in &self.circle {
+            for v in [c.get_ref().x, c.get_ref().y, c.get_ref().r] {
+                if !ok(v) {
+                    return bad(c.span(), "circle value", v);
+                }
+            }
+        }
+        for b in &self.r#box {
+            let v = b.get_ref();
+            for x in [v.x, v.y, v.w, v.h, v.yaw_deg] {
+                if !ok(x) {
+                    return bad(b.span(), "box value", x);
+                }
+            }
+        }
+        for p in self.polygon.iter().chain(&self.wall) {
+            for x in p
+                .get_ref()
+                .points
+                .iter()
+                .flatten()
+                .chain(&p.get_ref().thickness)
+            {
+                if !ok(*x) {
+                    return bad(p.span(), "point", *x);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DatumSpec {
+    lat: f64,
+    lon: f64,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StartSpec {
+    x: f64,
+    y: f64,
+    #[serde(default)]
+    heading_deg: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GoalSpec {
+    x: Option<f64>,
+    y: Option<f64>,
+    lat: Option<f64>,
+    lon: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CircleSpec {
+    x: f64,
+    y: f64,
+    r: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BoxSpec {
+    x: f64,
+    y: f64,
+    w: f64,
+    h: f64,
+    #[serde(default)]
+    yaw_deg: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PointsSpec {
+    points: Vec<[f64; 2]>,
+    /// Walls only: thickness in m (0 or absent: a line).
+    thickness: Option<f64>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MEADOW: &str = r#"
+name = "meadow"
+datum = { lat = 51.0, lon = 7.0 }
+start = { x = 0.0, y = 0.0, heading_deg = 0.0 }   # heading clockwise from north
+goal = { x = 0.0, y = 40.0 }                       # or { lat = …, lon = … }
+circle = [ { x = 1.0, y = 10.0, r = 0.5 } ]
+box = [ { x = -3.0, y = 20.0, w = 4.0, h = 0.3, yaw_deg = 0.0 } ]
+polygon = [ { points = [[5.0, 5.0], [6.0, 5.0], [5.5, 7.0]] } ]
+"#;
+
+    #[test]
+    fn the_issue_example_parses() {
+        let w = World::from_toml(MEADOW, "meadow.toml").unwrap();
+        assert_eq!(w.name, "meadow");
+        assert_eq!(w.obstacles.len(), 3);
+        assert_eq!(w.goal, Vec2::new(0.0, 40.0));
+        // Facing north: a ray north from (1, 8) hits the circle at y = 9.5.
+        let t = w
+            .ray(Vec2::new(1.0, 8.0), Vec2::new(0.0, 1.0), 4.0)
+            .unwrap();
+        assert!((t - 1.5).abs() < 1e-9);
+        // The box spans x -5..-1, y 19.85..20.15.
+        let t = w
+            .ray(Vec2::new(-3.0, 18.0), Vec2::new(0.0, 1.0), 4.0)
+            .unwrap();
+        assert!((t - 1.85).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_goal_in_lat_lon_lands_where_it_should() {
+        let text = MEADOW.replace(
+            "goal = { x = 0.0, y = 40.0 }",
+            "goal = { lat = 51.0003, lon = 7.0 }",
+        );
+        let w = World::from_toml(&text, "m.toml").unwrap();
+        assert!(w.goal.x.abs() < 1e-6);
+        assert!((w.goal.y - 33.37).abs() < 0.05, "{:?}", w.goal);
+    }
+
+    #[test]
+    fn bad_files_name_the_line_and_the_problem() {
+        let text = MEADOW.replace("r = 0.5", "r = -0.5");
+        let e = World::from_toml(&text, "m.toml").unwrap_err().to_string();
+        assert!(
+            e.starts_with("m.toml:6: circle radius must be positive"),
+            "{e}"
+        );
+        let text = MEADOW.replace("w = 4.0,", "width = 4.0,");
+        let e = World::from_toml(&text, "m.toml").unwrap_err().to_string();
+        assert!(e.starts_with("m.toml:7:") && e.contains("width"), "{e}");
+        let text = MEADOW.replace("[5.5, 7.0]]", "]");
+        let e = World::from_toml(&text, "m.toml").unwrap_err().to_string();
+        assert!(
+            e.contains("at least 3 points") && e.starts_with("m.toml:8:"),
+            "{e}"
+        );
+        let text = MEADOW.replace("goal = { x = 0.0, y = 40.0 }", "goal = { x = 0.0 }");
+        let e = World::from_toml(&text, "m.toml").unwrap_err().to_string();
+        assert!(
+            e.starts_with("m.toml:5:") && e.contains("lat and lon"),
+            "{e}"
+        );
+        let text = MEADOW.replace("x = 1.0, y = 10.0", "x = 0.0, y = 0.3");
+        let e = World::from_toml(&text, "m.toml").unwrap_err().to_string();
+        assert!(e.starts_with("m.toml:6:") && e.contains("start"), "{e}");
+        let e = World::from_toml("goal = [", "m.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("m.toml:1:"), "{e}");
+    }
+
+    #[test]
+    fn the_default_world_is_valid_and_its_goal_is_40_to_60_m_away() {
+        let w = World::default_world();
+        assert_eq!(w.origin, Origin::Builtin);
+        let d = w.goal.dist(w.start.pos());
+        assert!((40.0..=60.0).contains(&d), "{d}");
+        assert!(
+            w.obstacles
+                .iter()
+                .any(|o| matches!(o, Obstacle::Wall { .. }))
+        );
+    }
+
+    #[test]
+    fn every_shipped_world_loads() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/worlds");
+        let mut n = 0;
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let p = e.unwrap().path();
+            World::load(&p).unwrap_or_else(|e| panic!("{e}"));
+            n += 1;
+        }
+        assert!(n >= 3, "{n} worlds in {}", dir.display());
+    }
+
+    proptest::proptest! {
+        /// Damaged world files are refused, never a panic.
+        #[test]
+        fn damaged_files_never_panic(pos in 0usize..400, junk in "[-0-9a-z.=,\\[\\]{} \n]{0,12}") {
+            let mut text = MEADOW.to_owned();
+            let at = text.char_indices().map(|(i, _)| i).nth(pos % MEADOW.chars().count()).unwrap_or(0);
+            text.insert_str(at, &junk);
+            let _ = World::from_toml(&text, "m.toml");
+            let _ = World::from_barn_grid(&text, "m.txt", "m", None);
+        }
+    }
+
+    #[test]
+    fn a_thick_wall_is_a_chain_of_boxes() {
+        let w = World::from_toml(
+            "goal = { x = 0.0, y = 9.0 }\nwall = [ { points = [[-2.0, 5.0], [2.0, 5.0], [2.0, 8.0]], thickness = 0.2 } ]\n",
+            "w.toml",
+        )
+        .unwrap();
+        assert_eq!(w.obstacles.len(), 2);
+        let t = w
+            .ray(Vec2::new(0.0, 0.0), Vec2::new(0.0, 1.0), 10.0)
+            .unwrap();
+        assert!((t - 4.9).abs() < 1e-9, "{t}");
+        // The far end is closed too: from beyond the corner, looking back west.
+        let t = w
+            .ray(Vec2::new(4.0, 5.0), Vec2::new(-1.0, 0.0), 10.0)
+            .unwrap();
+        assert!((t - 1.9).abs() < 1e-9, "{t}");
+        let e = World::from_toml("goal = { x = 0.0, y = 9.0 }\nwall = [ { points = [[0.0, 5.0], [1.0, 5.0]], thickness = -1.0 } ]\n", "w.toml").unwrap_err();
+        assert!(e.to_string().starts_with("w.toml:2: wall thickness"), "{e}");
+    }
+
+    #[test]
+    fn collision_against_box_is_exact() {
+        let w = World::from_toml(MEADOW, "m.toml").unwrap();
+        let fp = Footprint {
+            length: 0.5,
+            width: 0.4,
+            offset_x: 0.0,
+        };
+        // Facing north just below the box (lower face at y = 19.85).
+        let yaw = yaw_from_heading_deg(0.0);
+        assert!(!w.collides(&fp.at(&Pose::new(-3.0, 19.85 - 0.2501, yaw))));
+        assert!(w.collides(&fp.at(&Pose::new(-3.0, 19.85 - 0.2499, yaw))));
+        let c = w.clearance(&fp.at(&Pose::new(-3.0, 19.0, yaw)), 5.0);
+        assert!((c - 0.6).abs() < 1e-9, "{c}");
+    }
+
+    #[test]
+    fn barn_fixtures_load() {
+        let Some(dir) = scout_types::fixtures::dir("barn/worlds") else {
+            return;
+        };
+        let w = World::load(&dir.join("world_1.txt")).unwrap();
+        assert_eq!(w.origin, Origin::Barn { index: Some(1) });
+        assert!(w.obstacles.len() > 100);
+        let fp = Footprint::from_config(&scout_types::config::RobotParams::default());
+        assert!(!w.collides(&fp.at(&w.start)));
+        let r = w.reference_path_m.unwrap();
+        assert!((9.0..16.0).contains(&r), "{r}");
+    }
+}
