@@ -35,7 +35,7 @@ impl FuzzyHandle {
     }
 
     /// Asks the task to stop (the same as cancelling the token it was spawned with).
-    pub fn stop(&self) {
+    pub fn shutdown(&self) {
         self.token.cancel();
     }
 }

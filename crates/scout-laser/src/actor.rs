@@ -8,6 +8,7 @@ use crate::session::{Event, Session, SessionConfig, scan_options};
 use scout_types::config::Config;
 use scout_types::health::{LaserHealth, LinkState};
 use scout_types::io::{Backoff, BoxDuplex, Connector};
+use scout_types::timer::sleep_until;
 use scout_types::{Scan, Stamp};
 use std::sync::Arc;
 use std::time::Duration;
@@ -53,7 +54,7 @@ impl LaserHandle {
     }
 
     /// Asks the actor to stop (same as cancelling its token).
-    pub fn stop(&self) {
+    pub fn shutdown(&self) {
         self.token.cancel();
     }
 }
@@ -226,13 +227,6 @@ impl<C: Connector> Actor<C> {
                 },
             }
         }
-    }
-}
-
-async fn sleep_until(deadline: Option<Stamp>) {
-    match deadline {
-        Some(d) => tokio::time::sleep_until(d).await,
-        None => std::future::pending().await,
     }
 }
 
