@@ -1,14 +1,18 @@
 //! The arbiter actor: a thin shell that moves the latest inputs into [`Arbiter::step`] and
 //! its outputs onto the drive and trace channels.
 //!
-//! It decides on every new avoidance output (a scan reaches the motors without waiting for a
-//! tick), at once on an e-stop or a link/laser state change, and on a periodic tick
-//! (`arbiter.tick_hz`) so that a missing scan is noticed. On cancellation it publishes a stop.
+//! It decides at start, on every new avoidance output (a scan reaches the motors without
+//! waiting for a tick), and at once on an e-stop, a config change or a link/laser state change.
+//! Its tick is a fallback that notices a missing scan: it fires when the latest scan turns
+//! stale (`arbiter.stale_scan_periods` scan periods old), never sooner than one
+//! `arbiter.tick_hz` period after the last decision, and every such period while there is no
+//! scan at all. While scans arrive it never fires. On cancellation it publishes a stop.
 
 use crate::arbiter::{Arbiter, ArbiterInputs};
 use scout_types::bus::Bus;
 use scout_types::config::Config;
 use scout_types::health::{LaserHealth, LinkHealth};
+use scout_types::timer::sleep_until;
 use scout_types::{
     Avoidance, Behaviour, DecisionTrace, DriveCommand, EStop, GoalDirection, Scan, Sensors,
 };
@@ -69,7 +73,7 @@ impl ArbiterHandle {
     }
 
     /// Stops the arbiter (it publishes a stop on its way out).
-    pub fn cancel(&self) {
+    pub fn shutdown(&self) {
         self.token.cancel();
     }
 }
@@ -99,9 +103,6 @@ async fn run(
         20.0
     };
     let period = Duration::from_secs_f64(1.0 / hz);
-    // A deadline, not a pushed-back `Interval`: tokio keeps a timer that is moved later at
-    // its old slot and wakes the thread there for nothing (one spurious wake-up per scan). A
-    // `sleep_until` made anew each turn is deregistered when another branch wins.
     let mut tick_at = Instant::now();
     let mut stale_age = stale_age_of(&cfg);
     let mut open = Open {
@@ -144,7 +145,7 @@ async fn run(
                 arbiter.set_config(&next);
                 stale_age = stale_age_of(&next);
             }
-            () = tokio::time::sleep_until(tick_at) => {}
+            () = sleep_until(Some(tick_at)) => {}
         }
         let inputs = ArbiterInputs {
             scan: ch.scan.borrow_and_update().clone(),

@@ -179,7 +179,7 @@ async fn cancellation_publishes_a_stop() {
     let r = rig(config(NavMode::Full));
     r.drive_for(30).await;
     assert!(!r.bus.drive.borrow().is_stop());
-    r.handle.cancel();
+    r.handle.shutdown();
     r.tracker.close();
     r.tracker.wait().await;
     assert!(r.bus.drive.borrow().is_stop());
