@@ -1,55 +1,51 @@
-//! Subsumption arbiter, footprint safety layer and drive shaping (spec §6, issue 8).
+//! Subsumption arbiter, footprint safety layer and drive shaping.
 //!
 //! # Layout
-//! - [`arbiter`]: the sans-I/O core. [`Arbiter::step`] takes [`ArbiterInputs`] (the latest
-//!   scan, avoidance, goal direction, sensors, link and laser state, e-stop) and the time, and
-//!   returns the [`DriveCommand`](scout_types::DriveCommand) and the
-//!   [`DecisionTrace`](scout_types::DecisionTrace). Layers, highest first: emergency stop,
-//!   safety stop (stale or missing inputs), the footprint safety layer with back-off and
-//!   boxed-in, pocket escape, collision avoidance, goal seeking, goal reached, no-fix policy,
-//!   idle. `nav.mode = "seed"` runs only the seed's layers.
+//! - [`arbiter`]: the sans-I/O core. [`Arbiter::step`] takes [`ArbiterInputs`] and the time
+//!   and returns the [`DriveCommand`](scout_types::DriveCommand) and its
+//!   [`DecisionTrace`](scout_types::DecisionTrace); it runs the layers below in their
+//!   subsumption order (the table in `docs/safety.md`). `nav.mode = "seed"` runs only the
+//!   seed's layers.
+//! - The layers, one module each, each owning its state; they get what they need as
+//!   arguments and return what they decided, and none imports another except `guard`:
+//!   - `stale`: the safety stop on missing, stale or non-finite inputs;
+//!   - `goal`: the goal direction as the behaviours see it, and the no-fix policy;
+//!   - `escape`: pocket escape by boundary following, with the new-ground memory;
+//!   - `handover`: collision avoidance over goal seeking, with the handover hysteresis;
+//!   - `safety`: the footprint safety layer over every motion, with its back-off.
+//! - `perception`: this step's obstacle points (scan, ultrasonic, the memory of the blind
+//!   sector) and whether the rear was seen lately.
+//! - `guard`: the swept-footprint check of a motion, with the robot's estimated motion; the
+//!   leaf every layer may ask.
+//! - `desire`, `inputs`, `params`: what the layers share: a behaviour's wish and the turn
+//!   decisions that outlive one step; the inputs; the configuration resolved once.
 //! - [`geometry`]: poses, the footprint rectangle, constant-curvature sweeps and the swept
 //!   footprint check (sampled densely enough to be exact within a stated tolerance).
 //! - [`memory`]: dead reckoning (commanded motion, compass heading) and the short memory of
 //!   obstacle points in the odometry frame.
 //! - [`shaping`]: acceleration and turn-rate limits, skid-steer mixing, wheel saturation.
-//! - [`actor`]: [`ArbiterHandle::spawn`], the thin Tokio shell: decides on every new avoidance
-//!   output and on a periodic tick, publishes drive and trace, stops on cancellation.
+//! - [`actor`]: [`ArbiterHandle::spawn`], the thin Tokio shell.
 //!
 //! The geometry and the parameters are described in `docs/safety.md`.
 
 pub mod actor;
 pub mod arbiter;
+mod desire;
+mod escape;
 pub mod geometry;
+mod goal;
+mod guard;
+mod handover;
+mod inputs;
 pub mod memory;
+mod params;
+mod perception;
+mod safety;
 pub mod shaping;
+mod stale;
 
 pub use actor::{ArbiterChannels, ArbiterHandle};
-pub use arbiter::{Arbiter, ArbiterInputs, EscapeState, Handover};
-
-/// What can go wrong in this crate.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum ArbiterError {
-    /// The configuration does not pass `Config::check`; the arbiter would not start on it.
-    #[error("invalid configuration: {0}")]
-    InvalidConfig(String),
-}
-
-impl Arbiter {
-    /// Like [`Arbiter::new`], but refuses a configuration that fails `Config::check`.
-    pub fn try_new(config: &scout_types::config::Config) -> Result<Self, ArbiterError> {
-        let issues = config.check();
-        if issues.is_empty() {
-            Ok(Self::new(config))
-        } else {
-            Err(ArbiterError::InvalidConfig(
-                issues
-                    .iter()
-                    .map(ToString::to_string)
-                    .collect::<Vec<_>>()
-                    .join("; "),
-            ))
-        }
-    }
-}
+pub use arbiter::Arbiter;
+pub use escape::EscapeState;
+pub use handover::Handover;
+pub use inputs::ArbiterInputs;

@@ -1,0 +1,99 @@
+//! The goal as the behaviours see it: the GPS navigator's direction, turned by the robot's
+//! own rotation since it was computed, or (without a trusted fix) the last direction kept
+//! for `arbiter.no_fix_timeout_s` when `arbiter.no_fix = "keep_heading"`.
+
+use crate::desire::{Desire, GoalView};
+use crate::memory::Odometry;
+use crate::params::Params;
+use scout_types::angle::wrap_pi;
+use scout_types::config::NoFixPolicy;
+use scout_types::{Behaviour, GoalDirection, GoalState, Stamp};
+
+/// The last goal direction seen with a trusted fix.
+#[derive(Debug, Clone, Copy)]
+struct LastSeek {
+    relative: f64,
+    theta: f64,
+    at: Stamp,
+    waypoint: usize,
+}
+
+/// Where the robot is to go this step.
+#[derive(Debug, Clone)]
+pub enum Aim {
+    /// Toward the goal.
+    Goal(GoalView),
+    /// No trusted fix: on along the last goal direction.
+    KeepHeading(GoalView),
+    /// Nowhere: goal reached, no goal, or no fix to go on.
+    Stop(Desire),
+}
+
+/// Remembers the last goal direction for the no-fix policy.
+#[derive(Debug, Clone, Default)]
+pub struct GoalTracker {
+    last_seek: Option<LastSeek>,
+}
+
+impl GoalTracker {
+    pub fn aim(
+        &mut self,
+        goal: &GoalDirection,
+        odom: &Odometry,
+        params: &Params,
+        now: Stamp,
+    ) -> Aim {
+        let theta = odom.pose().theta;
+        match &goal.state {
+            GoalState::Reached => Aim::Stop(Desire::stop(Behaviour::GoalReached, "goal reached")),
+            GoalState::Idle => Aim::Stop(Desire::stop(Behaviour::Idle, "no goal set")),
+            GoalState::Seeking {
+                waypoint,
+                relative,
+                distance,
+                ..
+            } if relative.0.is_finite() => {
+                let mut rel = relative.0;
+                if params.full() {
+                    // The direction was computed with the heading at its stamp; the robot
+                    // has turned since.
+                    let then = odom.pose_at(goal.stamp).theta;
+                    rel = wrap_pi(rel - wrap_pi(theta - then));
+                }
+                self.last_seek = Some(LastSeek {
+                    relative: rel,
+                    theta,
+                    at: now,
+                    waypoint: *waypoint,
+                });
+                Aim::Goal(GoalView {
+                    relative: rel,
+                    distance: Some(distance.0).filter(|d| d.is_finite() && *d >= 0.0),
+                    waypoint: *waypoint,
+                })
+            }
+            GoalState::NoFix { .. } | GoalState::Seeking { .. } => {
+                match (params.no_fix, self.last_seek) {
+                    (NoFixPolicy::KeepHeading, Some(last))
+                        if now.saturating_duration_since(last.at).as_secs_f64()
+                            <= params.no_fix_timeout_s =>
+                    {
+                        Aim::KeepHeading(GoalView {
+                            relative: wrap_pi(last.relative - wrap_pi(theta - last.theta)),
+                            distance: None,
+                            waypoint: last.waypoint,
+                        })
+                    }
+                    (NoFixPolicy::KeepHeading, Some(_)) => Aim::Stop(Desire::stop(
+                        Behaviour::NoFix,
+                        format!(
+                            "no trusted fix for more than {} s: stopped",
+                            params.no_fix_timeout_s
+                        ),
+                    )),
+                    _ => Aim::Stop(Desire::stop(Behaviour::NoFix, "no trusted fix: stopped")),
+                }
+            }
+        }
+    }
+}
