@@ -48,7 +48,7 @@ pub struct Frame<'a> {
     /// CoLa A: the text between STX and ETX. CoLa B: the payload (without length and XOR).
     pub payload: &'a [u8],
     /// Where `payload` starts inside the frame: 0 for CoLa A (offsets count from the text),
-    /// 8 for CoLa B (offsets count from the magic, as in `docs/sick-tim.md` §3.2).
+    /// 8 for CoLa B (offsets count from the magic, as in `docs/laser.md`).
     pub base: usize,
     /// Offset of the frame's first byte (STX or magic) in the whole stream.
     pub stream_offset: u64,

@@ -6,9 +6,9 @@ use std::fmt;
 ///
 /// Offsets: for CoLa A, bytes from the start of the telegram text (the byte after STX, i.e.
 /// the first byte of a `.colaa.txt` line); for CoLa B, bytes from the start of the frame
-/// (the first magic byte), so that they match the byte-offset table of `docs/sick-tim.md` §3.2.
-/// Field indexes count the logical fields of the telegram in the order of §3.1, starting
-/// with 0 for the command type.
+/// (the first magic byte), so that they match the byte-offset table in `docs/laser.md`.
+/// Field indexes count the logical fields of the telegram in the order of its field table,
+/// starting with 0 for the command type.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[non_exhaustive]
 pub enum DecodeError {
@@ -27,7 +27,7 @@ pub enum DecodeError {
         field: &'static str,
         problem: String,
     },
-    /// The scan is structurally valid but fails a plausibility check (§3.3).
+    /// The scan is structurally valid but fails a plausibility check.
     #[error("implausible scan: {problem} (field {index}, byte {offset})")]
     Implausible {
         offset: usize,

@@ -5,7 +5,7 @@
 //!   keep state across reads and resync after garbage or a bad checksum.
 //! - [`telegram`]: the SOPAS telegram codec (command type, name, typed arguments) and the
 //!   `sFA` error names.
-//! - [`scandata`]: the LMDscandata parser (walks by counts, checks §3.3) and the conversion
+//! - [`scandata`]: the LMDscandata parser (walks by counts, checks plausibility) and the conversion
 //!   to a robot-frame [`scout_types::Scan`].
 //! - [`session`]: the device session as a state machine (identify, firmware check, stream
 //!   or poll, timeouts, resync, stop), bytes and time in, [`session::Event`]s out.

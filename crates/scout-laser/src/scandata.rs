@@ -1,6 +1,6 @@
 //! The LMDscandata parser: walks the telegram by its counts (encoders, channels, flags), never
-//! by counting tokens, in CoLa A and CoLa B alike, and checks it as `docs/sick-tim.md` §3.3
-//! says. [`LmdScanData::parse`] borrows the telegram and allocates nothing;
+//! by counting tokens, in CoLa A and CoLa B alike, and checks it as `docs/laser.md`
+//! ("Plausibility checks") says. [`LmdScanData::parse`] borrows the telegram and allocates nothing;
 //! [`LmdScanData::to_scan`] makes the robot-frame [`Scan`] (one allocation: its ranges).
 
 use crate::error::DecodeError;
@@ -85,7 +85,8 @@ pub struct EventInfo<'a> {
     pub angle: i32,
 }
 
-/// Every field of one LMDscandata telegram (§3.1, §3.2), borrowing the telegram.
+/// Every field of one LMDscandata telegram (`docs/laser.md`, "LMDscandata fields"),
+/// borrowing the telegram.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LmdScanData<'a> {
     /// `sSN` (streamed) or `sRA` (polled).
@@ -369,7 +370,7 @@ impl<'a> LmdScanData<'a> {
         Ok(scan)
     }
 
-    /// The checks of §3.3: single layer, a DIST1 channel first, every channel as long as it,
+    /// The plausibility checks: single layer, a DIST1 channel, every channel as long as it,
     /// and `(n−1)·step` within one turn.
     fn check(&self, r: &ArgReader<'_>, layer_at: (usize, usize)) -> Result<(), DecodeError> {
         if self.layer_angle != 0 {
@@ -463,7 +464,7 @@ impl<'a> LmdScanData<'a> {
         }
     }
 
-    /// The robot-frame scan (spec §2), received at `stamp`.
+    /// The robot-frame scan (robot angle = SICK angle − 90°), received at `stamp`.
     pub fn to_scan(&self, opts: &ScanOptions, stamp: Stamp) -> Scan {
         let mut ranges = Vec::new();
         if let Some(d) = self.distances() {

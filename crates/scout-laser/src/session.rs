@@ -99,7 +99,7 @@ pub struct DeviceIdentity {
 
 impl DeviceIdentity {
     /// Whether Scout can drive with this device: a TiM3xx with firmware ≥ V2.50 has no
-    /// ranging output (`docs/sick-tim.md` §3.4).
+    /// ranging output (`docs/laser.md`, "The firmware check").
     pub fn check_supported(&self) -> Result<(), LaserError> {
         if firmware_lacks_ranging(&self.model, &self.firmware) {
             return Err(LaserError::UnsupportedFirmware {

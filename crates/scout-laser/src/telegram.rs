@@ -137,7 +137,7 @@ impl SopasError {
     }
 }
 
-/// The name of an `sFA` error code (`docs/sick-tim.md` §4, after sick_scan_xd).
+/// The name of an `sFA` error code (after sick_scan_xd; meanings in `docs/laser.md`).
 pub fn sopas_error_name(code: u16) -> &'static str {
     match code {
         0 => "Sopas_Ok",

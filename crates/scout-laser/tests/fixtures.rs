@@ -1,5 +1,5 @@
 //! Every telegram in `shared/fixtures/sick` decodes; field values are spot-checked against
-//! the fixture README and `docs/sick-tim.md`.
+//! the fixture README and `docs/laser.md`.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap
 
@@ -101,7 +101,7 @@ fn tim781s_first_scan_offsets_match_the_docs() {
         .into_iter()
         .find(|p| p.starts_with(b"sSN LMDscandata"))
         .unwrap();
-    // Time block of the first scan: 1970-01-01 10:26:35.433000 (docs §3.2).
+    // Time block of the first scan: 1970-01-01 10:26:35.433000 (`docs/laser.md`).
     let t = Telegram::parse_payload(&first_scan, Dialect::B, 8).unwrap();
     let s = LmdScanData::parse(&t).unwrap();
     assert_eq!(s.time.unwrap().microsecond, 433_000);
@@ -110,7 +110,7 @@ fn tim781s_first_scan_offsets_match_the_docs() {
     // Start −45° SICK = −135° robot; step 0.3333°.
     assert!((scan.angle_min.0.to_degrees() + 135.0).abs() < 1e-9);
     assert!((scan.angle_step.0.to_degrees() - 0.3333).abs() < 1e-9);
-    // docs §3.2: DIST1 values start at frame offset 85, RSSI1 values at 1728.
+    // DIST1 values start at frame offset 85, RSSI1 values at 1728 (`docs/laser.md`).
     let at = |off: usize| u16::from_be_bytes([first_scan[off - 8], first_scan[off - 7]]);
     assert_eq!(s.distances().unwrap().values.iter().next(), Some(at(85)));
     assert_eq!(s.rssi().unwrap().values.iter().next(), Some(at(1728)));
