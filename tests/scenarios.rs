@@ -5,8 +5,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use scout::sim::{SimReport, run_world};
 use scout_sim::World;
+use scout_stack::{SimReport, run_world};
 use scout_types::config::Config;
 
 fn config() -> Config {
@@ -123,7 +123,7 @@ fn barn_run(world: World, seed: u64, config: &Config) -> scout::bench::WorldResu
         1,
         &std::collections::HashMap::new(),
         None,
-        scout::sim::Progress::Off,
+        scout_stack::Progress::Off,
     );
     let r = summary.per_world.into_iter().next().unwrap();
     eprintln!("{r:?}");

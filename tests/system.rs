@@ -1,13 +1,13 @@
 //! System tests: the whole stack (every actor, the real drivers and protocols) against the
 //! simulated world on virtual time. `cargo test -p scout --test system`.
 //!
-//! Each test is one or a few runs of [`scout::sim::run_world`], the function behind
+//! Each test is one or a few runs of [`scout_stack::run_world`], the function behind
 //! `scout sim --speed 0`: a paused clock, in-memory transports, deterministic for a seed.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use scout::sim::{Sample, SimReport, run_world};
 use scout_sim::{Fault, World};
+use scout_stack::{Sample, SimReport, run_world};
 use scout_types::Behaviour;
 use scout_types::config::{Config, NoFixPolicy};
 
@@ -227,50 +227,4 @@ fn laser_garbage_is_survived() {
     // Damaged telegrams are no scans: stale, stop; afterwards it goes on.
     assert!(window(tl, 10.0, 12.5).any(|s| s.wheels_stopped));
     assert!(window(tl, 13.0, 25.0).any(|s| s.speed > 0.2));
-}
-
-/// `SCOUT_WORLD=path cargo test -p scout --test system explore -- --ignored --nocapture`:
-/// one run with progress lines and a picture in /tmp/scout-explore.svg.
-#[test]
-#[ignore]
-fn explore() {
-    let world = match std::env::var("SCOUT_WORLD") {
-        Ok(p) => World::load(std::path::Path::new(&p)).unwrap(),
-        Err(_) => World::default_world(),
-    };
-    let mut c = config();
-    c.sim.timeout_s = std::env::var("SCOUT_TIMEOUT")
-        .ok()
-        .and_then(|t| t.parse().ok())
-        .unwrap_or(120.0);
-    let faults: Vec<Fault> = std::env::var("SCOUT_FAULTS")
-        .map(|f| f.split_whitespace().map(|x| x.parse().unwrap()).collect())
-        .unwrap_or_default();
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .start_paused(true)
-        .build()
-        .unwrap();
-    let w2 = world.clone();
-    let r = rt
-        .block_on(scout::sim::simulate(
-            scout::sim::RunSpec {
-                world,
-                config: c.clone(),
-                seed: 1,
-                faults,
-                telemetry: None,
-                progress: scout::sim::Progress::EverySecond,
-                pace: None,
-            },
-            tokio_util::sync::CancellationToken::new(),
-        ))
-        .unwrap();
-    let fp = scout_sim::geom::Footprint::from_config(&c.robot);
-    std::fs::write(
-        "/tmp/scout-explore.svg",
-        scout_sim::svg::render(&w2, &r.path, &fp, r.result.result),
-    )
-    .unwrap();
-    println!("{:?}", r.result);
 }

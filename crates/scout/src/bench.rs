@@ -1,14 +1,14 @@
 //! `scout bench barn|latency`.
 //!
 //! `barn` runs every BARN world through exactly the simulation of `scout sim --speed 0`
-//! ([`crate::sim::run_world`]: the whole stack on virtual time, the same drivers and
+//! ([`scout_stack::run_world`]: the whole stack on virtual time, the same drivers and
 //! protocols), one world per job across threads, with the BARN rules of `docs/barn.md`:
 //! start and goal of the grid files, success within 1 m, a collision ends the run, 100 s
 //! timeout on the clock that starts at the first 0.1 m of motion.
 
-use crate::sim::{Progress, run_world_traced};
 use anyhow::Context;
 use scout_sim::World;
+use scout_stack::{Progress, run_world_traced};
 use scout_types::config::Config;
 use serde::Serialize;
 use std::collections::HashMap;

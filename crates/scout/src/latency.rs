@@ -1,6 +1,6 @@
 //! `scout bench latency`: scan-to-drive latency, CPU share and peak memory of the whole stack.
 //!
-//! The stack is exactly the one of `scout run` ([`crate::stack::Stack`] with real
+//! The stack is exactly the one of `scout run` ([`scout_stack::Stack`] with real
 //! [`TcpConnector`]s); only the far ends are emulated: the TiM ([`scout_laser::emulator::serve`])
 //! and the ARM board ([`scout_arm::emulator::serve`]) listen on TCP loopback (`127.0.0.1:0`).
 //! The board passes a fixed good GPS fix through (NMEA, `sim.gps_rate_hz`), a goal 100 m ahead is
@@ -29,13 +29,13 @@
 //! answers every scan at once ([`floor_forwarder`]). Its latency is what the machine's
 //! loopback and thread wake-ups cost before Scout does anything.
 
-use crate::stack::{Devices, Stack};
 use anyhow::Context;
 use scout_arm::emulator::{BoardInputs, WheelCommand};
 use scout_laser::emulator::{EmulatedScan, EmulatorOptions as TimOptions};
 use scout_link::{Feed, FrameAccumulator, HostToBoard};
 use scout_sim::geo::Datum;
 use scout_sim::geom::Vec2;
+use scout_stack::{Devices, Stack};
 use scout_telemetry::TelemetryOptions;
 use scout_types::Scan;
 use scout_types::config::{Config, LaserTransport};
@@ -120,6 +120,9 @@ pub struct LatencyReport {
     /// more CPU than the work it does, so this explains `cpu_percent`.
     pub wakeups_per_s: f64,
 }
+
+/// How long the stack (or the floor's forwarder) may take to stop after the measurement.
+const STOP_DEADLINE: Duration = Duration::from_secs(2);
 
 /// A scan period of the TiM310, s.
 const SCAN_PERIOD_S: f64 = 1.0 / 15.0;
@@ -527,11 +530,12 @@ pub async fn measure(config: Config, opts: LatencyOptions) -> anyhow::Result<Lat
         .context("the emulators' thread ended early")?
         .context("binding the emulators' loopback ports")?;
     config.laser.tcp_addr = side.tim_addr.to_string();
+    // The floor's forwarder (the stack has its own tracker and token).
     let tracker = TaskTracker::new();
     let token = CancellationToken::new();
     // Kept alive until the end: the floor's stand-in for the stack's scan channel.
     let (_floor_scan_tx, floor_scan_rx) = watch::channel(None);
-    let (_stack, watcher) = if opts.floor {
+    let (stack, watcher) = if opts.floor {
         let _ = dash_tx.send(None);
         let _ = scan_tx.send(floor_scan_rx);
         let _ = moving_tx.send(true);
@@ -560,8 +564,7 @@ pub async fn measure(config: Config, opts: LatencyOptions) -> anyhow::Result<Lat
         };
         let connect_timeout = Duration::from_secs(2);
         let stack = Stack::start(
-            &tracker,
-            token.clone(),
+            &token,
             config,
             Devices {
                 laser: TcpConnector {
@@ -607,9 +610,12 @@ pub async fn measure(config: Config, opts: LatencyOptions) -> anyhow::Result<Lat
         w.abort();
     }
     // Stop the stack while the emulated devices still listen (its stop reaches the board).
+    if let Some(stack) = &stack {
+        stack.shutdown(STOP_DEADLINE).await;
+    }
     token.cancel();
     tracker.close();
-    let _ = tokio::time::timeout(Duration::from_secs(2), tracker.wait()).await;
+    let _ = tokio::time::timeout(STOP_DEADLINE, tracker.wait()).await;
     let _ = release_tx.send(());
     let joined = tokio::task::spawn_blocking(move || emu.join())
         .await

@@ -9,10 +9,9 @@
 //! arbiter publishes a stop, the link sends it to the board, the laser stops streaming and
 //! releases the USB interface; this function returns within one second.
 
-use crate::stack::{Devices, Stack};
-use anyhow::Context;
 use scout_arm::SerialConnector;
 use scout_laser::UsbConnector;
+use scout_stack::{Devices, Stack};
 use scout_types::GeoPoint;
 use scout_types::config::{ArmTransport, Config, LaserTransport};
 use scout_types::health::LinkState;
@@ -21,7 +20,9 @@ use std::io;
 use std::process::ExitCode;
 use std::time::Duration;
 use tokio_util::sync::CancellationToken;
-use tokio_util::task::TaskTracker;
+
+/// How long the actors may take to stop: the process must end within a second of SIGTERM.
+const SHUTDOWN_DEADLINE: Duration = Duration::from_millis(900);
 
 /// `scout run` options.
 #[derive(Debug, Clone, clap::Args)]
@@ -237,17 +238,14 @@ pub async fn run(
     let telemetry = if args.headless {
         None
     } else {
-        Some(crate::stack::telemetry_options(
+        Some(scout_stack::telemetry_options(
             &config,
             args.http.as_deref(),
             args.token.as_deref(),
             args.record.as_deref(),
         )?)
     };
-    let tracker = TaskTracker::new();
-    let stack_token = token.child_token();
-    let stack = Stack::start(&tracker, stack_token.clone(), config, devices, telemetry)
-        .context("starting the dashboard")?;
+    let stack = Stack::start(&token, config, devices, telemetry)?;
     if let Some(t) = &stack.telemetry {
         println!("dashboard: {}", t.dashboard_url());
     }
@@ -288,14 +286,7 @@ pub async fn run(
     }
     println!("stopping");
     stack.controls.set_estop(true);
-    stack_token.cancel();
-    tracker.close();
-    if tokio::time::timeout(Duration::from_millis(900), tracker.wait())
-        .await
-        .is_err()
-    {
-        tracing::warn!("some actors did not stop within 0.9 s");
-    }
+    stack.shutdown(SHUTDOWN_DEADLINE).await;
     Ok(ExitCode::SUCCESS)
 }
 

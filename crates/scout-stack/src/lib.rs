@@ -1,0 +1,31 @@
+//! One wiring of the whole actor stack, the same for `scout run` (real devices), `scout sim`,
+//! the benchmarks and the system tests (emulated devices), and the simulation runner they
+//! share.
+//!
+//! # Layout
+//! - `stack`: [`Stack`] starts every actor for a config and a pair of device connectors;
+//!   [`Stack::shutdown`] is the one way to stop them.
+//! - `telemetry`: [`telemetry_options`], the dashboard options of `scout run` and `scout sim`.
+//! - `simulate`: [`simulate`] and [`run_world`], the stack against the simulated world.
+//! - `report`: what a simulated run produced ([`SimReport`], [`SimResult`], [`Sample`]).
+//! - `progress`: the progress and trace lines a run prints as it goes ([`Progress`]).
+//! - `pace`: holds the paused clock back to a multiple of real time.
+//! - `world_info`: the world's outlines for the dashboard.
+//! - `error`: [`StackError`].
+
+mod error;
+mod pace;
+mod progress;
+mod report;
+mod simulate;
+mod stack;
+mod telemetry;
+mod world_info;
+
+pub use error::StackError;
+pub use progress::Progress;
+pub use report::{Sample, SimReport, SimResult};
+pub use simulate::{RunSpec, paused_runtime, run_world, run_world_traced, simulate};
+pub use stack::{Devices, Stack};
+pub use telemetry::telemetry_options;
+pub use world_info::world_info;

@@ -1,0 +1,76 @@
+use scout_sim::geom::Pose;
+use scout_sim::{Outcome, SimStatus};
+use scout_types::Behaviour;
+use serde::Serialize;
+
+/// The result of one run, as `scout sim` prints it in its last line.
+///
+/// "reached": the robot's centre came within the world's goal radius, or the stack reported
+/// the goal reached (by its GPS) and stopped; `distance_to_goal_m` is the true distance.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SimResult {
+    /// "reached", "collision", "timeout" (or "interrupted").
+    pub result: &'static str,
+    /// Simulated seconds from the start to the end of the run.
+    pub time_s: f64,
+    /// The BARN clock: from the first 0.1 m of motion to the end, s (`None`: never moved).
+    pub motion_time_s: Option<f64>,
+    pub path_m: f64,
+    pub min_clearance_m: f64,
+    pub seed: u64,
+    pub world: String,
+    /// Final distance to the goal, m.
+    pub distance_to_goal_m: f64,
+    /// Stop commands the emulated board obeyed.
+    pub board_stops: u64,
+}
+
+impl SimResult {
+    /// The outcome, `None` for an interrupted run.
+    pub fn outcome(&self) -> Option<Outcome> {
+        match self.result {
+            "reached" => Some(Outcome::Reached),
+            "collision" => Some(Outcome::Collision),
+            "timeout" => Some(Outcome::Timeout),
+            _ => None,
+        }
+    }
+}
+
+/// Everything a run produced.
+#[derive(Debug, Clone)]
+pub struct SimReport {
+    pub result: SimResult,
+    /// The path driven, a pose every 0.1 s.
+    pub path: Vec<Pose>,
+    /// Every physics step: what the robot did and which behaviour was in control.
+    pub timeline: Vec<Sample>,
+    pub status: SimStatus,
+}
+
+/// The robot at one physics step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    pub t: f64,
+    pub pose: Pose,
+    pub speed: f64,
+    pub turn_rate: f64,
+    /// The emulated board's wheels stand still.
+    pub wheels_stopped: bool,
+    /// The behaviour of the latest drive command.
+    pub behaviour: Behaviour,
+}
+
+impl Sample {
+    /// The simulator's status `s` while `behaviour` was in control.
+    pub(crate) fn of(s: &SimStatus, behaviour: Behaviour) -> Self {
+        Self {
+            t: s.time_s,
+            pose: s.pose,
+            speed: s.speed,
+            turn_rate: s.turn_rate,
+            wheels_stopped: s.wheels.is_stopped(),
+            behaviour,
+        }
+    }
+}

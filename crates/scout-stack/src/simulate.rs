@@ -1,0 +1,209 @@
+//! The stack against the simulated world.
+//!
+//! The stack is exactly the one of `scout run` ([`Stack`]); only the far ends of its two
+//! transports are emulated devices ([`scout_sim::Simulation`]). The goal comes from the world
+//! file and is set through [`scout_types::bus::Controls::set_waypoints`], as the dashboard
+//! would.
+//!
+//! Time: [`simulate`] runs on the caller's runtime, in real time on a normal one. On a
+//! [`paused_runtime`] the clock jumps to the next timer whenever every task waits: as fast as
+//! possible and deterministic for a seed, or paced to a multiple of real time ([`RunSpec`]'s
+//! `pace`). [`run_world`] is such a run as a plain function, for benchmarks and tests.
+
+use crate::pace::Pace;
+use crate::progress::ProgressLines;
+use crate::{Devices, Progress, Sample, SimReport, SimResult, Stack, StackError};
+use scout_sim::{Fault, Outcome, Simulation, World};
+use scout_telemetry::TelemetryOptions;
+use scout_types::GoalState;
+use scout_types::config::Config;
+use std::time::Duration;
+use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
+
+/// How long the stack may take to stop at the end of a run, in simulated time.
+const STACK_DEADLINE: Duration = Duration::from_secs(2);
+/// How long the simulation may take to stop after the stack.
+const SIM_DEADLINE: Duration = Duration::from_secs(2);
+/// The emulated board's time to read what the link sent last, before the world stops.
+const LAST_READ: Duration = Duration::from_millis(50);
+
+/// What one run is.
+#[derive(Debug, Clone)]
+pub struct RunSpec {
+    pub world: World,
+    pub config: Config,
+    pub seed: u64,
+    pub faults: Vec<Fault>,
+    /// `None`: no dashboard.
+    pub telemetry: Option<TelemetryOptions>,
+    /// What to print as the run goes (stdout).
+    pub progress: Progress,
+    /// On a paused clock: keep to this many times real time (`None` = as fast as possible).
+    pub pace: Option<f64>,
+}
+
+/// A current-thread runtime whose clock starts paused: the virtual time of [`simulate`].
+pub fn paused_runtime() -> std::io::Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .start_paused(true)
+        .build()
+}
+
+/// Runs `spec` on the current runtime until an outcome or `token` is cancelled.
+///
+/// Order at the end: the stack is stopped first (the arm link sends its stop to the
+/// still-running emulated board), then the simulation.
+pub async fn simulate(spec: RunSpec, token: CancellationToken) -> Result<SimReport, StackError> {
+    let RunSpec {
+        world,
+        config,
+        seed,
+        faults,
+        telemetry,
+        progress,
+        pace,
+    } = spec;
+    let sim_tracker = TaskTracker::new();
+    let sim_token = CancellationToken::new();
+    let (sim, devices) = Simulation::spawn(
+        &sim_tracker,
+        sim_token.clone(),
+        world.clone(),
+        &config,
+        seed,
+        faults,
+    );
+    let stack = Stack::start(
+        &token,
+        config,
+        Devices {
+            laser: devices.laser,
+            arm: devices.arm,
+        },
+        telemetry,
+    )?;
+    if let Some(t) = &stack.telemetry {
+        println!("dashboard: {}", t.dashboard_url());
+    }
+    let goal = world
+        .datum
+        .geo_point(world.goal)
+        .ok_or(StackError::GoalPosition)?;
+    stack.controls.set_waypoints(vec![goal]);
+
+    let mut status = sim.status();
+    let mut timeline = Vec::new();
+    let mut stack_arrived = false;
+    let mut lines = ProgressLines::new(progress);
+    let pace = Pace::new(pace);
+    let interrupted = loop {
+        tokio::select! {
+            _ = token.cancelled() => break true,
+            changed = status.changed() => {
+                if changed.is_err() {
+                    break true;
+                }
+                let s = status.borrow_and_update().clone();
+                let behaviour = stack.bus.drive.borrow().behaviour;
+                timeline.push(Sample::of(&s, behaviour));
+                if let Some(line) =
+                    lines.line(&s, behaviour, || stack.bus.trace.borrow().reason.clone())
+                {
+                    println!("{line}");
+                }
+                pace.hold();
+                if s.outcome.is_some() {
+                    break false;
+                }
+                // The stack says it is there and has stopped: as far as its GPS can tell, it
+                // reached the goal (the result says how far off the truth is).
+                if matches!(stack.bus.goal.borrow().state, GoalState::Reached)
+                    && s.speed == 0.0
+                    && s.wheels.is_stopped()
+                {
+                    stack_arrived = true;
+                    break false;
+                }
+            }
+        }
+    };
+    // Stop the stack while the emulated devices still listen, so the stop reaches the board.
+    let stops_before = sim.status().borrow().board_stops;
+    stack.shutdown(STACK_DEADLINE).await;
+    tokio::time::sleep(LAST_READ).await;
+    let last = sim.status().borrow().clone();
+    sim_token.cancel();
+    sim_tracker.close();
+    let _ = tokio::time::timeout(SIM_DEADLINE, sim_tracker.wait()).await;
+    if lines.on() && last.board_stops > stops_before {
+        println!("board: stop command received at shutdown");
+    }
+    let result = SimResult {
+        result: match (interrupted, last.outcome) {
+            (_, Some(o)) => o.as_str(),
+            (false, None) if stack_arrived => Outcome::Reached.as_str(),
+            (true, None) => "interrupted",
+            (false, None) => "timeout",
+        },
+        time_s: round3(last.time_s),
+        motion_time_s: last.motion_start_s.map(|t0| round3(last.time_s - t0)),
+        path_m: round3(last.path_m),
+        min_clearance_m: round3(last.min_clearance_m),
+        seed,
+        world: world.name.clone(),
+        distance_to_goal_m: round3(last.distance_to_goal),
+        board_stops: last.board_stops,
+    };
+    Ok(SimReport {
+        result,
+        path: sim.path(),
+        timeline,
+        status: last,
+    })
+}
+
+/// Millimetres and milliseconds are the result's resolution.
+fn round3(x: f64) -> f64 {
+    (x * 1000.0).round() / 1000.0
+}
+
+/// One headless run on a paused clock, as fast as possible: the function the benchmarks and
+/// the system tests call (from any thread; it builds its own runtime).
+pub fn run_world(
+    world: World,
+    config: Config,
+    seed: u64,
+    faults: Vec<Fault>,
+    timeout_s: f64,
+) -> Result<SimReport, StackError> {
+    run_world_traced(world, config, seed, faults, timeout_s, Progress::Off)
+}
+
+/// [`run_world`], printing progress lines (behaviour and decision reason) as `progress` says,
+/// as `scout sim --headless` does.
+pub fn run_world_traced(
+    world: World,
+    config: Config,
+    seed: u64,
+    faults: Vec<Fault>,
+    timeout_s: f64,
+    progress: Progress,
+) -> Result<SimReport, StackError> {
+    let mut config = config;
+    config.sim.timeout_s = timeout_s;
+    let rt = paused_runtime().map_err(StackError::Runtime)?;
+    rt.block_on(simulate(
+        RunSpec {
+            world,
+            config,
+            seed,
+            faults,
+            telemetry: None,
+            progress,
+            pace: None,
+        },
+        CancellationToken::new(),
+    ))
+}

@@ -1,0 +1,154 @@
+//! The actor stack:
+//!
+//! ```text
+//! laser ─Scan─► fuzzy ─Avoidance─► arbiter ─DriveCommand─► arm link ─► board
+//!   arm link ─Sensors─► arbiter, gps;  arm link ─NMEA─► gps ─GoalDirection─► arbiter
+//!   telemetry reads the whole bus and writes Controls (mission, e-stop, config)
+//! ```
+//!
+//! Every channel comes from [`scout_types::bus::channels`]; each actor gets the receivers it
+//! reads and the one sender it writes.
+
+use crate::StackError;
+use scout_arbiter::{ArbiterChannels, ArbiterHandle};
+use scout_arm::ArmHandle;
+use scout_fuzzy::FuzzyHandle;
+use scout_gps::GpsHandle;
+use scout_laser::LaserHandle;
+use scout_telemetry::{TelemetryHandle, TelemetryOptions};
+use scout_types::bus::{Bus, Controls, channels};
+use scout_types::config::{Config, GpsSource};
+use scout_types::io::Connector;
+use std::time::Duration;
+use tokio::sync::mpsc;
+use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
+
+/// The two device transports of a stack.
+#[derive(Debug)]
+pub struct Devices<L: Connector, A: Connector> {
+    pub laser: L,
+    pub arm: A,
+}
+
+/// NMEA chunks in flight between the board link and the GPS actor.
+const NMEA_QUEUE: usize = 64;
+
+/// A running stack.
+#[derive(Debug)]
+pub struct Stack {
+    /// Every channel's receiving end.
+    pub bus: Bus,
+    /// What a user may change (mission, e-stop, config).
+    pub controls: Controls,
+    /// `None` when started without a dashboard (headless simulation, benchmarks).
+    pub telemetry: Option<TelemetryHandle>,
+    /// Every actor's token: a child of the caller's.
+    token: CancellationToken,
+    /// Every actor's task.
+    tracker: TaskTracker,
+}
+
+impl Stack {
+    /// Starts every actor; they all stop on [`Stack::shutdown`] or when `parent` is
+    /// cancelled. `telemetry`: the dashboard/Foxglove/recording options, or `None` for none.
+    pub fn start<L: Connector, A: Connector>(
+        parent: &CancellationToken,
+        config: Config,
+        devices: Devices<L, A>,
+        telemetry: Option<TelemetryOptions>,
+    ) -> Result<Stack, StackError> {
+        let token = parent.child_token();
+        let tracker = TaskTracker::new();
+        let serial_gps = config.gps.source == GpsSource::Serial;
+        let (gps_path, gps_baud) = (config.gps.serial_path.clone(), config.gps.serial_baud);
+        let (bus, controls, tx) = channels(config, tokio::time::Instant::now());
+        let (nmea_tx, nmea_rx) = mpsc::channel(NMEA_QUEUE);
+        // Telemetry first: if its port is taken, nothing else has started yet.
+        let telemetry = match telemetry {
+            Some(opts) => Some(
+                TelemetryHandle::spawn(
+                    &tracker,
+                    token.clone(),
+                    bus.clone(),
+                    controls.clone(),
+                    tx.telemetry_health,
+                    opts,
+                )
+                .map_err(StackError::Dashboard)?,
+            ),
+            None => None,
+        };
+        LaserHandle::spawn(
+            &tracker,
+            token.clone(),
+            devices.laser,
+            bus.config.clone(),
+            tx.scan,
+            tx.laser_health,
+        );
+        if serial_gps {
+            scout_gps::serial_source(&tracker, token.clone(), gps_path, gps_baud, nmea_tx.clone());
+        }
+        ArmHandle::spawn(
+            &tracker,
+            token.clone(),
+            devices.arm,
+            bus.config.clone(),
+            bus.drive.clone(),
+            tx.sensors,
+            tx.link_health,
+            nmea_tx,
+        );
+        GpsHandle::spawn(
+            &tracker,
+            token.clone(),
+            bus.config.clone(),
+            nmea_rx,
+            bus.sensors.clone(),
+            bus.mission.clone(),
+            tx.fix,
+            tx.goal,
+            tx.gps_health,
+            tx.nmea,
+        );
+        FuzzyHandle::spawn(
+            &tracker,
+            token.clone(),
+            bus.config.clone(),
+            bus.scan.clone(),
+            tx.avoidance,
+        );
+        ArbiterHandle::spawn(
+            &tracker,
+            token.clone(),
+            bus.config.clone(),
+            ArbiterChannels::from_bus(&bus),
+            tx.drive,
+            tx.trace,
+        );
+        Ok(Stack {
+            bus,
+            controls,
+            telemetry,
+            token,
+            tracker,
+        })
+    }
+
+    /// Stops every actor in its own order (the arbiter publishes a stop, the arm link sends it
+    /// to the board, the laser stops streaming) and waits at most `deadline` for all of them;
+    /// past it, logs a warning and returns. The caller picks the deadline, as its own exit
+    /// allows. The bus and the controls stay readable afterwards; a second call returns at
+    /// once.
+    pub async fn shutdown(&self, deadline: Duration) {
+        self.token.cancel();
+        self.tracker.close();
+        if tokio::time::timeout(deadline, self.tracker.wait())
+            .await
+            .is_err()
+        {
+            tracing::warn!("the stack did not stop within {} s", deadline.as_secs_f64());
+        }
+    }
+}
