@@ -1,5 +1,5 @@
 //! Arbiter benchmarks: one decision (`Arbiter::step`) on a cluttered 271-beam scan, in both
-//! modes, and the swept-footprint safety check itself (issue 8 target: ≤ 20 µs per scan).
+//! modes, and the swept-footprint safety check itself (target: ≤ 20 µs per scan, docs/benchmarks.md).
 //!
 //! `cargo bench -p scout-arbiter`
 
@@ -27,7 +27,7 @@ fn main() {
 /// the seed's navigator, exact kinematics), so its memory, trail and state are what they are
 /// on the road; and the inputs of its next scan.
 fn warmed(mode: NavMode) -> (Arbiter, ArbiterInputs, Stamp) {
-    use common::{MiniFuzzy, Post, ray_cast};
+    use common::{Post, ray_cast};
     use scout_arbiter::geometry::Pose;
     let mut config = Config::default();
     config.nav.mode = mode;
@@ -48,14 +48,14 @@ fn warmed(mode: NavMode) -> (Arbiter, ArbiterInputs, Stamp) {
     }
     let laser = Point::new(config.robot.laser_x_m, config.robot.laser_y_m);
     let mut arbiter = Arbiter::new(&config);
-    let mut fuzzy = MiniFuzzy::default();
+    let mut fuzzy = scout_fuzzy::Navigator::new(&config.fuzzy, &config.speed, Meters(4.0));
     let t0 = Stamp::now();
     let mut pose = Pose::default();
     let mut last = None;
     for k in 0..=90u64 {
         let now = t0 + Duration::from_micros(66_667 * k);
         let scan = scan_from(now, ray_cast(pose, laser, &posts, 4.0));
-        let av = fuzzy.step(&config, &scan);
+        let av = fuzzy.step(&scan);
         let (dx, dy) = (10.0 - pose.x, -pose.y);
         let mut input = inputs(scan, now);
         input.avoidance = Some(av);

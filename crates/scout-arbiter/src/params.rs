@@ -39,7 +39,7 @@ pub struct Params {
     pub laser_x: f64,
     pub laser_y: f64,
     pub ultrasonic_x: f64,
-    // ---- the issue-8 layers
+    // ---- the layers beyond the seed's (full mode)
     pub footprint_check: bool,
     pub hysteresis: bool,
     pub escape: bool,

@@ -115,7 +115,14 @@ impl Perception {
     }
 
     /// The scan's hits moved into the current robot frame; on a new scan, the memory update.
-    fn take_scan(&mut self, scan: &Scan, laser: Point, cur: Pose, odom: &Odometry, params: &Params) {
+    fn take_scan(
+        &mut self,
+        scan: &Scan,
+        laser: Point,
+        cur: Pose,
+        odom: &Odometry,
+        params: &Params,
+    ) {
         let memory_on = params.memory_s > 0.0;
         let at = odom.pose_at(scan.stamp);
         // Scan frame to the current robot frame: the robot may have moved since.
@@ -140,7 +147,8 @@ impl Perception {
             }
             self.previous_scan.clear();
             self.previous_scan_seen = Some((scan.stamp, odom.travelled()));
-            self.views.push_back((scan.stamp, at.theta, odom.travelled()));
+            self.views
+                .push_back((scan.stamp, at.theta, odom.travelled()));
             if self.views.len() > VIEWS_MAX {
                 self.views.pop_front();
             }

@@ -106,7 +106,10 @@ impl SafetyLayer {
         // way back is known.
         if let Some(p) = g.guard.inside_turning_circle(g.obstacles) {
             let why = format!("{context}{} inside the turning circle", describe(Some(p)));
-            if let Some(back) = self.backoff.try_backoff(g.guard, g.obstacles, g.at, d, &why) {
+            if let Some(back) = self
+                .backoff
+                .try_backoff(g.guard, g.obstacles, g.at, d, &why)
+            {
                 return (back, true);
             }
         }
@@ -144,7 +147,10 @@ impl SafetyLayer {
             "{context}no room to turn either way ({})",
             describe(r.blocker)
         );
-        if let Some(back) = self.backoff.try_backoff(g.guard, g.obstacles, g.at, d, &why) {
+        if let Some(back) = self
+            .backoff
+            .try_backoff(g.guard, g.obstacles, g.at, d, &why)
+        {
             return (back, true);
         }
         // Nothing behind either: creep forward to make room, where the scanner can see, but
@@ -171,7 +177,10 @@ impl SafetyLayer {
         }
         // Nothing behind either: turn as far as it safely goes.
         for side in [dir, other] {
-            if g.guard.check(g.obstacles, 0.0, side.sign() * rate).is_free() {
+            if g.guard
+                .check(g.obstacles, 0.0, side.sign() * rate)
+                .is_free()
+            {
                 let reason = format!(
                     "{}; {why}: turning {} as far as it goes",
                     d.reason,

@@ -1,4 +1,5 @@
-//! Spec §6: every case of the subsumption, on the core, in both modes where it matters.
+//! Every case of the subsumption (the layer table in docs/safety.md), on the core, in both
+//! modes where it matters.
 
 mod common;
 

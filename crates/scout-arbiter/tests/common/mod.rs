@@ -4,6 +4,7 @@
 
 use scout_arbiter::geometry::{Footprint, Point, Pose};
 use scout_arbiter::{Arbiter, ArbiterInputs};
+use scout_fuzzy::Navigator;
 use scout_types::config::{Config, NavMode};
 use scout_types::health::LinkState;
 use scout_types::{
@@ -178,66 +179,6 @@ pub fn integrate(pose: Pose, v: f64, w: f64, dt: f64) -> Pose {
     pose.compose(Pose::arc(v * dt, w * dt))
 }
 
-/// The seed's navigator (spec §3–§4) in a few lines, so closed-loop tests of the core need
-/// not depend on `scout-fuzzy`.
-#[derive(Debug, Default)]
-pub struct MiniFuzzy {
-    rotating: Option<Turn>,
-}
-
-impl MiniFuzzy {
-    pub fn step(&mut self, c: &Config, s: &Scan) -> Avoidance {
-        let (mut x, mut y) = (0.0, 0.0);
-        let mut dto: Option<f64> = None;
-        let half_fov = (c.fuzzy.fov_deg / 2.0).to_radians();
-        for (i, &r) in s.ranges_m.iter().enumerate() {
-            let phi = s.angle(i).0;
-            let r = f64::from(r);
-            let hit = r > 0.0 && r.is_finite();
-            if phi.abs() <= half_fov + 1e-9 {
-                let mm = if hit {
-                    r * 1000.0
-                } else {
-                    s.max_range.0 * 1000.0
-                };
-                let mu_a = 1.0 - c.fuzzy.k_a * phi * phi;
-                let mu_b = (c.fuzzy.k_b * (mm - c.fuzzy.d_mm)).atan() / std::f64::consts::PI + 0.5;
-                x += phi.sin() * mu_a * mu_b;
-                y += phi.cos() * mu_a * mu_b;
-            }
-            if hit && phi.cos() > 0.0 && (r * phi.sin()).abs() < c.speed.street_width_m / 2.0 {
-                let d = r * phi.cos();
-                dto = Some(dto.map_or(d, |o: f64| o.min(d)));
-            }
-        }
-        let gamma = x.atan2(y);
-        let blocked = dto.is_some_and(|d| d < c.speed.dto_min_m);
-        let rotate = if blocked {
-            Some(
-                *self
-                    .rotating
-                    .get_or_insert(if gamma < 0.0 { Turn::Right } else { Turn::Left }),
-            )
-        } else {
-            self.rotating = None;
-            None
-        };
-        let speed = if blocked {
-            0.0
-        } else {
-            c.speed.v_max_mps * dto.map_or(1.0, |d| (d / c.speed.dto_max_m).min(1.0))
-        };
-        Avoidance {
-            stamp: s.stamp,
-            gamma: Radians(gamma),
-            speed: MetersPerSecond(speed),
-            rotate,
-            dto: dto.map(Meters),
-            scan_counter: 0,
-        }
-    }
-}
-
 /// Outcome of a closed-loop run.
 #[derive(Debug, Clone)]
 pub struct Outcome {
@@ -251,7 +192,7 @@ pub struct Outcome {
     pub backed_m: f64,
 }
 
-/// A closed loop: posts in a world, the robot's true pose, scans by ray casting, the mini
+/// A closed loop: posts in a world, the robot's true pose, scans by ray casting, the
 /// fuzzy navigator, the goal as distance and relative angle, and the arbiter under test.
 /// The robot moves exactly as commanded (unicycle), checked for contact every 2 ms.
 pub fn closed_loop(
@@ -294,7 +235,7 @@ fn closed_loop_with(
 ) -> Outcome {
     let fp = arb.footprint();
     let laser = Point::new(config.robot.laser_x_m, config.robot.laser_y_m);
-    let mut fuzzy = MiniFuzzy::default();
+    let mut fuzzy = Navigator::new(&config.fuzzy, &config.speed, Meters(4.0));
     let t0 = Stamp::now();
     let mut pose = start;
     let mut min_clear = f64::INFINITY;
@@ -322,7 +263,7 @@ fn closed_loop_with(
         let ranges = ray_cast(pose, laser, posts, 4.0);
         history.push(pose);
         let s = scan(ranges, now);
-        let av = fuzzy.step(config, &s);
+        let av = fuzzy.step(&s);
         let (dx, dy) = (goal.x - pose.x, goal.y - pose.y);
         let dist = dx.hypot(dy);
         let goal_state = if dist < 0.5 {
