@@ -1,4 +1,5 @@
-//! Fuzzy free-space navigator and virtual-street speed control (spec §3–§4, seed chapter 3).
+//! Fuzzy free-space navigator and virtual-street speed control (the seed's chapter 3; the
+//! method, its formulas and its conventions are written out in `docs/navigation.md`).
 //!
 //! One laser scan in, one [`scout_types::Avoidance`] out: the avoidance direction γ (robot
 //! frame, counter-clockwise positive, so γ > 0 steers left) and the speed the virtual street

@@ -1,4 +1,4 @@
-//! The sans-I/O navigator: one scan in, one [`Avoidance`] out (spec §3–§4).
+//! The sans-I/O navigator: one scan in, one [`Avoidance`] out (`docs/navigation.md`).
 //!
 //! Everything that depends only on the beam angles and the parameters (sin φ, cos φ, μA,
 //! the weighting, whether a beam is in the field of view or ahead) is computed once per scan
@@ -130,7 +130,7 @@ type Geometry = (u64, u64, usize);
 
 /// The fuzzy navigator with its virtual-street speed control and the turn-direction memory.
 ///
-/// Conventions (spec §2): robot frame, φ = 0 straight ahead, counter-clockwise positive, so
+/// Conventions (`docs/navigation.md`): robot frame, φ = 0 straight ahead, counter-clockwise positive, so
 /// γ > 0 means "steer left". The beam angles are taken from each scan (`angle_min`,
 /// `angle_step`), never assumed.
 #[derive(Debug, Clone)]

@@ -1,6 +1,6 @@
 //! `nav avoid` on the real decoded TiM3xx scans of pysicktim (271 distances in mm per file,
 //! Python list syntax), checked for sanity and against a second, deliberately naive
-//! implementation of the spec's formulas written straight from spec §3–§4.
+//! implementation of the formulas written straight from `docs/navigation.md`.
 
 use scout_fuzzy::avoid_cli::{AvoidSummary, avoid_stream};
 use scout_types::config::Config;
@@ -23,7 +23,7 @@ fn scan_files() -> Option<Vec<PathBuf>> {
     Some(files)
 }
 
-/// Spec §3–§4 written out with nothing precomputed: (γ°, v, rotate, dto) for distances in mm.
+/// The formulas of `docs/navigation.md` written out with nothing precomputed: (γ°, v, rotate, dto) for distances in mm.
 fn naive(mm: &[f64], c: &Config) -> (f64, f64, Option<&'static str>, Option<f64>) {
     let n = mm.len();
     let (mut x, mut y) = (0.0, 0.0);

@@ -1,4 +1,4 @@
-//! The angle conventions of Scout (spec §2). Everything that converts between frames calls
+//! The angle conventions of Scout (`docs/navigation.md`, "Conventions"). Everything that converts between frames calls
 //! these functions; nothing else does its own `± 90°` or `360 −`.
 //!
 //! | quantity | zero | positive | unit |

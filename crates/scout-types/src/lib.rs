@@ -4,7 +4,7 @@
 //! # Layout
 //! - [`units`]: SI newtypes (`Meters`, `Radians`, ...). Values cross crate boundaries in
 //!   these, never in device units (mm, degrees, mA).
-//! - [`angle`]: the conventions of spec §2, written once and tested: robot frame CCW positive,
+//! - [`angle`]: the angle conventions, written once and tested: robot frame CCW positive,
 //!   SICK beam angles, compass (clockwise, magnetic) to true bearing, wrapping.
 //! - [`msg`]: the messages themselves, grouped by who produces them. Every message carries
 //!   the [`Stamp`] at which it was *measured*, so a consumer can tell stale from fresh.

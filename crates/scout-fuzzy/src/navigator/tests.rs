@@ -1,4 +1,5 @@
-//! Every case of spec §3–§4, and the properties the method must have.
+//! Every case of the method in `docs/navigation.md` (predicates, rule, virtual street), and
+//! the properties the method must have.
 
 use super::*;
 use proptest::prelude::*;

@@ -1,4 +1,4 @@
-//! `[arbiter]` and `[nav]`: subsumption and drive shaping (spec §6). Owned by `scout-arbiter`.
+//! `[arbiter]` and `[nav]`: subsumption and drive shaping. Owned by `scout-arbiter`.
 
 use super::{ConfigIssue, ParamSpec};
 use serde::{Deserialize, Serialize};

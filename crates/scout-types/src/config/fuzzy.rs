@@ -1,4 +1,4 @@
-//! `[fuzzy]` and `[speed]`: the fuzzy free-space navigator and the virtual street (spec §3–§4).
+//! `[fuzzy]` and `[speed]`: the fuzzy free-space navigator and the virtual street.
 //! Owned by `scout-fuzzy`.
 
 use super::{ConfigIssue, ParamSpec};

@@ -1,5 +1,5 @@
-//! `[safety]`: the footprint-aware safety layer, behaviour hysteresis and pocket escape
-//! (issue 8). Owned by `scout-arbiter`.
+//! `[safety]`: the footprint-aware safety layer, behaviour hysteresis and pocket escape.
+//! Owned by `scout-arbiter`.
 
 use super::{ConfigIssue, ParamSpec};
 use serde::{Deserialize, Serialize};
