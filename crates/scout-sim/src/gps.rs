@@ -1,5 +1,5 @@
-//! The GPS receiver: an error model after the seed's §2.2.2 and the NMEA sentences (GGA, RMC)
-//! a receiver sends.
+//! The GPS receiver: an error model after the seed's section on disturbances, and the NMEA
+//! sentences (GGA, RMC) a receiver sends.
 //!
 //! - White noise whose standard deviation is `sim.gps_noise_m` times the HDOP: the seed's
 //!   satellite geometry (satellites bunched in one part of the sky give a flat intersection of
