@@ -1,30 +1,40 @@
 //! The link actor: connect, handshake, then move messages between the bus and the board.
 //!
-//! Decisions (what a frame means, what to send for a command) are in
-//! [`HostSession`](crate::session::HostSession); this
-//! loop only waits on the byte stream, the drive channel, the token and three timers:
-//! the drive repeat (keeps the board's watchdog fed), the heartbeat, and the silence timer
-//! (no valid frame for `arm.link_timeout_ms` = link lost). The repeat is sent with the answer
-//! to a board frame when one comes, so while the board streams it costs no wake-up.
+//! Decisions (what a frame means, what to send for a command, when to repeat it, when to send a
+//! heartbeat, when the board counts as silent) are in
+//! [`HostSession`](crate::session::HostSession); this loop only waits on the byte stream, the
+//! drive channel, the token and the session's one deadline, and sends what the session asks.
 
 use crate::ArmError;
-use crate::link::{HEARTBEAT, Link};
-use crate::session::LinkEvent;
-use scout_link::{DRIVE_REPEAT_MS, HostToBoard};
-use scout_types::config::{ArmConfig, Config};
+use crate::link::Link;
+use crate::session::{LinkEvent, TimerAction};
+use crate::timing::Timing;
+use scout_link::HostToBoard;
+use scout_types::config::Config;
 use scout_types::health::{LinkHealth, LinkState};
 use scout_types::io::{Backoff, Connector};
+use scout_types::timer::sleep_until;
 use scout_types::{DriveCommand, NmeaChunk, Sensors};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::{mpsc, watch};
-use tokio::time::{Instant, sleep_until};
+use tokio::time::Instant;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
-/// A frame from the board is answered with a repeat of the latest command when the last drive
-/// frame went out at least this long ago (so a command that just went is not sent twice).
-const REPEAT_ANSWER_AFTER: Duration = Duration::from_millis(10);
+/// The channels the ARM link reads and writes.
+#[derive(Debug)]
+pub struct ArmChannels {
+    /// The drive command in force (from the arbiter).
+    pub drive: watch::Receiver<DriveCommand>,
+    /// Every sensor frame of the board, in SI.
+    pub sensors: watch::Sender<Option<Sensors>>,
+    /// The link's health.
+    pub health: watch::Sender<LinkHealth>,
+    /// NMEA bytes passed through from the board's GPS receiver (never waited on: a full
+    /// queue drops the chunk and counts `nmea-overflow`).
+    pub nmea: mpsc::Sender<NmeaChunk>,
+}
 
 /// Handle of the running ARM link actor.
 #[derive(Debug, Clone)]
@@ -35,23 +45,18 @@ pub struct ArmHandle {
 
 impl ArmHandle {
     /// Starts the actor on `tracker`. It connects through `connector`, handshakes, publishes
-    /// every sensor frame on `sensors_tx` and the link's health on `health_tx`, passes NMEA
-    /// bytes to `nmea_tx` (never waiting: a full queue drops the chunk and counts
-    /// `nmea-overflow`), sends each new `drive_rx` value at once and repeats the latest at
-    /// least every `min(arm.drive_repeat_ms, 50)` ms (with each of the board's sensor frames
-    /// while they come, then at most half the TTL apart), and reconnects with capped exponential
-    /// backoff whenever the link drops. When `token` is cancelled it sends `Stop` to the
-    /// board (if connected), publishes `LinkState::Closed` and ends.
-    #[allow(clippy::too_many_arguments)]
+    /// every sensor frame and the link's health, passes the board's NMEA bytes on, sends each
+    /// new drive command at once and repeats the latest at least every
+    /// `min(arm.drive_repeat_ms, 50)` ms (with each of the board's sensor frames while they
+    /// come, then at most half the TTL apart), and reconnects with capped exponential backoff
+    /// whenever the link drops. When `token` is cancelled it sends `Stop` to the board (if
+    /// connected), publishes `LinkState::Closed` and ends.
     pub fn spawn<C: Connector>(
         tracker: &TaskTracker,
         token: CancellationToken,
         connector: C,
         config: watch::Receiver<Arc<Config>>,
-        drive_rx: watch::Receiver<DriveCommand>,
-        sensors_tx: watch::Sender<Option<Sensors>>,
-        health_tx: watch::Sender<LinkHealth>,
-        nmea_tx: mpsc::Sender<NmeaChunk>,
+        channels: ArmChannels,
     ) -> Self {
         // A child: `shutdown()` on this handle stops this actor only, not its siblings.
         let token = token.child_token();
@@ -60,10 +65,10 @@ impl ArmHandle {
             token: token.clone(),
             connector,
             config,
-            drive_rx,
-            sensors_tx,
-            health_tx,
-            nmea_tx,
+            drive_rx: channels.drive,
+            sensors_tx: channels.sensors,
+            health_tx: channels.health,
+            nmea_tx: channels.nmea,
             health: LinkHealth::default(),
             last_sensor_frame: None,
             target: target.clone(),
@@ -94,8 +99,7 @@ struct Actor<C> {
     nmea_tx: mpsc::Sender<NmeaChunk>,
     health: LinkHealth,
     target: String,
-    /// When the board's last sensor frame arrived: while they come, the drive repeat rides
-    /// on the answers to them (see `serve`).
+    /// The board's last sensor frame on an earlier connection, handed to the next session.
     last_sensor_frame: Option<Instant>,
 }
 
@@ -103,37 +107,6 @@ struct Actor<C> {
 enum End {
     Cancelled,
     Failed(ArmError),
-}
-
-/// The timings of one connection, from `[arm]`.
-#[derive(Debug, Clone, Copy)]
-struct Timing {
-    connect_timeout: Duration,
-    ttl_ms: u16,
-    repeat: Duration,
-    /// The repeat's fallback while the board's sensor frames come: half the TTL, never
-    /// sooner than the repeat.
-    talking_repeat: Duration,
-    link_timeout: Duration,
-}
-
-impl Timing {
-    fn of(c: &ArmConfig) -> Self {
-        let ttl_ms = c.drive_ttl_ms.clamp(1, u32::from(u16::MAX));
-        // Repeat at least every 50 ms and at least twice per TTL, whatever the config says.
-        let repeat_ms = c
-            .drive_repeat_ms
-            .min(DRIVE_REPEAT_MS)
-            .min(ttl_ms / 2)
-            .max(5);
-        Self {
-            connect_timeout: Duration::from_secs_f64(c.connect_timeout_s.clamp(0.01, 3600.0)),
-            ttl_ms: ttl_ms as u16,
-            repeat: Duration::from_millis(u64::from(repeat_ms)),
-            talking_repeat: Duration::from_millis(u64::from((ttl_ms / 2).max(repeat_ms))),
-            link_timeout: Duration::from_millis(u64::from(c.link_timeout_ms.max(10))),
-        }
-    }
 }
 
 impl<C: Connector> Actor<C> {
@@ -224,26 +197,16 @@ impl<C: Connector> Actor<C> {
         self.handle(early);
         self.publish();
         let mut drive_open = true;
-        let mut latest = *self.drive_rx.borrow_and_update();
-        if let Err(e) = self.send_drive(link, &latest).await {
+        let latest = *self.drive_rx.borrow_and_update();
+        let first = link.session.command(&latest);
+        if let Err(e) = self.send_drive(link, &first).await {
             return End::Failed(e);
         }
-        let mut last_sent = Instant::now();
-        let mut heartbeat = tokio::time::interval_at(Instant::now() + HEARTBEAT, HEARTBEAT);
+        link.session
+            .start(Instant::now(), t, latest, self.last_sensor_frame);
         let mut events = Vec::new();
-        loop {
-            let silent_since = self.health.last_frame.unwrap_or_else(Instant::now);
-            // The repeat timer is the fallback for a board that does not talk. While its
-            // sensor frames come (every 50 ms, as often as the repeat), each is answered with
-            // the latest command, and the timer waits until half the TTL: a timer on the
-            // repeat period races the next frame (and wins whenever it is a little late), and
-            // one less than ~64 ms beyond the next frame costs a wake-up anyway (tokio's timer
-            // wheel wakes at the start of a deadline's 64 ms block to move it down a level).
-            // Half the TTL between drive frames still keeps the board's watchdog fed twice.
-            let talking = self.last_sensor_frame.is_some_and(|f| {
-                Instant::now().saturating_duration_since(f) < t.repeat + t.repeat / 2
-            });
-            let repeat_at = last_sent + if talking { t.talking_repeat } else { t.repeat };
+        let end = loop {
+            let deadline = link.session.next_deadline();
             let result = tokio::select! {
                 biased;
                 _ = self.token.cancelled() => {
@@ -255,60 +218,51 @@ impl<C: Connector> Actor<C> {
                         }
                         Err(e) => tracing::warn!(link = %self.target, "arm link: could not send stop at shutdown: {e}"),
                     }
-                    return End::Cancelled;
+                    break End::Cancelled;
                 }
                 changed = self.drive_rx.changed(), if drive_open => {
-                    match changed {
-                        Ok(()) => latest = *self.drive_rx.borrow_and_update(),
+                    let now = Instant::now();
+                    let cmd = match changed {
+                        Ok(()) => *self.drive_rx.borrow_and_update(),
                         Err(_) => {
                             // Nobody commands any more: stop, and keep the board stopped.
                             drive_open = false;
-                            latest = DriveCommand::stop(Instant::now(), scout_types::Behaviour::SafetyStop);
+                            DriveCommand::stop(now, scout_types::Behaviour::SafetyStop)
                         }
-                    }
-                    last_sent = Instant::now();
-                    self.send_drive(link, &latest).await
+                    };
+                    let msg = link.session.drive(now, cmd);
+                    self.send_drive(link, &msg).await
                 }
-                _ = sleep_until(repeat_at) => {
-                    last_sent = Instant::now();
-                    self.send_drive(link, &latest).await
-                }
-                _ = heartbeat.tick() => {
-                    let hb = link.session.heartbeat();
-                    link.send(&hb).await
-                }
-                _ = sleep_until(silent_since + t.link_timeout) => {
-                    Err(ArmError::Silent { after: t.link_timeout })
-                }
+                _ = sleep_until(deadline) => match link.session.tick(Instant::now()) {
+                    Ok(Some(TimerAction::Drive(msg))) => self.send_drive(link, &msg).await,
+                    Ok(Some(TimerAction::Heartbeat(msg))) => link.send(&msg).await,
+                    Ok(None) => Ok(()),
+                    Err(e) => Err(e),
+                },
                 r = link.receive(&mut self.health, &mut events) => {
                     let r = r.map(|()| self.handle(std::mem::take(&mut events)));
                     match r {
                         Ok(Some(e)) => Err(e),
-                        Ok(None) => {
-                            // The repeat rides on this wake-up instead of a timer wake-up
-                            // of its own; a command that just went is not sent twice.
-                            let now = Instant::now();
-                            if now.saturating_duration_since(last_sent) >= REPEAT_ANSWER_AFTER {
-                                last_sent = now;
-                                self.send_drive(link, &latest).await
-                            } else {
-                                Ok(())
-                            }
-                        }
+                        Ok(None) => match link.session.answer(Instant::now()) {
+                            Some(msg) => self.send_drive(link, &msg).await,
+                            None => Ok(()),
+                        },
                         Err(e) => Err(e),
                     }
                 }
             };
             self.publish();
             if let Err(e) = result {
-                return End::Failed(e);
+                break End::Failed(e);
             }
-        }
+        };
+        self.last_sensor_frame = link.session.last_sensor_frame();
+        end
     }
 
-    async fn send_drive(&mut self, link: &mut Link, cmd: &DriveCommand) -> Result<(), ArmError> {
-        let msg = link.session.command(cmd);
-        link.send(&msg).await?;
+    /// Sends one drive frame (a `Drive` or a `Stop`) and counts it.
+    async fn send_drive(&mut self, link: &mut Link, msg: &HostToBoard) -> Result<(), ArmError> {
+        link.send(msg).await?;
         self.health.drive_frames_sent += 1;
         Ok(())
     }
@@ -319,7 +273,6 @@ impl<C: Connector> Actor<C> {
         for ev in events {
             match ev {
                 LinkEvent::Sensors(s) => {
-                    self.last_sensor_frame = Some(Instant::now());
                     self.sensors_tx.send_replace(Some(s));
                 }
                 LinkEvent::Nmea(bytes) => {

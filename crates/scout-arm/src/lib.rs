@@ -6,7 +6,10 @@
 //! - [`actor`]: [`ArmHandle::spawn`], the connection loop (connect under a timeout, hello
 //!   handshake with version check, capped exponential backoff, stop at shutdown).
 //! - [`session`]: [`HostSession`], the host side of the protocol without I/O (bytes ->
-//!   [`LinkEvent`]s and health counts; drive commands -> messages).
+//!   [`LinkEvent`]s and health counts; drive commands -> messages; once connected, the one
+//!   deadline of the timers and what is due at it).
+//! - [`timing`]: the link's timers without a clock: the drive repeat (riding on the board's
+//!   sensor frames while they come), the heartbeat and the silence limit, from `[arm]`.
 //! - [`convert`]: wire units <-> SI (mm -> m, mA -> A, mV -> V, centidegrees -> degrees,
 //!   m/s -> mm/s wheel speeds).
 //! - [`serial`]: [`SerialConnector`] (tokio-serial); TCP is `scout_types::io::TcpConnector`.
@@ -26,9 +29,11 @@ mod link;
 pub mod probe;
 pub mod serial;
 pub mod session;
+pub mod timing;
 
-pub use actor::ArmHandle;
+pub use actor::{ArmChannels, ArmHandle};
 pub use error::ArmError;
 pub use probe::{Probe, probe};
 pub use serial::SerialConnector;
-pub use session::{BoardIdentity, HostSession, LinkEvent};
+pub use session::{BoardIdentity, HostSession, LinkEvent, TimerAction};
+pub use timing::Timing;

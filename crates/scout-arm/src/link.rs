@@ -12,8 +12,6 @@ use tokio::time::Instant;
 
 /// Heartbeats during the handshake, until the board answers.
 pub(crate) const HANDSHAKE_HEARTBEAT: Duration = Duration::from_millis(250);
-/// Heartbeats once connected (each answered by a `Hello`: detects a reflashed board).
-pub(crate) const HEARTBEAT: Duration = Duration::from_secs(1);
 
 pub(crate) struct Link {
     rd: ReadHalf<BoxDuplex>,

@@ -1,8 +1,9 @@
 //! `scout arm probe`: handshake with a board, then watch what it sends. Never drives.
 
 use crate::ArmError;
-use crate::link::{HEARTBEAT, Link};
+use crate::link::Link;
 use crate::session::{BoardIdentity, LinkEvent};
+use crate::timing::HEARTBEAT;
 use scout_link::DEFAULT_DRIVE_TTL_MS;
 use scout_types::health::LinkHealth;
 use scout_types::io::Connector;

@@ -7,7 +7,7 @@
 use scout_arm::emulator::{
     BoardInputs, EmulatorOptions, LinkFault, WheelCause, WheelCommand, serve_with,
 };
-use scout_arm::{ArmHandle, LinkEvent, probe};
+use scout_arm::{ArmChannels, ArmHandle, LinkEvent, probe};
 use scout_link::{
     BoardToHost, Drive, FirmwareVersion, FrameAccumulator, Hello, HostToBoard, MAX_FRAME_LEN,
     PROTOCOL_VERSION, encode,
@@ -60,10 +60,12 @@ fn start(connector: impl Connector, drive: DriveCommand, config: Config) -> Stac
         token.clone(),
         connector,
         config_rx,
-        drive_rx,
-        sensors_tx,
-        health_tx,
-        nmea_tx,
+        ArmChannels {
+            drive: drive_rx,
+            sensors: sensors_tx,
+            health: health_tx,
+            nmea: nmea_tx,
+        },
     );
     Stack {
         tracker,

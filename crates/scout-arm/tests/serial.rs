@@ -5,7 +5,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap
 
 use scout_arm::emulator::{BoardInputs, EmulatorOptions, WheelCommand, serve};
-use scout_arm::{ArmHandle, SerialConnector};
+use scout_arm::{ArmChannels, ArmHandle, SerialConnector};
 use scout_types::config::Config;
 use scout_types::health::{LinkHealth, LinkState};
 use scout_types::{Behaviour, DriveCommand, MetersPerSecond, Stamp};
@@ -55,10 +55,12 @@ async fn the_actor_talks_to_a_board_over_a_pseudo_terminal() {
         token.clone(),
         connector,
         config,
-        drive,
-        sensors_tx,
-        health_tx,
-        nmea_out,
+        ArmChannels {
+            drive,
+            sensors: sensors_tx,
+            health: health_tx,
+            nmea: nmea_out,
+        },
     );
     assert_eq!(h.target(), format!("serial {path}@115200"));
 
