@@ -9,7 +9,7 @@
 //!   queries.
 //! - [`world_file`]: the TOML world format, the embedded default world, loading a file.
 //! - [`barn`]: the BARN layout: its constants, grid files and reference paths.
-//! - [`generate`]: BARN-like worlds from a seed (cellular automaton, checked passable).
+//! - [`generate`](mod@generate): BARN-like worlds from a seed (cellular automaton, checked passable).
 //! - [`geo`]: the GPS datum (world plane ↔ WGS84).
 //! - [`kinematics`]: skid-steer motion with acceleration and turn-rate limits.
 //! - [`devices`]: TiM310 ranges, ultrasonic cones, compass, currents, battery.

@@ -1,6 +1,7 @@
 //! The simulated world: obstacles, start, goal, the GPS datum, and the queries the simulation
-//! asks of it (collision, clearance, rays). Worlds come from a TOML file ([`crate::world_file`]),
-//! a BARN grid ([`crate::barn`]), the generator ([`crate::generate`]) or code ([`World::new`]).
+//! asks of it (collision, clearance, rays). Worlds come from a TOML file
+//! ([`crate::world_file`]), a BARN grid ([`crate::barn`]), the generator
+//! ([`crate::generate`](mod@crate::generate)) or code ([`World::new`]).
 
 use crate::geo::Datum;
 use crate::geom::{Obb, Pose, Vec2, point_in_polygon};
