@@ -1,24 +1,17 @@
-//! The GPS actor: a thin shell that moves messages between the channels and the sans-I/O cores
-//! ([`GpsIngest`], [`GoalNavigator`]).
+//! The GPS actor: a thin shell that moves messages between the channels and the sans-I/O
+//! [`GpsSession`] (ingestion, navigator, epoch flush, trust ageing, deadline).
 //!
 //! Inputs: NMEA chunks (`mpsc`, from the ARM link or [`serial_source`]), the sensor frames
 //! (compass heading), the mission and the live config. Outputs: every judged fix, the goal
 //! direction, the health, and each raw sentence on the recorder's broadcast.
-//!
-//! The navigator runs on every new fix, compass reading and mission, and on a tick, so that a
-//! fix that grows older than `gps.max_fix_age_s` turns the goal state into `NoFix` even when
-//! the receiver falls silent. Every wake-up also closes an epoch after a quiet gap, so the first
-//! epochs (before the assembler has learned the receiver's cycle) are not reported one epoch
-//! late. The tick is pushed back by every input (to [`TICK`], or the end of an open epoch's
-//! quiet gap if sooner): it costs no wake-up while the board's sensor frames (20 Hz) flow, and
-//! fires every [`TICK`] once everything is silent.
 
 use crate::GpsError;
-use crate::ingest::{GpsIngest, IngestEvent};
-use crate::navigator::{GoalNavigator, HeadingReading};
+use crate::navigator::HeadingReading;
+use crate::session::GpsSession;
 use scout_types::config::Config;
 use scout_types::health::GpsHealth;
 use scout_types::io::Backoff;
+use scout_types::timer::sleep_until;
 use scout_types::{GoalDirection, GoalState, GpsFix, Mission, NmeaChunk, Sensors, Stamp};
 use std::sync::Arc;
 use std::time::Duration;
@@ -27,14 +20,24 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
-/// How long after the last input the navigator re-evaluates and the quiet-gap check runs.
-/// Three sensor-frame periods: a tick on the frames' own 50 ms period would race the next
-/// frame (and win whenever it is a little late), and one less than ~64 ms beyond that frame
-/// costs a wake-up anyway (tokio's timer wheel wakes at the start of a deadline's 64 ms block
-/// to move it down a level).
-pub const TICK: Duration = Duration::from_millis(150);
-/// No bytes for this long: the open epoch is complete.
-pub const QUIET_GAP: Duration = Duration::from_millis(120);
+/// The channels the GPS actor reads and writes.
+#[derive(Debug)]
+pub struct GpsChannels {
+    /// NMEA bytes, from the ARM link or [`serial_source`].
+    pub nmea: mpsc::Receiver<NmeaChunk>,
+    /// The sensor frames (for the compass heading).
+    pub sensors: watch::Receiver<Option<Sensors>>,
+    /// The waypoints to go to.
+    pub mission: watch::Receiver<Mission>,
+    /// Every judged fix.
+    pub fix: watch::Sender<Option<GpsFix>>,
+    /// The goal direction.
+    pub goal: watch::Sender<GoalDirection>,
+    /// The counters and the `trusted` flag.
+    pub health: watch::Sender<GpsHealth>,
+    /// Each raw sentence, for the recorder (no receiver is fine).
+    pub nmea_broadcast: Arc<broadcast::Sender<Arc<str>>>,
+}
 
 /// Handle of a running GPS actor.
 #[derive(Debug, Clone)]
@@ -44,41 +47,31 @@ pub struct GpsHandle {
 
 impl GpsHandle {
     /// Starts the actor on `tracker`; it ends when `token` is cancelled.
-    #[allow(clippy::too_many_arguments)]
     pub fn spawn(
         tracker: &TaskTracker,
         token: CancellationToken,
         config: watch::Receiver<Arc<Config>>,
-        nmea_rx: mpsc::Receiver<NmeaChunk>,
-        sensors_rx: watch::Receiver<Option<Sensors>>,
-        mission_rx: watch::Receiver<Mission>,
-        fix_tx: watch::Sender<Option<GpsFix>>,
-        goal_tx: watch::Sender<GoalDirection>,
-        health_tx: watch::Sender<GpsHealth>,
-        nmea_broadcast: Arc<broadcast::Sender<Arc<str>>>,
+        channels: GpsChannels,
     ) -> Self {
         let params = config.borrow().gps.clone();
         let actor = Actor {
             token: token.clone(),
             config,
-            nmea_rx,
-            sensors_rx,
-            mission_rx,
-            fix_tx,
-            goal_tx,
-            health_tx,
-            nmea_broadcast,
-            ingest: GpsIngest::new(&params),
-            navigator: GoalNavigator::new(&params),
-            fix: None,
-            last_bytes: None,
+            nmea_rx: channels.nmea,
+            sensors_rx: channels.sensors,
+            mission_rx: channels.mission,
+            fix_tx: channels.fix,
+            goal_tx: channels.goal,
+            health_tx: channels.health,
+            nmea_broadcast: channels.nmea_broadcast,
+            session: GpsSession::new(&params),
         };
         tracker.spawn(actor.run());
         Self { token }
     }
 
     /// Stops the actor (the same as cancelling its token).
-    pub fn stop(&self) {
+    pub fn shutdown(&self) {
         self.token.cancel();
     }
 }
@@ -93,18 +86,12 @@ struct Actor {
     goal_tx: watch::Sender<GoalDirection>,
     health_tx: watch::Sender<GpsHealth>,
     nmea_broadcast: Arc<broadcast::Sender<Arc<str>>>,
-    ingest: GpsIngest,
-    navigator: GoalNavigator,
-    fix: Option<GpsFix>,
-    last_bytes: Option<Stamp>,
+    session: GpsSession,
 }
 
 impl Actor {
     async fn run(mut self) {
-        // A deadline, not a pushed-back `Interval`: tokio keeps a timer that is moved later
-        // at its old slot and wakes the thread there for nothing. A `sleep_until` made anew
-        // each turn is dropped (deregistered) when another branch wins.
-        let mut tick_at = tokio::time::Instant::now() + TICK;
+        self.session.start(Stamp::now());
         let (mut nmea_open, mut sensors_open, mut mission_open, mut config_open) =
             (true, true, true, true);
         self.navigate();
@@ -119,8 +106,7 @@ impl Actor {
                 r = self.config.changed(), if config_open => match r {
                     Ok(()) => {
                         let params = self.config.borrow_and_update().gps.clone();
-                        self.ingest.set_params(&params);
-                        self.navigator.set_params(&params);
+                        self.session.set_params(&params);
                         self.navigate();
                     }
                     Err(_) => config_open = false,
@@ -133,60 +119,30 @@ impl Actor {
                     Ok(()) => self.navigate(),
                     Err(_) => mission_open = false,
                 },
-                () = tokio::time::sleep_until(tick_at) => {
+                () = sleep_until(self.session.next_deadline()) => {
                     self.publish_health();
                     self.navigate();
                 }
             }
-            // Every wake-up (a sensor frame comes at 20 Hz) checks the quiet gap and pushes the
-            // tick back, so the tick fires only when every input falls silent: then it still
-            // closes the epoch and ages the fix, without a wake-up of its own while data flows.
-            self.flush_if_quiet();
+            // Every wake-up (a sensor frame comes at 20 Hz) closes a quiet epoch and sets the
+            // next deadline, so the deadline fires only when every input falls silent.
+            if let Some(fixes) = self.session.tick(Stamp::now()) {
+                self.publish_health();
+                for fix in fixes {
+                    self.on_fix(fix);
+                }
+            }
             // The trusted flag ages with the fix, also while only sensor frames come.
             self.publish_health();
-            // An open epoch is closed on time all the same.
-            let now = tokio::time::Instant::now();
-            tick_at = match self.last_bytes {
-                Some(t) if self.ingest.pending() => (t + QUIET_GAP).clamp(now, now + TICK),
-                _ => now + TICK,
-            };
         }
         tracing::debug!("gps actor stopped");
     }
 
-    /// Closes the open epoch when no bytes came for [`QUIET_GAP`].
-    fn flush_if_quiet(&mut self) {
-        let now = Stamp::now();
-        if !(self.ingest.pending()
-            && self
-                .last_bytes
-                .is_some_and(|t| now.saturating_duration_since(t) >= QUIET_GAP))
-        {
-            return;
-        }
-        let mut fixes = Vec::new();
-        self.ingest.flush(|e| {
-            if let IngestEvent::Fix { fix, .. } = e {
-                fixes.push(fix.clone());
-            }
-        });
-        self.publish_health();
-        for fix in fixes {
-            self.on_fix(fix);
-        }
-    }
-
     fn on_chunk(&mut self, chunk: &NmeaChunk) {
-        self.last_bytes = Some(chunk.stamp);
-        let mut fixes = Vec::new();
         let broadcast = &self.nmea_broadcast;
-        self.ingest.feed(&chunk.bytes, chunk.stamp, |e| match e {
-            IngestEvent::Sentence(text) => {
-                // No receiver (nothing recording) is fine.
-                let _ = broadcast.send(Arc::from(text));
-            }
-            IngestEvent::Error(e) => log_input_error(e),
-            IngestEvent::Fix { fix, .. } => fixes.push(fix.clone()),
+        let fixes = self.session.feed(chunk, |text| {
+            // No receiver (nothing recording) is fine.
+            let _ = broadcast.send(Arc::from(text));
         });
         self.publish_health();
         for fix in fixes {
@@ -199,21 +155,16 @@ impl Actor {
             tracing::debug!(reason, "fix not trusted");
         }
         self.fix_tx.send_replace(Some(fix.clone()));
-        self.fix = Some(fix);
+        self.session.accept(fix);
         self.publish_health();
         self.navigate();
     }
 
-    /// Publishes the counters when they changed. `trusted` means "a trusted fix young enough
-    /// to navigate by", so a receiver that falls silent shows as untrusted.
+    /// Publishes the counters when they changed.
     fn publish_health(&self) {
-        let health = self.ingest.health();
+        let health = self.session.health();
         let max_age = Duration::from_secs_f64(self.config.borrow().gps.max_fix_age_s.max(0.0));
-        let now = Stamp::now();
-        let trusted = self
-            .fix
-            .as_ref()
-            .is_some_and(|f| f.trusted && now.saturating_duration_since(f.stamp) <= max_age);
+        let trusted = self.session.trusted(Stamp::now(), max_age);
         self.health_tx.send_if_modified(|h| {
             let same = h.trusted == trusted
                 && h.sentences == health.sentences
@@ -239,8 +190,7 @@ impl Actor {
         });
         let goal = {
             let mission = self.mission_rx.borrow();
-            self.navigator
-                .step(self.fix.as_ref(), heading, &mission, now)
+            self.session.navigate(heading, &mission, now)
         };
         self.goal_tx.send_if_modified(|g| {
             // A new stamp alone matters only while seeking (the arbiter checks its age).
@@ -252,10 +202,6 @@ impl Actor {
             changed
         });
     }
-}
-
-fn log_input_error(e: &GpsError) {
-    tracing::debug!(kind = e.kind(), "{e}");
 }
 
 /// Reads a GPS receiver on a serial port (`gps.source = "serial"`) and passes its bytes to

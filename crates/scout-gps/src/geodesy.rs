@@ -9,7 +9,7 @@
 //!   metres between waypoints.
 //!
 //! Both scale a degree of longitude by cos(latitude): the seed's atan2(Δlon, Δlat) did not,
-//! and steered 13° off at 51°N (spec §5, mistake 1).
+//! and steered 13° off at 51°N (one of the seed's known mistakes).
 
 use scout_types::GeoPoint;
 use scout_types::angle::{wrap_deg_180, wrap_deg_360};

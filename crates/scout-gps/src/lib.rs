@@ -1,4 +1,4 @@
-//! NMEA ingestion, fix acceptance and the GPS goal navigator (spec §5).
+//! NMEA ingestion, fix acceptance and the GPS goal navigator.
 //!
 //! # Layout
 //! Sans-I/O cores (no channels, sockets or clocks; the actor, the CLI, the fuzz target and the
@@ -12,8 +12,11 @@
 //! - [`geodesy`]: bearing and distance on the WGS84 ellipsoid or a local east-north plane.
 //! - [`navigator`]: [`GoalNavigator`], the goal seeker over an ordered waypoint list.
 //! - [`check`]: `scout nmea check` and `scout nav goal` as library functions.
+//! - [`session`]: [`GpsSession`], the actor's state and timing: ingestion and navigator, the
+//!   fix in force, the epoch flush after a quiet gap, the trust ageing, the one deadline.
 //!
-//! The actor shell: [`actor`], [`GpsHandle::spawn`] and [`serial_source`].
+//! The actor shell: [`actor`], [`GpsHandle::spawn`] (with its [`GpsChannels`]) and
+//! [`serial_source`].
 //!
 //! The crate's error type is [`GpsError`] (module `error`).
 
@@ -27,12 +30,14 @@ pub mod framer;
 pub mod geodesy;
 pub mod ingest;
 pub mod navigator;
+pub mod session;
 
 pub use acceptance::{FixAcceptance, Rejection};
-pub use actor::{GpsHandle, serial_source};
+pub use actor::{GpsChannels, GpsHandle, serial_source};
 pub use assembler::{Epoch, EpochFlags, FixAssembler};
 pub use check::{GoalReport, NmeaSummary, check_bytes, check_file, goal};
 pub use error::GpsError;
 pub use framer::{FrameError, FrameErrorKind, Framed, NmeaFramer};
 pub use ingest::{GpsIngest, IngestEvent};
 pub use navigator::{GoalNavigator, HeadingReading};
+pub use session::GpsSession;

@@ -1,4 +1,4 @@
-//! The GPS goal navigator (spec §5): from the trusted fix, the compass and the mission, the
+//! The GPS goal navigator: from the trusted fix, the compass and the mission, the
 //! direction to the active waypoint in the robot frame.
 //!
 //! Sans-I/O: [`GoalNavigator::step`] takes the latest inputs and the time and returns a

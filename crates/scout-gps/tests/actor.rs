@@ -3,9 +3,9 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap
 
-use scout_gps::GpsHandle;
 use scout_gps::actor::{SourceEnd, read_source};
 use scout_gps::geodesy::offset;
+use scout_gps::{GpsChannels, GpsHandle};
 use scout_types::config::Config;
 use scout_types::health::GpsHealth;
 use scout_types::{
@@ -55,13 +55,15 @@ fn rig() -> Rig {
         &tracker,
         token.clone(),
         config_rx,
-        nmea_rx,
-        sensors_rx,
-        mission_rx,
-        fix_tx,
-        goal_tx,
-        health_tx,
-        Arc::new(raw_tx),
+        GpsChannels {
+            nmea: nmea_rx,
+            sensors: sensors_rx,
+            mission: mission_rx,
+            fix: fix_tx,
+            goal: goal_tx,
+            health: health_tx,
+            nmea_broadcast: Arc::new(raw_tx),
+        },
     );
     Rig {
         tracker,
