@@ -12,6 +12,7 @@ use foxglove::{Context, WebSocketServerHandle};
 use scout_types::Stamp;
 use scout_types::bus::{Bus, Controls};
 use scout_types::health::TelemetryHealth;
+use scout_types::timer::sleep_until;
 use serde_json::json;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -213,6 +214,40 @@ impl TelemetryHandle {
     }
 }
 
+/// Which inputs of the telemetry task are still open: a closed channel keeps its last value
+/// and is no longer waited on. (The config and the log events cannot close: their senders are
+/// in the `Controls` and the `Commander` the task holds.)
+#[derive(Debug, Clone, Copy)]
+struct Open {
+    scan: bool,
+    sensors: bool,
+    fix: bool,
+    goal: bool,
+    avoidance: bool,
+    drive: bool,
+    trace: bool,
+    estop: bool,
+    mission: bool,
+    nmea: bool,
+}
+
+impl Default for Open {
+    fn default() -> Self {
+        Self {
+            scan: true,
+            sensors: true,
+            fix: true,
+            goal: true,
+            avoidance: true,
+            drive: true,
+            trace: true,
+            estop: true,
+            mission: true,
+            nmea: true,
+        }
+    }
+}
+
 struct Task {
     bus: Bus,
     app: AppState,
@@ -262,14 +297,10 @@ impl Task {
     async fn run(mut self, token: CancellationToken) {
         let fox = self.start_foxglove().await;
         let mut bus = self.bus.clone();
-        // A deadline, not a pushed-back `Interval`: tokio keeps a timer that is moved later
-        // at its old slot and wakes the thread there for nothing (one spurious wake-up per
-        // scan). A `sleep_until` made anew each turn is deregistered when another branch wins.
         let mut tick_at = tokio::time::Instant::now() + self.period;
         let mut slow = tokio::time::interval(Duration::from_secs(1));
         slow.set_missed_tick_behavior(MissedTickBehavior::Skip);
-        let mut open = [true; 9];
-        let mut nmea_open = true;
+        let mut open = Open::default();
         let mut directions_dirty = true;
         let mut last_behaviour = None;
         // The dashboard frame goes out right after a decision (which follows each scan), so
@@ -283,16 +314,16 @@ impl Task {
             tokio::select! {
                 biased;
                 _ = token.cancelled() => break,
-                r = bus.scan.changed(), if open[0] => match r {
+                r = bus.scan.changed(), if open.scan => match r {
                     Ok(()) => {
                         let scan = bus.scan.borrow_and_update().clone();
                         if let Some(s) = scan {
                             self.topics.log_scan(&s, unix_nanos(s.stamp, now));
                         }
                     }
-                    Err(_) => open[0] = false,
+                    Err(_) => open.scan = false,
                 },
-                r = bus.sensors.changed(), if open[1] => match r {
+                r = bus.sensors.changed(), if open.sensors => match r {
                     Ok(()) => {
                         let sensors = *bus.sensors.borrow_and_update();
                         if let Some(s) = sensors {
@@ -300,9 +331,9 @@ impl Task {
                             directions_dirty = true;
                         }
                     }
-                    Err(_) => open[1] = false,
+                    Err(_) => open.sensors = false,
                 },
-                r = bus.fix.changed(), if open[2] => match r {
+                r = bus.fix.changed(), if open.fix => match r {
                     Ok(()) => {
                         let fix = bus.fix.borrow_and_update().clone();
                         if let Some(f) = fix {
@@ -318,17 +349,17 @@ impl Task {
                             self.app.track_fix(&f);
                         }
                     }
-                    Err(_) => open[2] = false,
+                    Err(_) => open.fix = false,
                 },
-                r = bus.goal.changed(), if open[3] => match r {
+                r = bus.goal.changed(), if open.goal => match r {
                     Ok(()) => {
                         let g = bus.goal.borrow_and_update().clone();
                         self.topics.goal.log(&g, unix_nanos(g.stamp, now));
                         directions_dirty = true;
                     }
-                    Err(_) => open[3] = false,
+                    Err(_) => open.goal = false,
                 },
-                r = bus.avoidance.changed(), if open[4] => match r {
+                r = bus.avoidance.changed(), if open.avoidance => match r {
                     Ok(()) => {
                         let a = *bus.avoidance.borrow_and_update();
                         if let Some(a) = a {
@@ -336,23 +367,21 @@ impl Task {
                             directions_dirty = true;
                         }
                     }
-                    Err(_) => open[4] = false,
+                    Err(_) => open.avoidance = false,
                 },
-                r = bus.drive.changed(), if open[5] => match r {
+                r = bus.drive.changed(), if open.drive => match r {
                     Ok(()) => {
                         let d = *bus.drive.borrow_and_update();
                         self.topics.drive.log(&d, unix_nanos(d.stamp, now));
                         frame_due = last_frame
                             .is_none_or(|t| now.saturating_duration_since(t) >= min_gap);
-                        // Decisions flow: the tick must not fire between them. 2.5 periods:
-                        // on the period it would race the next decision, and less than ~64 ms
-                        // beyond that decision costs a wake-up anyway (tokio's timer wheel
-                        // wakes at the start of a deadline's 64 ms block to move it down).
+                        // Decisions flow: the tick must not fire between them, so it waits
+                        // 2.5 periods, well beyond the next decision (see scout_types::timer).
                         tick_at = tokio::time::Instant::now() + self.period.mul_f64(2.5);
                     }
-                    Err(_) => open[5] = false,
+                    Err(_) => open.drive = false,
                 },
-                r = bus.trace.changed(), if open[6] => match r {
+                r = bus.trace.changed(), if open.trace => match r {
                     Ok(()) => {
                         let t = bus.trace.borrow_and_update().clone();
                         let ns = unix_nanos(t.stamp, now);
@@ -367,16 +396,16 @@ impl Task {
                             self.topics.log_event(&e, ns);
                         }
                     }
-                    Err(_) => open[6] = false,
+                    Err(_) => open.trace = false,
                 },
-                r = bus.estop.changed(), if open[7] => match r {
+                r = bus.estop.changed(), if open.estop => match r {
                     Ok(()) => {
                         let e = *bus.estop.borrow_and_update();
                         self.topics.estop.log(&e, unix_nanos(now, now));
                     }
-                    Err(_) => open[7] = false,
+                    Err(_) => open.estop = false,
                 },
-                r = bus.mission.changed(), if open[8] => match r {
+                r = bus.mission.changed(), if open.mission => match r {
                     Ok(()) => {
                         let m = bus.mission.borrow_and_update().clone();
                         let ns = unix_nanos(now, now);
@@ -385,7 +414,7 @@ impl Task {
                             self.topics.log_goal_fix(p.lat_deg, p.lon_deg, ns);
                         }
                     }
-                    Err(_) => open[8] = false,
+                    Err(_) => open.mission = false,
                 },
                 r = bus.config.changed() => {
                     // The config sender lives in Controls, which we hold: it cannot close.
@@ -397,7 +426,7 @@ impl Task {
                         }
                     }
                 }
-                r = self.nmea_rx.recv(), if nmea_open => match r {
+                r = self.nmea_rx.recv(), if open.nmea => match r {
                     Ok(sentence) => {
                         self.topics.nmea.log(&json!({"sentence": &*sentence}), unix_nanos(now, now));
                     }
@@ -409,12 +438,12 @@ impl Task {
                         tracing::warn!("{}", e.message);
                         self.topics.log_event(&e, unix_nanos(now, now));
                     }
-                    Err(broadcast::error::RecvError::Closed) => nmea_open = false,
+                    Err(broadcast::error::RecvError::Closed) => open.nmea = false,
                 },
                 Some(e) = self.events_rx.recv() => {
                     self.topics.log_event(&e, unix_nanos(now, now));
                 }
-                () = tokio::time::sleep_until(tick_at) => {
+                () = sleep_until(Some(tick_at)) => {
                     frame_due = true;
                     tick_at = tokio::time::Instant::now() + self.period;
                 }
