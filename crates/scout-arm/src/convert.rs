@@ -1,4 +1,5 @@
-//! Wire units <-> SI, in one place (spec §2: device units stop at the crate boundary).
+//! Wire units <-> SI, in one place: device units (mm, mA, mV, centidegrees) stop at the crate
+//! boundary, and everything past it is in SI.
 
 use scout_link::SensorFrame;
 use scout_types::{

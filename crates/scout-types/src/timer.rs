@@ -9,11 +9,11 @@
 //! `sleep_until` made anew each turn is dropped, and so deregistered, when another branch of
 //! the `select!` wins.
 //!
-//! A fallback deadline also lies well beyond its input's next arrival: at least about 64 ms.
+//! A fallback deadline also lies well beyond its input's next arrival, by about 64 ms or more.
 //! A deadline on the input's own period races the next input (and wins whenever that input is a
-//! little late), and one in a later 64 ms block of the wheel costs a wake-up at that block's
-//! start anyway, where Tokio moves it down a level. So while data flows, a stack wakes only for
-//! data.
+//! little late), and one less than ~64 ms beyond it costs a wake-up anyway: Tokio's wheel wakes
+//! at the start of a deadline's 64 ms block to move it down a level, before the input has come
+//! to push it back. So while data flows, a stack wakes only for data.
 
 use crate::Stamp;
 
