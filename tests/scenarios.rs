@@ -110,13 +110,13 @@ circle = [ { x = -0.45, y = 5.0, r = 0.25 }, { x = 0.45, y = 5.0, r = 0.25 } ]
 fn jackal() -> Config {
     let profile =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/jackal.toml");
-    scout::bench::apply_profile(&config(), &profile).unwrap()
+    scout_bench::barn::apply_profile(&config(), &profile).unwrap()
 }
 
 /// One BARN run (the rules of `scout bench barn`) of `world` with `config`.
-fn barn_run(world: World, seed: u64, config: &Config) -> scout::bench::WorldResult {
-    let config = scout::bench::barn_config(config, false);
-    let summary = scout::bench::barn(
+fn barn_run(world: World, seed: u64, config: &Config) -> scout_bench::barn::WorldResult {
+    let config = scout_bench::barn::barn_config(config, false);
+    let summary = scout_bench::barn::barn(
         vec![world],
         &config,
         seed,

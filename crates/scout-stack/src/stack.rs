@@ -11,9 +11,9 @@
 
 use crate::StackError;
 use scout_arbiter::{ArbiterChannels, ArbiterHandle};
-use scout_arm::ArmHandle;
+use scout_arm::{ArmChannels, ArmHandle};
 use scout_fuzzy::FuzzyHandle;
-use scout_gps::GpsHandle;
+use scout_gps::{GpsChannels, GpsHandle};
 use scout_laser::LaserHandle;
 use scout_telemetry::{TelemetryHandle, TelemetryOptions};
 use scout_types::bus::{Bus, Controls, channels};
@@ -95,22 +95,26 @@ impl Stack {
             token.clone(),
             devices.arm,
             bus.config.clone(),
-            bus.drive.clone(),
-            tx.sensors,
-            tx.link_health,
-            nmea_tx,
+            ArmChannels {
+                drive: bus.drive.clone(),
+                sensors: tx.sensors,
+                health: tx.link_health,
+                nmea: nmea_tx,
+            },
         );
         GpsHandle::spawn(
             &tracker,
             token.clone(),
             bus.config.clone(),
-            nmea_rx,
-            bus.sensors.clone(),
-            bus.mission.clone(),
-            tx.fix,
-            tx.goal,
-            tx.gps_health,
-            tx.nmea,
+            GpsChannels {
+                nmea: nmea_rx,
+                sensors: bus.sensors.clone(),
+                mission: bus.mission.clone(),
+                fix: tx.fix,
+                goal: tx.goal,
+                health: tx.gps_health,
+                nmea_broadcast: tx.nmea,
+            },
         );
         FuzzyHandle::spawn(
             &tracker,

@@ -31,7 +31,7 @@ const EXIT_FORCED: u8 = 130;
 /// Exit code of bad arguments and invalid configuration (clap's own).
 const EXIT_USAGE: u8 = 2;
 /// `scout sim` reports bad arguments, world or configuration with 3.
-const EXIT_SIM_BAD_INPUT: u8 = 3;
+const EXIT_SIM_BAD_INPUT: u8 = cli::sim::EXIT_BAD_INPUT;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -77,12 +77,12 @@ enum LogFormat {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Drive the robot: the full stack on the real laser, ARM board and GPS
-    Run(scout::run::RunArgs),
+    Run(cli::run::RunArgs),
     /// Run the full stack against the simulated world (no hardware needed)
-    Sim(scout::sim::SimArgs),
+    Sim(cli::sim::SimArgs),
     /// Benchmarks: navigation on the BARN worlds, end-to-end latency
     #[command(subcommand)]
-    Bench(scout::bench::BenchCmd),
+    Bench(cli::bench::BenchCmd),
     /// SICK TiM3xx tools: decode recordings, probe a scanner, stream scans
     #[command(subcommand)]
     Tim(cli::tim::TimCmd),
@@ -211,9 +211,9 @@ async fn dispatch(
     token: CancellationToken,
 ) -> anyhow::Result<ExitCode> {
     match command {
-        Command::Run(args) => scout::run::run(args, config, token).await,
-        Command::Sim(args) => scout::sim::run(args, config, token).await,
-        Command::Bench(cmd) => scout::bench::run(cmd, config, token).await,
+        Command::Run(args) => cli::run::run(args, config, token).await,
+        Command::Sim(args) => cli::sim::run(args, config, token).await,
+        Command::Bench(cmd) => cli::bench::run(cmd, config, token).await,
         Command::Tim(cmd) => cli::tim::run(cmd, config, token).await,
         Command::Arm(cmd) => cli::arm::run(cmd, config, token).await,
         Command::Nmea(cmd) => cli::nmea::run(cmd, config, token).await,

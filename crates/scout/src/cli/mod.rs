@@ -1,8 +1,11 @@
 //! The command-line tools of the `scout` binary, one module per subcommand. Each is a thin
-//! shell over library functions of the crate that owns the logic (`scout_laser`,
-//! `scout_gps`, ...), so that tests and the tools run the same code.
+//! shell over library functions of the crate that owns the logic (`scout_stack`,
+//! `scout_bench`, `scout_laser`, `scout_gps`, ...), so that tests and the tools run the same code.
 //!
 //! # Layout
+//! - `run`: `scout run`, the stack (`scout-stack`) on the real devices, with pre-flight checks.
+//! - `sim`: `scout sim`, the stack against the simulated world.
+//! - `bench`: `scout bench barn|latency` (the benchmarks live in `scout-bench`).
 //! - `config`: `scout config check|show` (layered loading lives in `scout-config`).
 //! - `tim`: `scout tim decode|probe|stream` (SICK TiM3xx).
 //! - `arm`: `scout arm probe` (the ARM board link).
@@ -11,8 +14,11 @@
 //! - `nav_goal`: `scout nav goal` (bearing, distance and goal direction).
 
 pub mod arm;
+pub mod bench;
 pub mod config;
 pub mod nav_avoid;
 pub mod nav_goal;
 pub mod nmea;
+pub mod run;
+pub mod sim;
 pub mod tim;
