@@ -90,7 +90,8 @@ fn the_pocket_in_front_of_the_goal_is_left() {
 #[test]
 fn the_symmetric_pair_is_not_driven_into() {
     // Two posts either side of the line to the goal; the gap between them (0.40 m) is
-    // narrower than the robot (0.43 m). Their pulls cancel in the fuzzy sums (seed §3.1).
+    // narrower than the robot (0.43 m). Their pulls cancel in the fuzzy sums: each post
+    // pushes the turn away from its side by as much as the other does.
     let w = world(
         r#"
 name = "symmetric-pair"

@@ -1,5 +1,6 @@
-//! `scout nav avoid FILE`: the fuzzy navigator (spec §3–§4) on scans from a text file, one
-//! JSON object per line. The logic lives in `scout_fuzzy::avoid_cli`; this is the shell.
+//! `scout nav avoid FILE`: the fuzzy navigator (sectors, rules, defuzzified turn and speed)
+//! on scans from a text file, one JSON object per line. The logic lives in
+//! `scout_fuzzy::avoid_cli`; this is the shell.
 
 use scout_types::config::Config;
 use std::io::{BufReader, BufWriter};
