@@ -1,4 +1,4 @@
-//! When to trust a fix (docs/nmea.md §5.3, after gpsd and ArduPilot's EKF3 gate).
+//! When to trust a fix (docs/gps.md, Acceptance; after gpsd and ArduPilot's EKF3 gate).
 //!
 //! Each epoch must pass every rule:
 //! - fix quality measured (GGA 1–5: GPS, DGPS, PPS, RTK fixed/float; not 0, 6, 7, 8, empty);

@@ -2,7 +2,8 @@
 //!
 //! Why not the `nmea` crate's `Nmea` state machine: it panics on real skies (> 58 satellites),
 //! lets RMC overwrite GGA's RTK quality, and fixes only when RMC and GGA share a time stamp,
-//! which cuts a 10 Hz GGA stream with 1 Hz RMC down to 1 Hz (docs/nmea.md §2.4).
+//! which cuts a 10 Hz GGA stream with 1 Hz RMC down to 1 Hz (docs/gps.md,
+//! Parsing: the nmea crate).
 //!
 //! An epoch is the set of sentences that share a UTC time stamp. It closes when
 //! - a sentence with a different time stamp arrives (GGA, RMC, GLL, GNS carry one), or

@@ -1,9 +1,9 @@
 //! GNS and GGA read by us, only where the `nmea` crate fails on real sentences:
 //! - nmea 0.8 rejects every GNS whose mode field has more than two characters (one per
-//!   constellation, `AANN`, `AAAAN`), which is nearly every real one (docs/nmea.md §2.4 #2:
-//!   173 of 175). Receivers that send GNS instead of GGA would otherwise never give a fix.
-//! - It rejects a whole GGA with fix quality 9 (SBAS/WAAS on NovAtel and Trimble receivers,
-//!   §2.4 #4); we read it as a differential fix.
+//!   constellation, `AANN`, `AAAAN`), which is nearly every real one (173 of 175 in the
+//!   logs we collected; docs/gps.md, Fallback parser). Receivers that send GNS instead of GGA would otherwise never give a fix.
+//! - It rejects a whole GGA with fix quality 9 (SBAS/WAAS on NovAtel and Trimble
+//!   receivers); we read it as a differential fix.
 //!
 //! Only called on a sentence whose checksum the framer has verified.
 

@@ -1,6 +1,6 @@
 //! NMEA framing of our own: bytes in, checksummed sentences (or errors with their position) out.
 //!
-//! Rules (docs/nmea.md §5.1):
+//! Rules (docs/gps.md, Framing):
 //! - A sentence starts at **every** `$`. That resynchronises after binary (UBX, CASIC),
 //!   handles the `$$GNGGA` prefix of the ST Teseo and splits glued sentences.
 //! - It ends at `\r` or `\n`. A sentence cut short by the next `$` is an error.

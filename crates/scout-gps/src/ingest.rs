@@ -142,8 +142,8 @@ fn parse(
             Some(Owned::Nmea(data))
         }
         Err(e) => {
-            // Where the crate fails on real sentences, read them ourselves (docs/nmea.md §2.4
-            // #2 GNS modes, #4 GGA quality 9).
+            // Where the crate fails on real sentences (GNS with per-constellation modes, GGA
+            // quality 9), read them ourselves (docs/gps.md, Fallback parser).
             let own = match text.get(3..6) {
                 Some("GNS") => parse_gns(text).map(Owned::Gns),
                 Some("GGA") => parse_gga_sbas(text).map(Owned::Gga),

@@ -1,5 +1,5 @@
-//! Every real log in `shared/fixtures/nmea` through the same ingestion as the actor
-//! (docs/nmea.md §5.6, issue 4).
+//! Every real receiver log of the fixtures (`nmea`, outside the repository; skipped when
+//! absent) through the same ingestion as the actor (docs/gps.md, Real-receiver fixtures).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap
 use scout_gps::framer::Framed;
