@@ -1,6 +1,6 @@
 //! The BARN benchmark: every world through exactly the simulation of `scout sim --speed 0`
 //! ([`scout_stack::run_world`]: the whole stack on virtual time, the same drivers and
-//! protocols), one world per job across threads, with the BARN rules of `docs/barn.md`:
+//! protocols), one world per job across threads, with the BARN rules of `docs/barn/README.md`:
 //! start and goal of the grid files, success within 1 m, a collision ends the run, 100 s
 //! timeout on the clock that starts at the first 0.1 m of motion.
 //!
