@@ -11,6 +11,8 @@
 //! - [`config`]: the parameter structs of every core, their defaults and their valid ranges
 //!   (loading and layering live in `scout-config`; validation lives here so that the GUI,
 //!   the config file and the command line all go through the same checks).
+//! - [`plan`]: what the local planner hands on: the [`plan::Plan`] (path and carrot in the
+//!   odometry frame) and the rolling map as a [`plan::MapImage`].
 //! - [`health`]: counters each actor publishes about itself.
 //! - [`bus`]: the channels of one stack ([`bus::Bus`] receivers, [`bus::Controls`] for the GUI).
 //! - [`io`]: the [`io::Connector`] transport trait (TCP with timeout, in-memory), backoff.
@@ -27,6 +29,7 @@ pub mod fixtures;
 pub mod health;
 pub mod io;
 pub mod msg;
+pub mod plan;
 pub mod timer;
 pub mod units;
 
