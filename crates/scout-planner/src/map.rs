@@ -1,0 +1,452 @@
+//! The rolling local map: log-odds occupancy on a square grid in the odometry frame, kept
+//! centred on the robot by whole cells.
+//!
+//! Cells are addressed by their global index (`floor(x / cell)`, `floor(y / cell)`), which
+//! never changes while the map rolls. The storage is a torus: global cell (gx, gy) lives at
+//! (gx mod n, gy mod n), so recentring by d cells only forgets the d rows or columns that
+//! leave on one side (they are reused for those that enter on the other) and moves nothing.
+//! Bounded memory: n² bytes, whatever the robot does.
+//!
+//! Each cell holds a clamped log-odds value in units of [`L_HIT`]: a hit adds [`L_HIT`], a beam
+//! passing through adds [`L_MISS`]. The clamps bound how long a cell takes to change its mind
+//! (a moving obstacle's ghost is gone after `L_MAX / -L_MISS` beams through it), and a cell
+//! the scanner no longer sees keeps its value: there is no decay, so a dead end seen once
+//! stays known until the robot sees it again or it leaves the map.
+
+use scout_types::Scan;
+
+/// Added to a cell by a hit in it. One hit on an unknown cell makes it occupied.
+pub const L_HIT: i8 = 24;
+/// Added to a cell by a beam that passes through it. Smaller than a hit, so that the beams
+/// grazing a thin post (a 15 cm cylinder spans a few 1° beams at 2 m) do not erase it.
+pub const L_MISS: i8 = -6;
+/// The occupied clamp: 16 beams through it to forget a certain obstacle.
+pub const L_MAX: i8 = 96;
+/// The free clamp: 2 hits to turn a certainly free cell occupied.
+pub const L_MIN: i8 = -48;
+/// At or above this a cell is an obstacle for the planner.
+pub const L_OCCUPIED: i8 = 12;
+/// At or below this a cell counts as seen free; between the two, as unknown.
+pub const L_FREE: i8 = -6;
+
+/// Poses and points farther than this from the odometry origin are refused, m. It keeps cell
+/// indices far from overflow; a rover does not dead-reckon a thousand kilometres.
+pub const MAX_COORD_M: f64 = 1.0e6;
+
+/// What a cell is, for the search and the tests.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CellState {
+    Free,
+    Unknown,
+    Occupied,
+}
+
+impl CellState {
+    /// The state of a log-odds value.
+    pub fn of(l: i8) -> Self {
+        if l >= L_OCCUPIED {
+            Self::Occupied
+        } else if l <= L_FREE {
+            Self::Free
+        } else {
+            Self::Unknown
+        }
+    }
+}
+
+/// The rolling log-odds grid.
+#[derive(Debug, Clone)]
+pub struct LocalMap {
+    cell: f64,
+    /// Cells per side.
+    n: usize,
+    /// Global index of the lower-left cell of the window.
+    origin: (i64, i64),
+    /// Torus storage, `n * n`.
+    cells: Vec<i8>,
+}
+
+impl LocalMap {
+    /// An unknown map of `n × n` cells of `cell` m, centred on the odometry origin.
+    pub fn new(cell: f64, n: usize) -> Self {
+        let n = n.max(4);
+        let half = (n / 2) as i64;
+        Self {
+            cell,
+            n,
+            origin: (-half, -half),
+            cells: vec![0; n * n],
+        }
+    }
+
+    /// Cell side, m.
+    pub fn cell(&self) -> f64 {
+        self.cell
+    }
+
+    /// Cells per side.
+    pub fn side(&self) -> usize {
+        self.n
+    }
+
+    /// Global index of the lower-left cell.
+    pub fn origin(&self) -> (i64, i64) {
+        self.origin
+    }
+
+    /// The global index of the cell holding (x, y), if the point is usable.
+    pub fn index_of(&self, x: f64, y: f64) -> Option<(i64, i64)> {
+        if !(x.abs() <= MAX_COORD_M && y.abs() <= MAX_COORD_M) {
+            return None;
+        }
+        Some((
+            (x / self.cell).floor() as i64,
+            (y / self.cell).floor() as i64,
+        ))
+    }
+
+    /// The odometry-frame centre of global cell (gx, gy).
+    pub fn centre(&self, gx: i64, gy: i64) -> [f64; 2] {
+        [(gx as f64 + 0.5) * self.cell, (gy as f64 + 0.5) * self.cell]
+    }
+
+    /// Whether global cell (gx, gy) is in the window.
+    #[inline]
+    pub fn contains(&self, gx: i64, gy: i64) -> bool {
+        let (ox, oy) = self.origin;
+        let n = self.n as i64;
+        gx >= ox && gx < ox + n && gy >= oy && gy < oy + n
+    }
+
+    #[inline]
+    fn slot(&self, gx: i64, gy: i64) -> usize {
+        let n = self.n as i64;
+        (gy.rem_euclid(n) * n + gx.rem_euclid(n)) as usize
+    }
+
+    /// The log-odds of global cell (gx, gy); 0 (unknown) outside the window.
+    #[inline]
+    pub fn log_odds(&self, gx: i64, gy: i64) -> i8 {
+        if self.contains(gx, gy) {
+            self.cells[self.slot(gx, gy)]
+        } else {
+            0
+        }
+    }
+
+    /// The state of the cell holding (x, y); unknown outside the window.
+    pub fn state_at(&self, x: f64, y: f64) -> CellState {
+        match self.index_of(x, y) {
+            Some((gx, gy)) => CellState::of(self.log_odds(gx, gy)),
+            None => CellState::Unknown,
+        }
+    }
+
+    /// Sets the cell holding (x, y) to the clamp of `state` (for tests, tools and fixtures).
+    pub fn set_at(&mut self, x: f64, y: f64, state: CellState) {
+        if let Some((gx, gy)) = self.index_of(x, y)
+            && self.contains(gx, gy)
+        {
+            let slot = self.slot(gx, gy);
+            self.cells[slot] = match state {
+                CellState::Free => L_MIN,
+                CellState::Unknown => 0,
+                CellState::Occupied => L_MAX,
+            };
+        }
+    }
+
+    #[inline]
+    fn add(&mut self, gx: i64, gy: i64, delta: i8) {
+        if self.contains(gx, gy) {
+            let slot = self.slot(gx, gy);
+            let v = &mut self.cells[slot];
+            *v = v.saturating_add(delta).clamp(L_MIN, L_MAX);
+        }
+    }
+
+    /// Rolls the window so that the cell holding (x, y) is its centre cell. The rows and
+    /// columns that leave are forgotten (they become unknown); every other cell keeps its
+    /// value. Does nothing for an unusable point.
+    pub fn recentre(&mut self, x: f64, y: f64) {
+        let Some((cx, cy)) = self.index_of(x, y) else {
+            return;
+        };
+        let half = (self.n / 2) as i64;
+        let (nx, ny) = (cx - half, cy - half);
+        let (ox, oy) = self.origin;
+        let n = self.n as i64;
+        if (nx - ox).abs() >= n || (ny - oy).abs() >= n {
+            self.cells.fill(0);
+            self.origin = (nx, ny);
+            return;
+        }
+        // Columns entering: clear their slots (the slots of the columns leaving).
+        let (x_from, x_to) = if nx > ox { (ox + n, nx + n) } else { (nx, ox) };
+        for gx in x_from..x_to {
+            let col = gx.rem_euclid(n) as usize;
+            for row in 0..self.n {
+                self.cells[row * self.n + col] = 0;
+            }
+        }
+        let (y_from, y_to) = if ny > oy { (oy + n, ny + n) } else { (ny, oy) };
+        for gy in y_from..y_to {
+            let row = gy.rem_euclid(n) as usize;
+            self.cells[row * self.n..(row + 1) * self.n].fill(0);
+        }
+        self.origin = (nx, ny);
+    }
+
+    /// Takes one beam from `from` along unit direction `dir`: the cells it passes through
+    /// before `range` lose [`L_MISS`], and with `hit` the cell at `range` gains [`L_HIT`].
+    /// The last cell before the hit is not cleared when the beam enters it less than a cell
+    /// short of the hit: range noise and the beam's width would otherwise wear off the
+    /// front of every obstacle.
+    pub fn beam(&mut self, from: [f64; 2], dir: [f64; 2], range: f64, hit: bool) {
+        let Some((mut gx, mut gy)) = self.index_of(from[0], from[1]) else {
+            return;
+        };
+        if !(range.is_finite() && range > 0.0 && dir[0].is_finite() && dir[1].is_finite()) {
+            return;
+        }
+        let cell = self.cell;
+        // Amanatides–Woo traversal: t is the distance along the beam.
+        let step_x: i64 = if dir[0] >= 0.0 { 1 } else { -1 };
+        let step_y: i64 = if dir[1] >= 0.0 { 1 } else { -1 };
+        let next_edge = |g: i64, step: i64| (g + i64::from(step > 0)) as f64 * cell;
+        let inv = |d: f64| {
+            if d.abs() > 1e-12 {
+                1.0 / d.abs()
+            } else {
+                f64::INFINITY
+            }
+        };
+        let (dtx, dty) = (cell * inv(dir[0]), cell * inv(dir[1]));
+        let mut tx = (next_edge(gx, step_x) - from[0]).abs() * inv(dir[0]);
+        let mut ty = (next_edge(gy, step_y) - from[1]).abs() * inv(dir[1]);
+        let clear_until = if hit { range - cell } else { range };
+        let mut t_enter = 0.0;
+        // A bound on the cells a beam can cross, whatever the floats do.
+        let max_steps = 2 * (range / cell) as usize + 4;
+        for _ in 0..max_steps {
+            if t_enter >= range {
+                break;
+            }
+            if t_enter < clear_until {
+                self.add(gx, gy, L_MISS);
+            }
+            if tx < ty {
+                t_enter = tx;
+                tx += dtx;
+                gx += step_x;
+            } else {
+                t_enter = ty;
+                ty += dty;
+                gy += step_y;
+            }
+            if !self.contains(gx, gy) {
+                return;
+            }
+        }
+        if hit {
+            let end = [from[0] + dir[0] * range, from[1] + dir[1] * range];
+            if let Some((hx, hy)) = self.index_of(end[0], end[1]) {
+                self.add(hx, hy, L_HIT);
+            }
+        }
+    }
+
+    /// Takes a scan taken from the laser at `laser` (odometry frame) with the scanner's
+    /// zero direction at `heading` rad. Beams with an echo clear up to it and mark it; beams
+    /// without one clear up to the device's maximum range (capped at `clear_max`).
+    pub fn take_scan(&mut self, scan: &Scan, laser: [f64; 2], heading: f64, clear_max: f64) {
+        let max_range = scan.max_range.0;
+        let range_known = max_range.is_finite() && max_range > 0.0;
+        let no_echo_range = if range_known {
+            max_range.min(clear_max)
+        } else {
+            0.0
+        };
+        for i in 0..scan.ranges_m.len() {
+            let a = heading + scan.angle(i).0;
+            if !a.is_finite() {
+                continue;
+            }
+            let dir = [a.cos(), a.sin()];
+            // An echo beyond the device's own range is not believed: it counts as none.
+            let hit = scan
+                .hit(i)
+                .map(|r| r.0)
+                .filter(|&r| r <= clear_max && !(range_known && r > max_range));
+            match hit {
+                Some(r) => self.beam(laser, dir, r, true),
+                None if no_echo_range > 0.0 => self.beam(laser, dir, no_echo_range, false),
+                None => {}
+            }
+        }
+    }
+
+    /// Copies the log-odds of the cells `gx0 .. gx0 + out.len()` of row `gy` into `out`
+    /// (0 outside the window), without a division per cell.
+    pub fn read_row(&self, gy: i64, gx0: i64, out: &mut [i8]) {
+        out.fill(0);
+        let (ox, oy) = self.origin;
+        let n = self.n as i64;
+        if gy < oy || gy >= oy + n {
+            return;
+        }
+        let row = (gy.rem_euclid(n) as usize) * self.n;
+        let from = gx0.max(ox);
+        let to = (gx0 + out.len() as i64).min(ox + n);
+        if from >= to {
+            return;
+        }
+        let mut col = from.rem_euclid(n) as usize;
+        for gx in from..to {
+            out[(gx - gx0) as usize] = self.cells[row + col];
+            col += 1;
+            if col == self.n {
+                col = 0;
+            }
+        }
+    }
+
+    /// The map as a display image (see [`scout_types::plan::MapImage`] for the encoding).
+    pub fn image(&self) -> scout_types::plan::MapImage {
+        let mut cells = Vec::with_capacity(self.n * self.n);
+        let (ox, oy) = self.origin;
+        for row in 0..self.n as i64 {
+            for col in 0..self.n as i64 {
+                cells.push(grey(self.log_odds(ox + col, oy + row)));
+            }
+        }
+        scout_types::plan::MapImage {
+            width: self.n as u32,
+            height: self.n as u32,
+            cell_m: self.cell,
+            origin: [ox as f64 * self.cell, oy as f64 * self.cell],
+            cells,
+        }
+    }
+}
+
+/// Log-odds to the display byte: L_MIN → 0, 0 → 128, L_MAX → 255, linear on each side.
+fn grey(l: i8) -> u8 {
+    let l = i32::from(l);
+    let v = if l < 0 {
+        128 + l * 128 / -i32::from(L_MIN)
+    } else {
+        128 + l * 127 / i32::from(L_MAX)
+    };
+    v.clamp(0, 255) as u8
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn map() -> LocalMap {
+        LocalMap::new(0.05, 200)
+    }
+
+    #[test]
+    fn a_beam_clears_the_cells_it_crosses_and_marks_its_hit() {
+        let mut m = map();
+        m.beam([0.01, 0.01], [1.0, 0.0], 2.0, true);
+        for k in 0..38 {
+            let x = 0.025 + k as f64 * 0.05;
+            assert_eq!(m.state_at(x, 0.01), CellState::Free, "cell at {x}");
+        }
+        assert_eq!(m.state_at(2.01, 0.01), CellState::Occupied);
+        assert_eq!(m.state_at(2.2, 0.01), CellState::Unknown);
+        assert_eq!(m.state_at(1.0, 0.2), CellState::Unknown);
+    }
+
+    #[test]
+    fn a_diagonal_beam_clears_every_point_it_passes() {
+        let mut m = map();
+        let d = std::f64::consts::FRAC_1_SQRT_2;
+        let from = [0.013, 0.002];
+        m.beam(from, [d, d], 2.0, false);
+        for k in 0..40 {
+            let t = k as f64 * 0.05;
+            assert_eq!(
+                m.state_at(from[0] + t * d, from[1] + t * d),
+                CellState::Free
+            );
+        }
+    }
+
+    #[test]
+    fn a_hit_stays_under_grazing_beams() {
+        let mut m = map();
+        // Beams that pass through the hit's cell (x 1.50–1.55, y 0–0.05) to hits farther on.
+        let a: f64 = 0.0296;
+        for _ in 0..20 {
+            m.beam([0.0, 0.01], [1.0, 0.0], 1.52, true);
+            m.beam([0.0, 0.0], [a.cos(), a.sin()], 3.0, true);
+            m.beam([0.0, 0.002], [1.0, 0.0], 3.0, true);
+        }
+        assert_eq!(m.state_at(1.52, 0.01), CellState::Occupied);
+    }
+
+    #[test]
+    fn read_row_wraps_like_the_torus() {
+        let mut m = LocalMap::new(0.1, 10);
+        m.recentre(0.33, 0.0);
+        m.set_at(0.15, 0.05, CellState::Occupied);
+        m.set_at(0.55, 0.05, CellState::Free);
+        let mut row = [0i8; 14];
+        let (ox, _) = m.origin();
+        m.read_row(0, ox - 2, &mut row);
+        for (k, &v) in row.iter().enumerate() {
+            let gx = ox - 2 + k as i64;
+            assert_eq!(v, m.log_odds(gx, 0), "column {gx}");
+        }
+        assert_eq!(m.log_odds(1, 0), L_MAX);
+        assert_eq!(m.log_odds(5, 0), L_MIN);
+    }
+
+    #[test]
+    fn recentring_keeps_the_cells_still_inside() {
+        let mut m = map();
+        m.set_at(1.0, 1.0, CellState::Occupied);
+        m.set_at(-4.9, 0.0, CellState::Occupied);
+        m.recentre(3.0, 2.0);
+        assert_eq!(m.state_at(1.0, 1.0), CellState::Occupied);
+        // Left behind: x −4.9 is more than 5 m from x 3.
+        assert_eq!(m.state_at(-4.9, 0.0), CellState::Unknown);
+        m.recentre(0.0, 0.0);
+        assert_eq!(m.state_at(1.0, 1.0), CellState::Occupied);
+        assert_eq!(
+            m.state_at(-4.9, 0.0),
+            CellState::Unknown,
+            "forgotten, not restored"
+        );
+        m.recentre(1.0e5, -1.0e5);
+        assert_eq!(m.state_at(1.0, 1.0), CellState::Unknown);
+    }
+
+    #[test]
+    fn image_encodes_unknown_as_mid_grey() {
+        let mut m = LocalMap::new(0.1, 10);
+        m.set_at(0.05, 0.05, CellState::Occupied);
+        m.set_at(-0.05, 0.05, CellState::Free);
+        let img = m.image();
+        assert_eq!(img.cells.len(), 100);
+        assert_eq!(img.origin, [-0.5, -0.5]);
+        assert_eq!(img.cells[5 * 10 + 5], 255);
+        assert_eq!(img.cells[5 * 10 + 4], 0);
+        assert_eq!(img.cells[0], scout_types::plan::MapImage::UNKNOWN);
+    }
+
+    #[test]
+    fn unusable_points_change_nothing() {
+        let mut m = map();
+        m.beam([f64::NAN, 0.0], [1.0, 0.0], 1.0, true);
+        m.beam([0.0, 0.0], [f64::NAN, 0.0], 1.0, true);
+        m.beam([0.0, 0.0], [1.0, 0.0], f64::INFINITY, true);
+        m.recentre(f64::INFINITY, 0.0);
+        assert!(m.cells.iter().all(|&c| c == 0));
+    }
+}

@@ -1,0 +1,274 @@
+//! The planner's facade: the map, the cost grid and the search behind `observe` and `plan`.
+
+use crate::costmap::{CostGrid, CostParams};
+use crate::map::{LocalMap, MAX_COORD_M};
+use crate::params::PlannerParams;
+use crate::search::{Outcome, Search};
+use scout_types::config::RobotParams;
+use scout_types::plan::{MapImage, OdomPose, Plan, PlanState};
+use scout_types::{Scan, Stamp};
+
+/// A goal whose own cell is lethal (next to a wall) counts as reached this close, m.
+const LETHAL_GOAL_TOL_M: f64 = 0.5;
+
+/// The local planner: a rolling map built from every scan, and a search on it.
+#[derive(Debug, Clone)]
+pub struct Planner {
+    params: PlannerParams,
+    laser: [f64; 2],
+    inflation_m: f64,
+    map: LocalMap,
+    grid: CostGrid,
+    search: Search,
+    /// Scratch: the raw path in window cells, start first.
+    cells: Vec<(usize, usize)>,
+}
+
+impl Planner {
+    /// A planner with an unknown map. Parameters that do not check are replaced by the
+    /// defaults (the config layer reports them).
+    pub fn new(params: &PlannerParams, robot: &RobotParams) -> Self {
+        let params = params.or_default();
+        let cell = params.cell_m;
+        let n_map = (params.map_size_m / cell).round() as usize;
+        let n_search = ((params.search_size_m / cell).round() as usize).min(n_map);
+        let half_width = if robot.width_m.is_finite() && robot.width_m > 0.0 {
+            robot.width_m / 2.0
+        } else {
+            RobotParams::default().width_m / 2.0
+        };
+        let inflation_m = (half_width + params.inflation_margin_m).max(0.0);
+        let finite_or_zero = |v: f64| if v.is_finite() { v } else { 0.0 };
+        let grid = CostGrid::new(
+            n_search,
+            cell,
+            CostParams {
+                lethal_m: inflation_m,
+                soft_band_m: params.soft_band_m,
+                soft_cost: params.soft_cost,
+                unknown_cost: params.unknown_cost,
+            },
+        );
+        let n_search = grid.side();
+        Self {
+            laser: [
+                finite_or_zero(robot.laser_x_m),
+                finite_or_zero(robot.laser_y_m),
+            ],
+            inflation_m,
+            map: LocalMap::new(cell, n_map),
+            grid,
+            search: Search::new(n_search),
+            cells: Vec::with_capacity(4 * n_search),
+            params,
+        }
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &PlannerParams {
+        &self.params
+    }
+
+    /// The inflation radius, m: the robot's half width plus the margin.
+    pub fn inflation_m(&self) -> f64 {
+        self.inflation_m
+    }
+
+    /// The rolling map.
+    pub fn map(&self) -> &LocalMap {
+        &self.map
+    }
+
+    /// The rolling map, for tests and tools that draw worlds into it.
+    pub fn map_mut(&mut self) -> &mut LocalMap {
+        &mut self.map
+    }
+
+    /// The cost grid of the last plan.
+    pub fn grid(&self) -> &CostGrid {
+        &self.grid
+    }
+
+    /// Takes a scan taken with the robot at `pose` (odometry frame): hits mark cells occupied,
+    /// the free space along each beam clears cells, a beam without echo clears to max range.
+    /// A pose that is not finite or absurdly far is ignored.
+    pub fn observe(&mut self, scan: &Scan, pose: OdomPose) {
+        if !usable(pose) {
+            return;
+        }
+        self.map.recentre(pose.x, pose.y);
+        let (s, c) = pose.theta.sin_cos();
+        let laser = [
+            pose.x + c * self.laser[0] - s * self.laser[1],
+            pose.y + s * self.laser[0] + c * self.laser[1],
+        ];
+        // Beams stay inside the map: it is centred on the robot.
+        let clear_max = 0.5 * self.map.side() as f64 * self.map.cell() - 2.0 * self.map.cell();
+        self.map.take_scan(scan, laser, pose.theta, clear_max);
+    }
+
+    /// Plans from `pose` to the goal `goal_rel` rad (robot frame) and `goal_dist` m away.
+    pub fn plan(&mut self, pose: OdomPose, goal_rel: f64, goal_dist: f64, stamp: Stamp) -> Plan {
+        if !(goal_rel.is_finite() && goal_dist.is_finite() && goal_dist >= 0.0) {
+            return Plan::without_path(stamp, PlanState::NoGoal);
+        }
+        if !usable(pose) {
+            return no_path(
+                stamp,
+                "the robot's pose is not finite or out of range".into(),
+            );
+        }
+        self.map.recentre(pose.x, pose.y);
+        let Some(centre) = self.map.index_of(pose.x, pose.y) else {
+            return no_path(stamp, "the robot's pose is out of range".into());
+        };
+        self.grid.build(&self.map, centre);
+        let Some(start) = self.grid.cell_of([pose.x, pose.y]) else {
+            return no_path(stamp, "the robot is outside its own search window".into());
+        };
+        let bearing = pose.theta + goal_rel;
+        let dist = goal_dist.min(MAX_COORD_M);
+        let goal_xy = [pose.x + dist * bearing.cos(), pose.y + dist * bearing.sin()];
+        let goal = self.grid.to_grid(goal_xy);
+        let goal_tol = if self.grid.lethal_at(goal_xy) {
+            LETHAL_GOAL_TOL_M / self.grid.cell()
+        } else {
+            0.75
+        };
+        let outcome = self.search.run(
+            &self.grid,
+            start,
+            goal,
+            goal_tol,
+            self.params.max_expansions,
+        );
+        let (end, cost) = match outcome {
+            Outcome::Found { end, cost } => (end, cost),
+            Outcome::Enclosed { searched } => {
+                return no_path(
+                    stamp,
+                    format!(
+                        "enclosed: no free or unknown cell leads toward the goal \
+                         ({searched} cells searched)"
+                    ),
+                );
+            }
+            Outcome::Wedged => {
+                return no_path(
+                    stamp,
+                    format!(
+                        "wedged: the robot stands within {:.2} m of obstacles on every side",
+                        self.inflation_m
+                    ),
+                );
+            }
+            Outcome::Budget { searched } => {
+                return no_path(
+                    stamp,
+                    format!("search budget spent ({searched} cells) before reaching the goal"),
+                );
+            }
+        };
+        self.trace_back(end);
+        let mut path = Vec::with_capacity(self.cells.len() / 2 + 2);
+        self.thin(&mut path);
+        let carrot = self.carrot(&path);
+        Plan {
+            stamp,
+            state: PlanState::Ok,
+            path: path.iter().map(|&(x, y)| self.grid.centre(x, y)).collect(),
+            carrot: Some(self.grid.centre(carrot.0, carrot.1)),
+            cost,
+        }
+    }
+
+    /// The map for display: see [`MapImage`] for the encoding.
+    pub fn map_image(&self) -> MapImage {
+        self.map.image()
+    }
+
+    /// Fills `self.cells` with the path from the start to window cell `end`.
+    fn trace_back(&mut self, end: usize) {
+        let n = self.grid.side();
+        self.cells.clear();
+        let mut i = end;
+        // A parent chain is at most the window's cells long.
+        for _ in 0..n * n {
+            self.cells.push((i % n, i / n));
+            let p = self.search.parent(i);
+            if p == i {
+                break;
+            }
+            i = p;
+        }
+        self.cells.reverse();
+    }
+
+    /// The chamfer distance a straight line of this path may not go below: the inflation
+    /// radius, or the start's own clearance when the robot stands inside it.
+    fn floor(&self) -> u16 {
+        let (x, y) = self.cells.first().copied().unwrap_or((0, 0));
+        self.grid.lethal_d().min(self.grid.dist(x, y))
+    }
+
+    /// Thins the raw path: from each kept point, the next is the farthest one within the
+    /// spacing whose straight line from it crosses no lethal cell, so the thinned path cuts
+    /// no corner the raw path went round.
+    fn thin(&self, out: &mut Vec<(usize, usize)>) {
+        let floor = self.floor();
+        let spacing = self.params.path_spacing_m / self.grid.cell();
+        let Some(&first) = self.cells.first() else {
+            return;
+        };
+        out.push(first);
+        let mut last = 0;
+        let mut arc = 0.0;
+        for j in 1..self.cells.len() {
+            let (a, b) = (self.cells[j - 1], self.cells[j]);
+            let step =
+                (((a.0 as f64 - b.0 as f64).powi(2)) + (a.1 as f64 - b.1 as f64).powi(2)).sqrt();
+            arc += step;
+            if j - 1 > last
+                && (arc > spacing + 1e-9 || !self.grid.segment_clear(self.cells[last], b, floor))
+            {
+                last = j - 1;
+                out.push(a);
+                arc = step;
+            }
+        }
+        if let Some(&end) = self.cells.last()
+            && self.cells.len() > 1
+        {
+            out.push(end);
+        }
+    }
+
+    /// The first path point at least the carrot distance along the path (or the last), moved
+    /// back along the path while the straight line from the start to it is not clear.
+    fn carrot(&self, path: &[(usize, usize)]) -> (usize, usize) {
+        let want = self.params.carrot_m / self.grid.cell();
+        let mut arc = 0.0;
+        let mut k = path.len().saturating_sub(1);
+        for j in 1..path.len() {
+            let (a, b) = (path[j - 1], path[j]);
+            arc += ((a.0 as f64 - b.0 as f64).powi(2) + (a.1 as f64 - b.1 as f64).powi(2)).sqrt();
+            if arc >= want {
+                k = j;
+                break;
+            }
+        }
+        let floor = self.floor();
+        while k > 1 && !self.grid.segment_clear(path[0], path[k], floor) {
+            k -= 1;
+        }
+        path.get(k).copied().unwrap_or((0, 0))
+    }
+}
+
+fn usable(pose: OdomPose) -> bool {
+    pose.x.abs() <= MAX_COORD_M && pose.y.abs() <= MAX_COORD_M && pose.theta.is_finite()
+}
+
+fn no_path(stamp: Stamp, reason: String) -> Plan {
+    Plan::without_path(stamp, PlanState::NoPath { reason })
+}
