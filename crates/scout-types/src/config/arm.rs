@@ -1,6 +1,6 @@
 //! `[arm]`: the link to the ARM board. Owned by `scout-arm`.
 
-use super::ParamSpec;
+use super::{ConfigIssue, ParamSpec};
 use serde::{Deserialize, Serialize};
 
 /// How the board is reached.
@@ -48,6 +48,27 @@ impl Default for ArmConfig {
             backoff_initial_s: 0.2,
             backoff_max_s: 5.0,
             link_timeout_ms: 500,
+        }
+    }
+}
+
+impl ArmConfig {
+    pub(super) fn check(&self, issues: &mut Vec<ConfigIssue>) {
+        if let Some(issue) = super::backoff_issue("arm", self.backoff_initial_s, self.backoff_max_s)
+        {
+            issues.push(issue);
+        }
+        // The board stops the motors when no drive command came for the TTL: a repeat that is
+        // not shorter than that could never keep it driving.
+        if self.drive_repeat_ms >= self.drive_ttl_ms {
+            issues.push(ConfigIssue::Inconsistent {
+                keys: "arm.drive_repeat_ms, arm.drive_ttl_ms".into(),
+                message: format!(
+                    "drive_repeat_ms ({} ms) must be below drive_ttl_ms ({} ms), or the board's \
+                     watchdog stops the motors between two commands",
+                    self.drive_repeat_ms, self.drive_ttl_ms
+                ),
+            });
         }
     }
 }

@@ -1,6 +1,6 @@
 //! `[laser]`: the SICK scanner and how to reach it. Owned by `scout-laser`.
 
-use super::ParamSpec;
+use super::{ConfigIssue, ParamSpec};
 use serde::{Deserialize, Serialize};
 
 /// Where the scanner is.
@@ -79,6 +79,16 @@ impl Default for LaserConfig {
             backoff_max_s: 5.0,
             poll_interval_s: 1.0 / 15.0,
             stale_after_s: 0.5,
+        }
+    }
+}
+
+impl LaserConfig {
+    pub(super) fn check(&self, issues: &mut Vec<ConfigIssue>) {
+        if let Some(issue) =
+            super::backoff_issue("laser", self.backoff_initial_s, self.backoff_max_s)
+        {
+            issues.push(issue);
         }
     }
 }

@@ -7,7 +7,8 @@
 //! [`Config::check`], so a value the file would refuse is refused from the GUI too.
 //!
 //! Each section is in its own module and owned by the crate that uses it; keys are
-//! `section.field` (e.g. `fuzzy.k_a`).
+//! `section.field` (e.g. `fuzzy.k_a`). `values` reads the numbers out of the typed fields
+//! for the range check (a JSON tree would hide a NaN or an infinity as `null`).
 
 mod arbiter;
 mod arm;
@@ -18,6 +19,7 @@ mod robot;
 mod safety;
 mod sim;
 mod telemetry;
+mod values;
 
 pub use arbiter::*;
 pub use arm::*;
@@ -93,8 +95,12 @@ pub fn spec(key: &str) -> Option<&'static ParamSpec> {
 /// One thing wrong with a configuration.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigIssue {
-    /// A number outside its valid range.
-    #[error("{key} = {value} is out of range: valid is {min} to {max}{unit}")]
+    /// A number outside its valid range, or not a finite number at all.
+    #[error(
+        "{key} = {} is {}: valid is {min} to {max}{unit}",
+        display_number(*value),
+        if value.is_finite() { "out of range" } else { "not a finite number" }
+    )]
     OutOfRange {
         key: String,
         value: f64,
@@ -136,20 +142,37 @@ impl Config {
     /// Checks every range and cross-field rule; empty when the config is valid.
     pub fn check(&self) -> Vec<ConfigIssue> {
         let mut issues = Vec::new();
-        let tree = serde_json::to_value(self).unwrap_or(Value::Null);
+        let numbers = values::numbers(self);
         for spec in specs() {
-            if let Some(v) = lookup(&tree, spec.key).and_then(Value::as_f64)
+            let value = numbers
+                .iter()
+                .find_map(|(key, v)| (key == spec.key).then_some(*v));
+            // Written so that NaN, which compares false with everything, is out of range.
+            if let Some(v) = value
                 && !(v >= spec.min && v <= spec.max)
             {
                 issues.push(out_of_range(spec, v));
             }
         }
-        self.speed.check(&mut issues);
-        self.robot.check(&mut issues);
-        self.gps.check(&mut issues);
-        self.arbiter.check(&mut issues);
-        self.safety.check(&mut issues);
-        self.telemetry.check(&mut issues);
+        let mut rules = Vec::new();
+        self.speed.check(&mut rules);
+        self.robot.check(&mut rules);
+        self.gps.check(&mut rules);
+        self.arbiter.check(&mut rules);
+        self.safety.check(&mut rules);
+        self.telemetry.check(&mut rules);
+        self.laser.check(&mut rules);
+        self.arm.check(&mut rules);
+        // A value out of range is reported once, not again by each rule it takes part in.
+        let flagged: Vec<String> = issues.iter().map(|i| i.key().to_owned()).collect();
+        issues.extend(rules.into_iter().filter(|rule| {
+            match rule {
+                ConfigIssue::Inconsistent { keys, .. } => !keys
+                    .split(',')
+                    .any(|k| flagged.iter().any(|f| f == k.trim())),
+                _ => true,
+            }
+        }));
         issues
     }
 
@@ -176,7 +199,14 @@ impl Config {
         }
         let v = value.as_f64().ok_or_else(|| ConfigIssue::Invalid {
             key: key.to_owned(),
-            message: format!("expected a number, got {value}"),
+            // JSON has no NaN or infinity: a browser's `JSON.stringify(NaN)` and Foxglove's
+            // NaN both arrive here as null.
+            message: if value.is_null() {
+                "expected a finite number, got null (JSON writes NaN and infinities as null)"
+                    .to_owned()
+            } else {
+                format!("expected a number, got {value}")
+            },
         })?;
         if !(v >= spec.min && v <= spec.max) {
             return Err(out_of_range(spec, v));
@@ -203,8 +233,7 @@ impl Config {
 
     /// The current value of a numeric key.
     pub fn get_param(&self, key: &str) -> Option<f64> {
-        let tree = serde_json::to_value(self).ok()?;
-        lookup(&tree, key).and_then(Value::as_f64)
+        values::number(self, key)
     }
 }
 
@@ -247,6 +276,20 @@ fn strsim_like(a: &str, b: &str) -> usize {
     prev[b.len()]
 }
 
+/// A number as a user writes it: TOML's `nan`, `inf` and `-inf`, and with an exponent when
+/// it is very large or very small (`1e308`, not 309 digits).
+pub fn display_number(v: f64) -> String {
+    if v.is_nan() {
+        "nan".to_owned()
+    } else if v.is_infinite() {
+        if v > 0.0 { "inf" } else { "-inf" }.to_owned()
+    } else if v != 0.0 && !(1e-6..1e16).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
 fn out_of_range(spec: &ParamSpec, v: f64) -> ConfigIssue {
     ConfigIssue::OutOfRange {
         key: spec.key.to_owned(),
@@ -261,15 +304,25 @@ fn out_of_range(spec: &ParamSpec, v: f64) -> ConfigIssue {
     }
 }
 
+/// The rule of every reconnect backoff of `section`: the delay doubles from the first up to
+/// the longest, so a first delay above the longest would make the second one shorter (the
+/// laser's `Backoff` does exactly that) instead of capping it.
+fn backoff_issue(section: &str, initial_s: f64, max_s: f64) -> Option<ConfigIssue> {
+    (initial_s > max_s).then(|| ConfigIssue::Inconsistent {
+        keys: format!("{section}.backoff_initial_s, {section}.backoff_max_s"),
+        message: format!(
+            "backoff_initial_s ({} s) must not exceed backoff_max_s ({} s)",
+            display_number(initial_s),
+            display_number(max_s)
+        ),
+    })
+}
+
 fn invalid(key: &str, e: impl std::fmt::Display) -> ConfigIssue {
     ConfigIssue::Invalid {
         key: key.to_owned(),
         message: e.to_string(),
     }
-}
-
-fn lookup<'a>(tree: &'a Value, key: &str) -> Option<&'a Value> {
-    key.split('.').try_fold(tree, |v, part| v.get(part))
 }
 
 fn lookup_mut<'a>(tree: &'a mut Value, key: &str) -> Option<&'a mut Value> {
