@@ -13,6 +13,15 @@ pub const MAX_CHANNELS: usize = 10;
 /// Most encoders accepted.
 pub const MAX_ENCODERS: usize = 4;
 
+/// Scan frequencies accepted, 1/100 Hz. SICK's scanners turn at 8 Hz (NAV) to 600 Hz
+/// (LMS4000); a value outside 1…1000 Hz is a corrupted field, not a device.
+pub const SCAN_FREQUENCY: std::ops::RangeInclusive<u32> = 100..=100_000;
+/// Largest scale factor accepted. Devices send 1 or 2 (mm per raw unit); 1000 would already
+/// make a raw value of 1 a metre.
+pub const MAX_SCALE: f32 = 1000.0;
+/// A scan must lie within one turn either side of SICK's 0°, 1/10000 degree.
+pub const MAX_ANGLE: i64 = 3_600_000;
+
 /// One data channel: its header and its values.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Channel<'a> {
@@ -147,6 +156,14 @@ fn implausible(r: &ArgReader<'_>, problem: String) -> DecodeError {
     }
 }
 
+fn implausible_at(at: (usize, usize), problem: String) -> DecodeError {
+    DecodeError::Implausible {
+        offset: at.0,
+        index: at.1,
+        problem,
+    }
+}
+
 fn flag(r: &mut ArgReader<'_>, field: &'static str) -> Result<bool, DecodeError> {
     let (off, idx) = (r.offset(), r.index());
     match r.u16(field)? {
@@ -185,9 +202,35 @@ fn channel<'a>(
     sink: &mut Option<RangeSink<'_>>,
 ) -> Result<Channel<'a>, DecodeError> {
     let name = r.fixed_name(5, "channel name")?;
+    // A non-finite or non-positive scale, or a non-finite offset, would turn every value into
+    // "no echo": a scan that looks empty instead of an error.
+    let at = (r.offset(), r.index());
     let scale = r.f32("scale factor")?;
+    if !(scale.is_finite() && scale > 0.0 && scale <= MAX_SCALE) {
+        return Err(implausible_at(
+            at,
+            format!("scale factor {scale:?} of channel {name} is not in (0, {MAX_SCALE}]"),
+        ));
+    }
+    let at = (r.offset(), r.index());
     let offset = r.f32("scale offset")?;
+    if !offset.is_finite() {
+        return Err(implausible_at(
+            at,
+            format!("scale offset {offset:?} of channel {name} is not a finite number"),
+        ));
+    }
+    let at = (r.offset(), r.index());
     let start_angle = r.i32("start angle")?;
+    if i64::from(start_angle).abs() > MAX_ANGLE {
+        return Err(implausible_at(
+            at,
+            format!(
+                "start angle {}° of channel {name} is beyond ±360°",
+                f64::from(start_angle) / 10_000.0
+            ),
+        ));
+    }
     let step = r.u16("angular step")?;
     let count = usize::from(r.u16("number of data")?);
     let field = if bits == 16 {
@@ -244,7 +287,20 @@ impl<'a> LmdScanData<'a> {
         let output_status = [r.u8("output status")?, r.u8("output status")?];
         let layer_at = (r.offset(), r.index());
         let layer_angle = r.i16("layer angle")?;
+        let freq_at = (r.offset(), r.index());
         let scan_frequency = r.u32("scan frequency")?;
+        if !SCAN_FREQUENCY.contains(&scan_frequency) {
+            return Err(DecodeError::Implausible {
+                offset: freq_at.0,
+                index: freq_at.1,
+                problem: format!(
+                    "scan frequency {:.2} Hz is outside {:.0}…{:.0} Hz",
+                    f64::from(scan_frequency) / 100.0,
+                    f64::from(*SCAN_FREQUENCY.start()) / 100.0,
+                    f64::from(*SCAN_FREQUENCY.end()) / 100.0
+                ),
+            });
+        }
         let measurement_frequency = r.u32("measurement frequency")?;
 
         let n_enc_at = (r.offset(), r.index());
@@ -370,8 +426,10 @@ impl<'a> LmdScanData<'a> {
         Ok(scan)
     }
 
-    /// The plausibility checks: single layer, a DIST1 channel, every channel as long as it,
-    /// and `(n−1)·step` within one turn.
+    /// The plausibility checks that need the whole telegram: single layer, a DIST1 channel,
+    /// every channel as long as it, `(n−1)·step` within one turn and its end by +360°. (The
+    /// scan frequency and each channel's scale, offset and start angle are checked as they
+    /// are read.)
     fn check(&self, r: &ArgReader<'_>, layer_at: (usize, usize)) -> Result<(), DecodeError> {
         if self.layer_angle != 0 {
             return Err(DecodeError::Implausible {
@@ -412,6 +470,20 @@ impl<'a> LmdScanData<'a> {
             return Err(implausible(
                 r,
                 format!("{n} values × {}° exceed 360°", dist.step_deg()),
+            ));
+        }
+        // Both ends within one turn of 0°: the start is, and a span of at most a turn must
+        // not carry the end past +360° either.
+        let end = i64::from(dist.start_angle) + span as i64;
+        if end > MAX_ANGLE {
+            return Err(implausible(
+                r,
+                format!(
+                    "scan from {}° over {n} values × {}° ends at {}°, beyond 360°",
+                    dist.start_deg(),
+                    dist.step_deg(),
+                    end as f64 / 10_000.0
+                ),
             ));
         }
         Ok(())
@@ -523,4 +595,148 @@ pub fn scan_from_telegram(
     });
     let s = LmdScanData::parse_inner(t, &mut sink)?;
     Ok(s.scan_with(opts, stamp, ranges))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cola::{Dialect, Framer};
+    use crate::emulator::{ScanHeader, encode_scandata};
+
+    /// A TiM310-like CoLa A telegram of three values, with fields replaced by `edit`:
+    /// (field index, new token).
+    fn telegram(edit: &[(usize, &str)]) -> String {
+        let mut tokens: Vec<&str> = "sSN LMDscandata 1 1 B96518 0 0 62E7 62E8 653C3EEE \
+             653C4EE6 0 0 8 0 0 5DC 36 0 1 DIST1 3F800000 00000000 FFF92230 2710 3 3E8 7D0 \
+             BB8 0 0 0 0 0 0"
+            .split(' ')
+            .collect();
+        for &(i, t) in edit {
+            tokens[i] = t;
+        }
+        tokens.join(" ")
+    }
+
+    fn decode(text: &str) -> Result<Scan, DecodeError> {
+        let t = Telegram::parse_payload(text.as_bytes(), Dialect::A, 0)?;
+        scan_from_telegram(&t, &ScanOptions::default(), Stamp::now())
+    }
+
+    fn assert_ranges(s: &Scan, want: [f32; 3]) {
+        for (got, want) in s.ranges_m.iter().zip(want) {
+            assert!((got - want).abs() < 1e-6, "{:?}", s.ranges_m);
+        }
+    }
+
+    fn implausible_problem(text: &str) -> (usize, String) {
+        match decode(text) {
+            Err(DecodeError::Implausible { index, problem, .. }) => (index, problem),
+            other => panic!("{text}: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn the_template_decodes() {
+        let s = decode(&telegram(&[])).unwrap();
+        assert_ranges(&s, [1.0, 2.0, 3.0]);
+        assert_eq!(s.device.scan_frequency_hz, 15.0);
+    }
+
+    #[test]
+    fn non_finite_scale_or_offset_is_refused_not_an_empty_scan() {
+        // NaN, +inf, −inf as f32 bits; 0 and a negative scale also empty the scan.
+        for (field, bits, what) in [
+            (21, "7FC00000", "scale factor NaN"),
+            (21, "7F800000", "scale factor inf"),
+            (21, "FF800000", "scale factor -inf"),
+            (21, "0", "scale factor 0.0"),
+            (21, "BF800000", "scale factor -1.0"),
+            (21, "7F7FFFFF", "scale factor 3.4028235e38"),
+            (22, "7FC00000", "scale offset NaN"),
+            (22, "FF800000", "scale offset -inf"),
+        ] {
+            let (index, problem) = implausible_problem(&telegram(&[(field, bits)]));
+            assert_eq!(index, field, "{problem}");
+            assert!(problem.starts_with(what), "{problem}");
+            assert!(problem.contains("DIST1"), "{problem}");
+        }
+        // A finite offset is fine (and applied).
+        let s = decode(&telegram(&[(22, "42C80000")])).unwrap();
+        assert_ranges(&s, [1.1, 2.1, 3.1]);
+    }
+
+    #[test]
+    fn implausible_scan_frequency_is_refused() {
+        // 42 MHz = 4 200 000 000 in 1/100 Hz; 0 Hz; 0.5 Hz.
+        for (tok, value) in [
+            ("FA56EA00", "42000000.00 Hz"),
+            ("0", "0.00 Hz"),
+            ("32", "0.50 Hz"),
+        ] {
+            let (index, problem) = implausible_problem(&telegram(&[(16, tok)]));
+            assert_eq!(index, 16);
+            assert!(
+                problem.contains("scan frequency") && problem.contains(value),
+                "{problem}"
+            );
+        }
+        // The range's ends are accepted: 1 Hz and 1000 Hz.
+        decode(&telegram(&[(16, "64")])).unwrap();
+        decode(&telegram(&[(16, "186A0")])).unwrap();
+    }
+
+    #[test]
+    fn implausible_angles_are_refused() {
+        // 214 703° (read as signed: 2 147 030 000 / 10 000), −361°, and a start of 359°
+        // whose two steps of 1° end past 360°.
+        for (field, tok, what) in [
+            (23, "7FF913F0", "start angle 214703°"),
+            (23, "FFC84E30", "start angle -365°"),
+            (23, "36C770", "ends at 361°"),
+        ] {
+            let (index, problem) = implausible_problem(&telegram(&[(field, tok)]));
+            assert!(problem.contains(what), "{problem}");
+            if field == 23 && !what.starts_with("ends") {
+                assert_eq!(index, 23, "{problem}");
+            }
+        }
+        // −360° exactly, and the largest step, are fine.
+        decode(&telegram(&[(23, "FFC91180")])).unwrap();
+        decode(&telegram(&[(23, "0"), (24, "FFFF")])).unwrap();
+    }
+
+    #[test]
+    fn implausible_values_are_refused_in_cola_b_too() {
+        let header = ScanHeader {
+            serial: 1,
+            telegram_counter: 1,
+            scan_counter: 1,
+            time_since_start_us: 0,
+            time_of_transmission_us: 0,
+            scan_frequency: 4_200_000_000,
+            measurement_frequency: 54,
+            start_angle: -450_000,
+            step: 10_000,
+        };
+        let mut wire = Vec::new();
+        encode_scandata(
+            Dialect::B,
+            "sSN",
+            &header,
+            &[1000; 3],
+            false,
+            None,
+            &mut wire,
+        );
+        let mut f = Framer::new(Dialect::B);
+        f.push(&wire);
+        let frame = f.next_frame().unwrap().unwrap();
+        let err = crate::scandata::decode_scan(&frame, &ScanOptions::default(), Stamp::now())
+            .unwrap_err();
+        assert_eq!(err.kind(), "implausible");
+        // Counted as other decode errors are, and names the field, value and place.
+        let msg = err.to_string();
+        assert!(msg.contains("scan frequency 42000000.00 Hz"), "{msg}");
+        assert!(msg.contains("field 16, byte 52"), "{msg}");
+    }
 }
