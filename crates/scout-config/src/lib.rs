@@ -11,9 +11,9 @@
 //!    when it does not parse as TOML, the bare text (`--set laser.transport=tcp`).
 //!
 //! Then every value is validated: unknown keys ("did you mean"), wrong types, unknown enum
-//! variants, ranges (`ParamSpec`) and cross-field rules (`Config::check`). Each problem names
-//! the key, the value, what is valid and the origin (file and line, variable, or argument),
-//! and all of them are reported at once.
+//! variants, ranges (`ParamSpec`; `nan` and `inf`, valid TOML, are in none) and cross-field
+//! rules (`Config::check`). Each problem names the key, the value, what is valid and the
+//! origin (file and line, variable, or argument), and all of them are reported at once.
 //!
 //! # Layout
 //! - [`load`](mod@load): [`Sources`], [`load()`], [`Loaded`] (the config and each key's origin).

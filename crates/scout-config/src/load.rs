@@ -9,7 +9,7 @@ use figment::error::{Actual, Kind};
 use figment::providers::Serialized;
 use figment::value::{Dict, Value};
 use figment::{Figment, Profile, Provider};
-use scout_types::config::{Config, ConfigIssue, all_keys, spec};
+use scout_types::config::{Config, ConfigIssue, all_keys, display_number, spec};
 use serde_json::Value as Json;
 use std::path::{Path, PathBuf};
 
@@ -267,6 +267,7 @@ fn describe_actual(actual: &Actual) -> String {
     match actual {
         Actual::Bool(_) => "a boolean".into(),
         Actual::Unsigned(_) | Actual::Signed(_) => "an integer".into(),
+        Actual::Float(f) if !f.is_finite() => "not a finite number".into(),
         Actual::Float(_) => "a fractional number".into(),
         Actual::Str(_) | Actual::Char(_) => "a string".into(),
         Actual::Map => "a table".into(),
@@ -323,7 +324,7 @@ fn render(value: &Value) -> String {
         Value::Num(..) => value
             .to_i128()
             .map(|i| i.to_string())
-            .or_else(|| value.to_f64().map(|f| f.to_string()))
+            .or_else(|| value.to_f64().map(display_number))
             .unwrap_or_else(|| "a number".into()),
         Value::Empty(..) => "nothing".into(),
         Value::Dict(..) => "a table".into(),

@@ -426,3 +426,17 @@ fn committed_file_passes_the_check() {
     let l = ok(&sources(Some(&committed()), &[], &[]));
     assert_eq!(l.config, Config::default());
 }
+
+#[test]
+fn every_robot_profile_passes_the_check() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            ok(&sources(Some(&path), &[], &[]));
+            seen += 1;
+        }
+    }
+    assert!(seen > 0, "no profile in {}", dir.display());
+}
