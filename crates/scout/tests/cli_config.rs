@@ -208,3 +208,36 @@ fn sim_trace_every_prints_pose_lines_at_that_period_and_refuses_a_bad_period() {
         );
     }
 }
+
+#[test]
+fn check_refuses_a_non_finite_number_from_any_layer_and_exits_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = scout(
+        &["config", "check", "--set", "robot.length_m=nan"],
+        &[],
+        dir.path(),
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stdout));
+    let err = text(&out.stderr);
+    assert!(
+        err.contains(
+            "--set robot.length_m=nan: robot.length_m = nan is not a finite number: valid is \
+             0.05 to 5 m"
+        ),
+        "{err}"
+    );
+    let out = scout(
+        &["config", "check"],
+        &[("SCOUT_ARM__BACKOFF_INITIAL_S", "inf")],
+        dir.path(),
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stdout));
+    let err = text(&out.stderr);
+    assert!(
+        err.contains(
+            "environment variable SCOUT_ARM__BACKOFF_INITIAL_S: arm.backoff_initial_s = inf is \
+             not a finite number: valid is 0.01 to 60 s"
+        ),
+        "{err}"
+    );
+}
