@@ -1,7 +1,8 @@
 //! When to trust a fix (docs/gps.md, Acceptance; after gpsd and ArduPilot's EKF3 gate).
 //!
 //! Each epoch must pass every rule:
-//! - fix quality measured (GGA 1–5: GPS, DGPS, PPS, RTK fixed/float; not 0, 6, 7, 8, empty);
+//! - fix quality measured (GGA 1–5: GPS, DGPS, PPS, RTK fixed/float; not 0, 6, 7, 8, empty,
+//!   nor 9, which NMEA does not define);
 //! - RMC status A/D and FAA mode not N/E/M/S, when present;
 //! - GSA 3D, when present;
 //! - at least `gps.min_satellites`, and 0.01 < HDOP ≤ `gps.max_hdop`;
@@ -55,8 +56,9 @@ pub struct FixAcceptance {
     bad_for: f64,
     /// Last epoch time (unwrapped), for the period and the midnight roll-over.
     last_time: Option<f64>,
-    /// Time of the last epoch that advanced (accepted or not).
-    last_good_time: Option<f64>,
+    /// Time of the last epoch that advanced (accepted or not), unwrapped and as the
+    /// receiver's time of day (for messages).
+    last_good_time: Option<(f64, f64)>,
     day_offset: f64,
     period: f64,
     /// Last position accepted by the jump test, with its time.
@@ -134,8 +136,15 @@ impl FixAcceptance {
         if let Some(last) = self.last_time {
             let mut u = t + self.day_offset;
             if u < last - DAY_S / 2.0 {
-                self.day_offset += DAY_S;
-                u += DAY_S;
+                // A day that ended in the leap second 23:59:60 (time of day 86 400.x) was
+                // 86 401 s long, so that the next 00:00:00 still advances past it.
+                let day = if last - self.day_offset >= DAY_S {
+                    DAY_S + 1.0
+                } else {
+                    DAY_S
+                };
+                self.day_offset += day;
+                u += day;
             }
             u
         } else {
@@ -150,6 +159,14 @@ impl FixAcceptance {
         time: Option<f64>,
     ) -> Result<f64, Rejection> {
         let reject = |kind, message: String| Err(Rejection { kind, message });
+        if let Some(q) = flags.nonstandard_quality {
+            // NovAtel's 9 is SBAS, but NMEA defines 0–8 only, and we cannot tell which
+            // receiver sent it: a code without a standard meaning is no measured fix.
+            return reject(
+                "quality",
+                format!("GGA fix quality {q} is not one of NMEA's 0–8 (NovAtel: SBAS)"),
+            );
+        }
         if !fix.quality.is_measured() {
             return reject(
                 "quality",
@@ -190,12 +207,17 @@ impl FixAcceptance {
         let Some(t) = time else {
             return reject("time", "epoch has no UTC time".into());
         };
-        if let Some(last) = self.last_good_time
+        if let Some((last, last_tod)) = self.last_good_time
             && t <= last
         {
+            let tod = fix.utc_time_s.unwrap_or(t);
             return reject(
                 "time",
-                format!("UTC time {} does not advance past {}", hms(t), hms(last)),
+                format!(
+                    "UTC time {} does not advance past {}",
+                    hms(tod),
+                    hms(last_tod)
+                ),
             );
         }
         let position = match fix.position {
@@ -203,7 +225,7 @@ impl FixAcceptance {
             Some(_) => return reject("position", "position at 0/0 or marked invalid".into()),
             None => return reject("position", "no position".into()),
         };
-        self.last_good_time = Some(t);
+        self.last_good_time = Some((t, fix.utc_time_s.unwrap_or(t)));
         self.jump_check(position, t, fix.hdop.unwrap_or(1.0))?;
         Ok(t)
     }
@@ -312,8 +334,12 @@ impl FixAcceptance {
     }
 }
 
-/// UTC seconds as `hh:mm:ss.ss` (days dropped).
+/// UTC seconds as `hh:mm:ss.ss` (days dropped); a time of day of 86 400.x is the leap
+/// second, `23:59:60.x`.
 pub fn hms(t: f64) -> String {
+    if (DAY_S..DAY_S + 1.0).contains(&t) {
+        return format!("23:59:{:05.2}", t - DAY_S + 60.0);
+    }
     let t = t.rem_euclid(DAY_S);
     let h = (t / 3600.0).floor();
     let m = ((t - h * 3600.0) / 60.0).floor();
@@ -349,6 +375,7 @@ mod tests {
                 faa_invalid: false,
                 gsa_mode: Some(3),
                 valid_position: true,
+                nonstandard_quality: None,
             },
         }
     }

@@ -64,6 +64,8 @@ pub struct EpochFlags {
     /// The position came from a sentence that marks itself valid (GGA quality > 0, RMC A/D,
     /// GLL A) and is in range and not 0/0.
     pub valid_position: bool,
+    /// The primary GGA's quality code lies outside NMEA's 0–8 (only 9 is read).
+    pub nonstandard_quality: Option<u8>,
 }
 
 /// A closed epoch: the combined fix (not yet judged: `trusted` is false) and its flags.
@@ -84,6 +86,7 @@ struct Gga {
     satellites: Option<u32>,
     hdop: Option<f64>,
     altitude: Option<f64>,
+    nonstandard_quality: Option<u8>,
 }
 
 #[derive(Debug, Clone, Default)]
@@ -213,6 +216,7 @@ impl FixAssembler {
                     satellites: Some(u32::from(g.nsattelites)),
                     hdop: g.hdop.map(f64::from).filter(|h| h.is_finite()),
                     altitude: g.alt.map(f64::from).filter(|a| a.is_finite()),
+                    nonstandard_quality: None,
                 };
                 merge_gns(c, talker, &gns);
             }
@@ -226,6 +230,7 @@ impl FixAssembler {
                         satellites: g.fix_satellites,
                         hdop: g.hdop.map(f64::from).filter(|h| h.is_finite()),
                         altitude: g.altitude.map(f64::from).filter(|a| a.is_finite()),
+                        nonstandard_quality: None,
                     },
                 );
             }
@@ -342,6 +347,7 @@ impl FixAssembler {
                 faa_invalid,
                 gsa_mode: c.gsa_mode,
                 valid_position,
+                nonstandard_quality: primary.and_then(|g| g.nonstandard_quality),
             },
         })
     }
@@ -355,6 +361,7 @@ fn position_source(talker: [u8; 2], g: &FallbackFix) -> Gga {
         satellites: g.satellites,
         hdop: g.hdop,
         altitude: g.altitude,
+        nonstandard_quality: g.nonstandard_quality,
     }
 }
 

@@ -9,7 +9,7 @@ use scout_types::angle::{bearing_to_robot_rad, true_heading_deg};
 use scout_types::config::{Config, GpsParams};
 use scout_types::{GeoPoint, Stamp};
 use serde::Serialize;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fmt;
 use std::path::Path;
 
@@ -17,16 +17,18 @@ use std::path::Path;
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct NmeaSummary {
     pub file: String,
-    /// Lines in the file (`\n`-terminated, plus a last unterminated one).
+    /// Lines in the file (`\n`-terminated, plus a last unterminated one, which is read as a
+    /// line like the others).
     pub lines: u64,
     /// Sentences with a good checksum that `nmea::parse_str` read.
     pub sentences: u64,
     /// Rejected input by kind (`checksum`, `non_ascii`, `too_long`, `truncated`,
-    /// `no_checksum`, `parse`).
+    /// `no_checksum`, `parse`, `out_of_range`).
     pub errors: BTreeMap<String, u64>,
     /// Good-checksum sentences of types the parser does not know (proprietary): not errors.
     pub ignored: u64,
-    /// Distinct epochs (UTC time stamps) with a valid position from a good-checksum sentence.
+    /// Distinct UTC times of epochs with a valid position from a good-checksum sentence (a time
+    /// that recurs anywhere in the log counts once).
     pub fixes: u64,
     /// Fixes that also passed acceptance and the hysteresis.
     pub trusted: u64,
@@ -98,7 +100,7 @@ pub fn check_bytes(name: &str, bytes: &[u8], params: &GpsParams) -> NmeaSummary 
     // arrival time, so a log replays the same at any speed.
     let stamp = Stamp::now();
     ing.feed(bytes, stamp, |e| tally.event(e));
-    ing.flush(|e| tally.event(e));
+    ing.end_of_input(stamp, |e| tally.event(e));
     let health = ing.health();
     let newlines = bytes.iter().filter(|&&b| b == b'\n').count() as u64;
     let lines = newlines + u64::from(bytes.last().is_some_and(|&b| b != b'\n'));
@@ -117,13 +119,16 @@ pub fn check_bytes(name: &str, bytes: &[u8], params: &GpsParams) -> NmeaSummary 
     }
 }
 
+/// Counts fixes as distinct UTC times: a log that repeats its epochs (a receiver replaying
+/// them, or a file joined to itself) counts each time once, wherever it recurs.
 #[derive(Debug, Default)]
 struct Tally {
     fixes: u64,
     trusted: u64,
-    last_time: Option<f64>,
-    second: Option<i64>,
-    in_second: u32,
+    /// The times counted so far (their bits: a time of day is never NaN).
+    times: HashSet<u64>,
+    /// Distinct times per whole UTC second.
+    per_second: HashMap<i64, u32>,
     max_per_second: u32,
     first_trusted: Option<f64>,
     last_trusted: Option<f64>,
@@ -135,19 +140,13 @@ impl Tally {
             return;
         };
         let Some(t) = fix.utc_time_s else { return };
-        if !flags.valid_position || self.last_time == Some(t) {
+        if !flags.valid_position || !self.times.insert(t.to_bits()) {
             return;
         }
-        self.last_time = Some(t);
         self.fixes += 1;
-        let second = t.floor() as i64;
-        if self.second == Some(second) {
-            self.in_second += 1;
-        } else {
-            self.second = Some(second);
-            self.in_second = 1;
-        }
-        self.max_per_second = self.max_per_second.max(self.in_second);
+        let in_second = self.per_second.entry(t.floor() as i64).or_default();
+        *in_second += 1;
+        self.max_per_second = self.max_per_second.max(*in_second);
         if fix.trusted {
             self.trusted += 1;
             self.first_trusted.get_or_insert(t);

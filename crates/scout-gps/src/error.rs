@@ -3,7 +3,7 @@
 use crate::framer::{FrameError, Position};
 
 /// Everything that can go wrong in GPS ingestion. Input errors (`Frame`, `Parse`) are counted
-/// in `GpsHealth.errors` under [`GpsError::kind`] and never stop ingestion.
+/// (and `OutOfRange`) in `GpsHealth.errors` under [`GpsError::kind`] and never stop ingestion.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum GpsError {
@@ -17,6 +17,17 @@ pub enum GpsError {
         /// The start of the sentence.
         sentence: String,
         message: String,
+    },
+    /// A sentence with a good checksum whose field holds a value no receiver measures
+    /// (minutes ≥ 60, 999 satellites, an altitude of `1e308`): dropped, as a parse error is.
+    #[error("{at}: {field} {value:?} in {sentence:?}… is out of range (valid: {valid})")]
+    OutOfRange {
+        at: Position,
+        /// The start of the sentence.
+        sentence: String,
+        field: &'static str,
+        value: String,
+        valid: &'static str,
     },
     /// A log file or serial port could not be read.
     #[error("{path}: {source}")]
@@ -36,11 +47,13 @@ pub enum GpsError {
 }
 
 impl GpsError {
-    /// A short name for counters: the frame error kinds, `parse`, `io`, `serial`.
+    /// A short name for counters: the frame error kinds, `parse`, `out_of_range`, `io`,
+    /// `serial`.
     pub fn kind(&self) -> &'static str {
         match self {
             Self::Frame(e) => e.kind.name(),
             Self::Parse { .. } => "parse",
+            Self::OutOfRange { .. } => "out_of_range",
             Self::Io { .. } => "io",
             Self::Serial { .. } => "serial",
         }

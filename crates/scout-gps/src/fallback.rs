@@ -2,11 +2,16 @@
 //! - nmea 0.8 rejects every GNS whose mode field has more than two characters (one per
 //!   constellation, `AANN`, `AAAAN`), which is nearly every real one (173 of 175 in the
 //!   logs we collected; docs/gps.md, Fallback parser). Receivers that send GNS instead of GGA would otherwise never give a fix.
-//! - It rejects a whole GGA with fix quality 9 (SBAS/WAAS on NovAtel and Trimble
-//!   receivers); we read it as a differential fix.
+//! - It rejects a whole GGA with fix quality 9, a code NMEA does not define (NovAtel uses it
+//!   for SBAS); we read it, so that its position is shown and its epoch is not lost, as a
+//!   differential fix that is never trusted.
+//! - It rejects a time of 23:59:60, the leap second UTC inserts at the end of a day; we read
+//!   such a GGA, RMC or GLL at 23:59:59 and put the leap second back.
 //!
 //! Only called on a sentence whose checksum the framer has verified.
 
+use chrono::{NaiveTime, Timelike};
+use nmea::ParseResult;
 use scout_types::{FixQuality, GeoPoint};
 
 /// The fields of a GNS or GGA sentence that a fix needs.
@@ -20,6 +25,9 @@ pub struct FallbackFix {
     pub satellites: Option<u32>,
     pub hdop: Option<f64>,
     pub altitude: Option<f64>,
+    /// A GGA quality code outside NMEA's 0–8 that was read anyway: only 9, which NovAtel
+    /// defines as SBAS. The fix is shown as DGPS but never trusted (see [`crate::acceptance`]).
+    pub nonstandard_quality: Option<u8>,
 }
 
 /// Reads `$xxGNS,hhmmss.ss,llll.ll,a,yyyyy.yy,a,c--c,xx,x.x,x.x,x.x,x.x,x.x[,a]*hh`; `None`
@@ -46,6 +54,7 @@ pub fn parse_gns(text: &str) -> Option<FallbackFix> {
         satellites,
         hdop: hdop.filter(|h: &f64| h.is_finite()),
         altitude: altitude.filter(|a: &f64| a.is_finite()),
+        nonstandard_quality: None,
     })
 }
 
@@ -75,7 +84,38 @@ pub fn parse_gga_sbas(text: &str) -> Option<FallbackFix> {
         satellites,
         hdop: hdop.filter(|h: &f64| h.is_finite()),
         altitude: altitude.filter(|a: &f64| a.is_finite()),
+        nonstandard_quality: Some(9),
     })
+}
+
+/// Reads a GGA, RMC or GLL stamped `235960.ss` (the crate's seconds stop at 59): the crate
+/// reads it at 23:59:59 with the checksum made anew, and its time becomes 23:59:60.ss
+/// (chrono's leap second: second 59 with more than 10⁹ nanoseconds, so that
+/// [`crate::assembler::seconds`] gives 86 400.ss). `None` for any other sentence.
+pub fn parse_leap_second(text: &str) -> Option<ParseResult> {
+    let time_field = match text.get(3..6)? {
+        "GGA" | "RMC" => 1,
+        "GLL" => 5,
+        _ => return None,
+    };
+    let body = text.get(1..)?.split('*').next()?;
+    let mut fields: Vec<&str> = body.split(',').collect();
+    let rest = fields.get(time_field)?.strip_prefix("235960")?;
+    let patched_time = format!("235959{rest}");
+    fields[time_field] = &patched_time;
+    let patched = fields.join(",");
+    let cs = patched.bytes().fold(0u8, |c, b| c ^ b);
+    let mut r = nmea::parse_str(&format!("${patched}*{cs:02X}")).ok()?;
+    let leap = |t: Option<NaiveTime>| {
+        t.and_then(|t| NaiveTime::from_hms_nano_opt(23, 59, 59, 1_000_000_000 + t.nanosecond()))
+    };
+    match &mut r {
+        ParseResult::GGA(g) => g.fix_time = Some(leap(g.fix_time)?),
+        ParseResult::RMC(m) => m.fix_time = Some(leap(m.fix_time)?),
+        ParseResult::GLL(g) => g.fix_time = Some(leap(g.fix_time)?),
+        _ => return None,
+    }
+    Some(r)
 }
 
 /// `Some(None)` when either coordinate is empty; `None` when malformed or out of range.
@@ -103,8 +143,9 @@ fn hms(s: &str) -> Option<f64> {
     let h: u32 = s.get(0..2)?.parse().ok()?;
     let m: u32 = s.get(2..4)?.parse().ok()?;
     let sec: f64 = s.get(4..)?.parse().ok()?;
-    // 60 is a leap second.
-    (h < 24 && m < 60 && (0.0..61.0).contains(&sec)).then(|| f64::from(h * 3600 + m * 60) + sec)
+    // Second 60 exists only as the leap second, at 23:59:60.
+    let max_sec = if (h, m) == (23, 59) { 61.0 } else { 60.0 };
+    (h < 24 && m < 60 && (0.0..max_sec).contains(&sec)).then(|| f64::from(h * 3600 + m * 60) + sec)
 }
 
 /// `dddmm.mmmm` to degrees.

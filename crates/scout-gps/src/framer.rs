@@ -246,6 +246,15 @@ impl NmeaFramer {
         }
     }
 
+    /// The end of the input (a log file's end): a sentence still open is framed as if its line
+    /// ended here, so that a last line without a newline is read, or reported, not dropped.
+    pub fn end(&mut self, mut emit: impl FnMut(Framed<'_>)) {
+        if self.state == State::Sentence {
+            self.finish(&mut emit);
+        }
+        self.state = State::Idle;
+    }
+
     fn count(&mut self, skipped: &[u8]) {
         self.offset += skipped.len() as u64;
         self.line += skipped.iter().filter(|&&b| b == b'\n').count() as u64;

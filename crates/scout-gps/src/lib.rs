@@ -7,6 +7,8 @@
 //! - [`assembler`]: [`FixAssembler`], parsed sentences of any talker to epochs.
 //! - [`fallback`]: our own GNS and SBAS-GGA readers, where the `nmea` crate fails on real
 //!   sentences.
+//! - [`fields`]: range checks on the raw fields of fix sentences (minutes below 60, satellites,
+//!   altitude), before any parser reads them.
 //! - [`acceptance`]: [`FixAcceptance`], the trust rules, hysteresis and jump rejection.
 //! - [`ingest`]: [`GpsIngest`], the three above plus `nmea::parse_str`, with the counters.
 //! - [`geodesy`]: bearing and distance on the WGS84 ellipsoid or a local east-north plane.
@@ -26,6 +28,7 @@ pub mod assembler;
 pub mod check;
 pub mod error;
 pub mod fallback;
+pub mod fields;
 pub mod framer;
 pub mod geodesy;
 pub mod ingest;

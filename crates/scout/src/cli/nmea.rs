@@ -14,11 +14,12 @@ pub enum NmeaCmd {
     ///
     /// Per file: lines; sentences parsed (good checksum, read by the parser) and ignored
     /// (good checksum, unknown/proprietary type); errors by kind (checksum, non_ascii,
-    /// too_long, truncated, no_checksum, parse); fixes (distinct UTC epochs with a valid
-    /// position from a good-checksum sentence); trusted fixes (also passing the acceptance
+    /// too_long, truncated, no_checksum, parse, out_of_range); fixes (distinct UTC times of
+    /// epochs with a valid position from a good-checksum sentence, each time counted once
+    /// wherever it recurs); trusted fixes (also passing the acceptance
     /// rules and hysteresis of `[gps]`); the highest fix rate (most fixes in one UTC second);
-    /// the first and last trusted fix. Acceptance runs on the receiver's UTC time, so a log
-    /// replays as it was recorded. With --json, one object per file and line:
+    /// the first and last trusted fix. A last line without a newline is read. Acceptance runs
+    /// on the receiver's UTC time, so a log replays as it was recorded. With --json, one object per file and line:
     /// {"file","lines","sentences","errors":{kind:n},"ignored","fixes","trusted",
     /// "max_rate_hz","first_trusted","last_trusted","rejected":{reason:n}}.
     /// Exit codes: 0 when every file was read; 1 when a file could not be read (reported in
