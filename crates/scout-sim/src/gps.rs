@@ -191,7 +191,14 @@ fn fmt_coord(deg: f64, width: usize, pos: char, neg: char) -> String {
     let a = deg.abs();
     let d = a.floor();
     let m = (a - d) * 60.0;
-    format!("{:0width$}{:010.7},{h}", d as u32, m, width = width)
+    let minutes = format!("{m:010.7}");
+    // Minutes a hair below 60 round up to "60.0000000", which is no valid coordinate: carry
+    // into the degrees (the same position).
+    if minutes.starts_with("60.") {
+        format!("{:0width$}{:010.7},{h}", d as u32 + 1, 0.0, width = width)
+    } else {
+        format!("{:0width$}{minutes},{h}", d as u32, width = width)
+    }
 }
 
 /// XOR of the bytes between `$` and `*`.
@@ -203,6 +210,13 @@ pub fn checksum(body: &str) -> u8 {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    #[test]
+    fn minutes_that_round_to_60_carry_into_the_degrees() {
+        assert_eq!(fmt_coord(6.999_999_999_9, 3, 'E', 'W'), "00700.0000000,E");
+        assert_eq!(fmt_coord(-50.999_999_999_9, 2, 'N', 'S'), "5100.0000000,S");
+        assert_eq!(fmt_coord(7.5, 3, 'E', 'W'), "00730.0000000,E");
+    }
 
     #[test]
     fn sentences_are_well_formed() {
