@@ -88,7 +88,7 @@ fn scan_from(stamp: Stamp, ranges: Vec<f32>) -> Arc<Scan> {
 }
 
 /// One decision on a new scan after 6 s on the road (state cloned outside the timing).
-#[divan::bench(args = [NavMode::Seed, NavMode::Full])]
+#[divan::bench(args = [NavMode::Seed, NavMode::Reactive])]
 fn step_on_the_road(bencher: Bencher, mode: NavMode) {
     let (arbiter, input, now) = warmed(mode);
     bencher
@@ -165,15 +165,15 @@ fn inputs(scan: Arc<Scan>, now: Stamp) -> ArbiterInputs {
 /// Decisions on a synthetic scan that moves with the robot (an impossible world: it fills the
 /// memory to its cap), as a worst case: new scan into memory, obstacle points, behaviours,
 /// safety layer, shaping, final check.
-#[divan::bench(args = ["seed", "full", "full_tight"])]
+#[divan::bench(args = ["seed", "reactive", "reactive_tight"])]
 fn step(bencher: Bencher, case: &str) {
     let mut config = Config::default();
     config.nav.mode = if case == "seed" {
         NavMode::Seed
     } else {
-        NavMode::Full
+        NavMode::Reactive
     };
-    let ranges = if case == "full_tight" {
+    let ranges = if case == "reactive_tight" {
         tight_ranges()
     } else {
         cluttered_ranges()

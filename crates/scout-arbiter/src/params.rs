@@ -119,7 +119,7 @@ impl Params {
 
     /// Whether the layers beyond the seed's (footprint safety, memory, escape) run.
     pub fn full(&self) -> bool {
-        self.mode == NavMode::Full
+        self.mode.layered()
     }
 }
 

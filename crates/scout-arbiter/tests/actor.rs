@@ -74,7 +74,7 @@ impl Rig {
 
 #[tokio::test(start_paused = true)]
 async fn decides_on_each_avoidance_output_without_waiting_for_a_tick() {
-    let mut c = config(NavMode::Full);
+    let mut c = config(NavMode::Reactive);
     c.arbiter.tick_hz = 1.0;
     let r = rig(c);
     let mut drive = r.bus.drive.clone();
@@ -94,7 +94,7 @@ async fn decides_on_each_avoidance_output_without_waiting_for_a_tick() {
 
 #[tokio::test(start_paused = true)]
 async fn stale_scan_stops_within_the_configured_age() {
-    for mode in [NavMode::Seed, NavMode::Full] {
+    for mode in [NavMode::Seed, NavMode::Reactive] {
         let c = config(mode);
         let limit = c.arbiter.stale_scan_periods * c.arbiter.scan_period_s;
         let tick = 1.0 / c.arbiter.tick_hz;
@@ -133,7 +133,7 @@ async fn stale_scan_stops_within_the_configured_age() {
 
 #[tokio::test(start_paused = true)]
 async fn emergency_stop_is_immediate() {
-    let r = rig(config(NavMode::Full));
+    let r = rig(config(NavMode::Reactive));
     r.drive_for(30).await;
     assert!(!r.bus.drive.borrow().is_stop());
     let t = Instant::now();
@@ -155,7 +155,7 @@ async fn emergency_stop_is_immediate() {
 
 #[tokio::test(start_paused = true)]
 async fn link_loss_stops_at_once() {
-    let r = rig(config(NavMode::Full));
+    let r = rig(config(NavMode::Reactive));
     r.drive_for(30).await;
     assert!(!r.bus.drive.borrow().is_stop());
     let t = Instant::now();
@@ -176,7 +176,7 @@ async fn link_loss_stops_at_once() {
 
 #[tokio::test(start_paused = true)]
 async fn cancellation_publishes_a_stop() {
-    let r = rig(config(NavMode::Full));
+    let r = rig(config(NavMode::Reactive));
     r.drive_for(30).await;
     assert!(!r.bus.drive.borrow().is_stop());
     r.handle.shutdown();

@@ -49,13 +49,13 @@ fn scenario(name: &str, posts: &[Post], goal: Point, timeout: f64) -> Outcome {
     );
     report(name, NavMode::Seed, &seed);
     let full = closed_loop(
-        &config(NavMode::Full),
+        &config(NavMode::Reactive),
         posts,
         Pose::default(),
         goal,
         timeout,
     );
-    report(name, NavMode::Full, &full);
+    report(name, NavMode::Reactive, &full);
     full
 }
 
@@ -69,16 +69,22 @@ fn post_at_the_corner_while_turning() {
         r: 0.05,
     }];
     let goal = Point::new(0.0, 3.0);
-    for mode in [NavMode::Seed, NavMode::Full] {
+    for mode in [NavMode::Seed, NavMode::Reactive] {
         let o = closed_loop_from_trail(&config(mode), &posts, goal, 60.0);
         report("corner post", mode, &o);
-        if mode == NavMode::Full {
+        if mode == NavMode::Reactive {
             assert!(o.min_clearance > 0.0, "{o:?}");
             assert!(o.reached, "{o:?}");
         }
     }
     // Dropped there with nothing known behind, it must not back blindly; it stays clear.
-    let o = closed_loop(&config(NavMode::Full), &posts, Pose::default(), goal, 20.0);
+    let o = closed_loop(
+        &config(NavMode::Reactive),
+        &posts,
+        Pose::default(),
+        goal,
+        20.0,
+    );
     assert!(o.min_clearance > 0.0, "{o:?}");
 }
 
@@ -131,7 +137,7 @@ fn backing_off_in_front_of_a_wall_with_a_post_beside_is_bounded_per_episode() {
     // runs (docs/barn, root cause 1). The back-off path of one episode must stay within
     // `backoff_max_m` however often forward steps come in between (the arbiter before this
     // bound backed 0.67 m here within 20 s, 0.1 m/s at a time), until the escape takes over.
-    let c = config(NavMode::Full);
+    let c = config(NavMode::Reactive);
     // The wall where the navigator's street turns blocked, a post at the rear-left corner
     // inside the turning circle.
     let front = c.robot.laser_x_m + c.speed.dto_min_m;
@@ -143,7 +149,7 @@ fn backing_off_in_front_of_a_wall_with_a_post_beside_is_bounded_per_episode() {
     });
     let max = c.safety.backoff_max_m;
     let o = closed_loop_from_trail(&c, &posts, Point::new(3.0, 0.0), 20.0);
-    report("wall with a post beside", NavMode::Full, &o);
+    report("wall with a post beside", NavMode::Reactive, &o);
     assert!(o.min_clearance > 0.0, "{o:?}");
     assert!(
         o.behaviours.contains(&Behaviour::BackOff),

@@ -51,7 +51,7 @@ proptest! {
     #[test]
     fn full_mode_never_touches_a_post(seed in any::<u64>(), n in 5usize..30) {
         let posts = world(seed, n);
-        let o = run_world(NavMode::Full, &posts);
+        let o = run_world(NavMode::Reactive, &posts);
         prop_assert!(o.min_clearance > 0.0, "collision: {o:?}");
     }
 }

@@ -102,7 +102,7 @@ proptest! {
         warm_deg in -90.0f64..90.0,
         warmup in 0usize..40,
     ) {
-        let c = config(NavMode::Full);
+        let c = config(NavMode::Reactive);
         let mut arb = Arbiter::new(&c);
         let mut t = Stamp::now();
         let mut inputs = healthy(t);
@@ -138,7 +138,7 @@ proptest! {
         left in any::<bool>(),
         flip_every in 3usize..40,
     ) {
-        let c = config(NavMode::Full);
+        let c = config(NavMode::Reactive);
         let mut arb = Arbiter::new(&c);
         let fp = arb.footprint();
         // A post `gap` off the footprint in direction `angle` from the centre.
@@ -188,7 +188,7 @@ fn posts_at(c: &Config, posts: &[Post], now: Stamp) -> ArbiterInputs {
 
 #[test]
 fn rotation_into_a_post_is_refused_and_the_free_side_taken() {
-    let c = config(NavMode::Full);
+    let c = config(NavMode::Reactive);
     let mut arb = Arbiter::new(&c);
     let t = Stamp::now();
     // Just ahead of the front-right corner, inside the corner circle: turning left sweeps
@@ -227,7 +227,7 @@ fn rotation_into_a_post_is_refused_and_the_free_side_taken() {
 
 #[test]
 fn speed_is_limited_to_stop_before_a_wall_and_never_touches() {
-    let mut c = config(NavMode::Full);
+    let mut c = config(NavMode::Reactive);
     c.speed.v_max_mps = 1.0;
     // A wall of posts 3 m ahead, across the whole way; the "navigator" is told to go on.
     let wall: Vec<Post> = (-20..=20)
@@ -271,7 +271,7 @@ fn speed_is_limited_to_stop_before_a_wall_and_never_touches() {
 #[test]
 fn curvature_counts_a_post_on_the_arc_is_respected() {
     // Turning left on an arc toward a post that is not straight ahead.
-    let c = config(NavMode::Full);
+    let c = config(NavMode::Reactive);
     let post = [Post {
         x: 0.9,
         y: 0.55,
@@ -303,7 +303,7 @@ fn curvature_counts_a_post_on_the_arc_is_respected() {
 /// Turns the robot 180° in place in free space except for `behind` (seen ahead first, so
 /// remembered), then puts posts at both front corners.
 fn trapped(behind: bool) -> (Behaviour, String, f64) {
-    let mut c = config(NavMode::Full);
+    let mut c = config(NavMode::Reactive);
     // About the safety layer alone: no pocket escape taking over while it turns.
     c.safety.escape = false;
     let mut arb = Arbiter::new(&c);
@@ -395,7 +395,7 @@ fn boxed_in_when_the_remembered_region_behind_is_blocked() {
 
 #[test]
 fn hysteresis_on_the_handover() {
-    let c = config(NavMode::Full);
+    let c = config(NavMode::Reactive);
     let (enter, leave, dwell) = (
         c.safety.enter_avoid_deg,
         c.safety.leave_avoid_deg,
@@ -438,7 +438,7 @@ fn hysteresis_on_the_handover() {
 
 #[test]
 fn turn_direction_is_committed_while_avoiding() {
-    let c = config(NavMode::Full);
+    let c = config(NavMode::Reactive);
     let mut arb = Arbiter::new(&c);
     let mut t = Stamp::now();
     let mut inputs = healthy(t);
@@ -458,7 +458,7 @@ fn turn_direction_is_committed_while_avoiding() {
 
 #[test]
 fn goal_seeking_never_turns_back_into_a_refused_side() {
-    let c = config(NavMode::Full);
+    let c = config(NavMode::Reactive);
     let mut arb = Arbiter::new(&c);
     let t = Stamp::now();
     // Post at the front-right corner: turning left is refused.
@@ -491,7 +491,7 @@ fn goal_seeking_never_turns_back_into_a_refused_side() {
 
 #[test]
 fn no_progress_starts_an_escape_and_failed_escapes_are_bounded() {
-    let mut c = config(NavMode::Full);
+    let mut c = config(NavMode::Reactive);
     c.safety.no_progress_s = 2.0;
     c.safety.escape_timeout_s = 2.0;
     c.safety.max_escapes = 2;
@@ -536,7 +536,7 @@ fn no_progress_starts_an_escape_and_failed_escapes_are_bounded() {
 
 #[test]
 fn escape_ends_when_the_goal_is_free_and_closer_than_at_entry() {
-    let mut c = config(NavMode::Full);
+    let mut c = config(NavMode::Reactive);
     c.safety.no_progress_s = 1.0;
     let mut arb = Arbiter::new(&c);
     let mut t = Stamp::now();
@@ -554,7 +554,7 @@ fn escape_ends_when_the_goal_is_free_and_closer_than_at_entry() {
 
 #[test]
 fn switches_turn_the_layers_off() {
-    let mut c = config(NavMode::Full);
+    let mut c = config(NavMode::Reactive);
     c.safety.footprint_check = false;
     let post = [Post {
         x: 0.31,

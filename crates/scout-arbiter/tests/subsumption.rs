@@ -11,7 +11,7 @@ use scout_types::health::LinkState;
 use scout_types::{Behaviour, GoalDirection, GoalState, Stamp, Turn};
 
 fn both_modes() -> [NavMode; 2] {
-    [NavMode::Seed, NavMode::Full]
+    [NavMode::Seed, NavMode::Reactive]
 }
 
 /// Drives for a second so the robot is at speed.
@@ -295,7 +295,7 @@ proptest! {
         ranges in prop::collection::vec(prop_oneof![Just(0.0f32), 0.01f32..5.0, Just(f32::NAN)], 0..300),
         warmup in 0usize..30,
     ) {
-        let mode = if full { NavMode::Full } else { NavMode::Seed };
+        let mode = if full { NavMode::Reactive } else { NavMode::Seed };
         let mut arb = Arbiter::new(&config(mode));
         let mut t = Stamp::now();
         let mut inputs = healthy(t);

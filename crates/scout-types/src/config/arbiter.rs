@@ -20,9 +20,18 @@ pub enum NoFixPolicy {
 pub enum NavMode {
     /// The seed's navigator alone: fuzzy avoidance, virtual street, goal seeking.
     Seed,
-    /// The seed's navigator under the footprint safety layer, with hysteresis and pocket escape.
+    /// The seed's navigator under the footprint safety layer, with hysteresis and pocket
+    /// escape: purely reactive, it decides on what it sees now.
     #[default]
-    Full,
+    Reactive,
+}
+
+impl NavMode {
+    /// Whether the layers beyond the seed's run: the footprint safety layer, the memory,
+    /// the handover hysteresis and the escape (every mode but `seed`).
+    pub fn layered(self) -> bool {
+        self != Self::Seed
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
