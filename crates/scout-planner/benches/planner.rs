@@ -1,1 +1,162 @@
-fn main() {}
+//! Planner benchmarks on BARN-size worlds: `observe` + `plan` per scan (target: p99 ≤ 2 ms on
+//! this machine), and each half alone.
+//!
+//! `cargo bench -p scout-planner`. Before divan's table, a closed-loop run over five
+//! BARN-like worlds (the robot driving along its own plans, ray-cast TiM310 scans) prints the
+//! per-scan percentiles, which divan does not report.
+
+use divan::{Bencher, black_box};
+use scout_planner::{OdomPose, PlanState, Planner};
+use scout_types::Stamp;
+use std::time::{Duration, Instant};
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+const LASER: [f64; 2] = [0.12, 0.0];
+/// A scan and the pose it was taken from.
+type Step = (scout_types::Scan, OdomPose);
+
+/// One scan period of the TiM310 at 1.5 m/s.
+const STEP_M: f64 = 0.1;
+
+fn main() {
+    percentiles();
+    divan::main();
+}
+
+/// The goal 10 m ahead of the start, as (bearing, distance) from `pose`.
+fn goal(pose: OdomPose) -> (f64, f64) {
+    let (dx, dy) = (12.0 - pose.x, -pose.y);
+    let rel = dy.atan2(dx) - pose.theta;
+    (rel.sin().atan2(rel.cos()), dx.hypot(dy))
+}
+
+/// Drives `scans` steps through `world` along the robot's own plans; returns the scans and
+/// poses met, and the time of each `observe` + `plan`.
+fn drive(world: &common::World, scans: usize) -> (Vec<Step>, Vec<(Duration, usize)>) {
+    let mut p = common::planner();
+    let mut pose = OdomPose::default();
+    let mut seen = Vec::with_capacity(scans);
+    let mut times = Vec::with_capacity(scans);
+    for _ in 0..scans {
+        let scan = world.scan(pose, LASER, Stamp::now());
+        let (rel, dist) = goal(pose);
+        let t0 = Instant::now();
+        p.observe(&scan, pose);
+        let plan = p.plan(pose, rel, dist, scan.stamp);
+        times.push((t0.elapsed(), p.expanded()));
+        seen.push((scan, pose));
+        if dist < 1.0 {
+            break;
+        }
+        if let (PlanState::Ok, Some(c)) = (&plan.state, plan.carrot) {
+            let (dx, dy) = (c[0] - pose.x, c[1] - pose.y);
+            let d = dx.hypot(dy).max(1e-9);
+            let s = STEP_M.min(d);
+            pose.theta = dy.atan2(dx);
+            pose.x += s * dx / d;
+            pose.y += s * dy / d;
+        } else {
+            pose.theta += 0.3;
+        }
+    }
+    (seen, times)
+}
+
+fn worlds() -> Vec<common::World> {
+    (1..=5).map(|seed| common::barn_like(seed, 90)).collect()
+}
+
+fn percentiles() {
+    let mut all = Vec::new();
+    for w in worlds() {
+        let (_, times) = drive(&w, 200);
+        all.extend(times);
+    }
+    if all.is_empty() {
+        return;
+    }
+    let mut expanded: Vec<usize> = all.iter().map(|t| t.1).collect();
+    let mut times: Vec<Duration> = all.iter().map(|t| t.0).collect();
+    times.sort();
+    expanded.sort();
+    let q = |len: usize, q: f64| ((len - 1) as f64 * q).round() as usize;
+    let t = |p: f64| times[q(times.len(), p)];
+    let e = |p: f64| expanded[q(expanded.len(), p)];
+    println!(
+        "observe+plan over {} scans of 5 BARN-like worlds: p50 {:?}, p90 {:?}, p99 {:?}, \
+         max {:?}; cells expanded p50 {}, p99 {}, max {}",
+        times.len(),
+        t(0.5),
+        t(0.9),
+        t(0.99),
+        t(1.0),
+        e(0.5),
+        e(0.99),
+        e(1.0)
+    );
+}
+
+/// The recorded scans of world 1, forward then backward, so the sequence never jumps.
+fn sequence() -> Vec<Step> {
+    let w = common::barn_like(1, 90);
+    let (mut seq, _) = drive(&w, 200);
+    let back: Vec<_> = seq.iter().rev().cloned().collect();
+    seq.extend(back);
+    seq
+}
+
+#[divan::bench(sample_count = 400)]
+fn observe_and_plan(bencher: Bencher) {
+    let seq = sequence();
+    let mut p = common::planner();
+    let mut k = 0usize;
+    bencher.bench_local(|| {
+        let (scan, pose) = &seq[k % seq.len()];
+        k += 1;
+        p.observe(scan, *pose);
+        let (rel, dist) = goal(*pose);
+        black_box(p.plan(*pose, rel, dist, scan.stamp))
+    });
+}
+
+#[divan::bench(sample_count = 400)]
+fn observe(bencher: Bencher) {
+    let seq = sequence();
+    let mut p: Planner = common::planner();
+    let mut k = 0usize;
+    bencher.bench_local(|| {
+        let (scan, pose) = &seq[k % seq.len()];
+        k += 1;
+        p.observe(scan, *pose);
+    });
+}
+
+#[divan::bench(sample_count = 400)]
+fn plan(bencher: Bencher) {
+    let seq = sequence();
+    let mut p = common::planner();
+    for (scan, pose) in &seq[..seq.len() / 2] {
+        p.observe(scan, *pose);
+    }
+    let mut k = 0usize;
+    bencher.bench_local(|| {
+        let (scan, pose) = &seq[k % (seq.len() / 2)];
+        k += 1;
+        let (rel, dist) = goal(*pose);
+        black_box(p.plan(*pose, rel, dist, scan.stamp))
+    });
+}
+
+#[divan::bench(sample_count = 400)]
+fn cost_grid(bencher: Bencher) {
+    let seq = sequence();
+    let mut p = common::planner();
+    for (scan, pose) in &seq[..seq.len() / 2] {
+        p.observe(scan, *pose);
+    }
+    let mut grid = p.grid().clone();
+    let centre = p.map().index_of(0.0, 0.0).unwrap_or((0, 0));
+    bencher.bench_local(|| grid.build(p.map(), centre));
+}

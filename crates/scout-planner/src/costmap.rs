@@ -1,21 +1,17 @@
 //! The search grid: a square window of the map around the robot, each cell with its distance
 //! to the nearest obstacle and what crossing it costs.
 //!
-//! The distance is a 5-7-11 chamfer transform (two passes over the window, in units of a
-//! fifth of a cell; within 2 % of the Euclidean distance), so its cost is fixed per cell and
-//! independent of how many obstacles there are. A cell closer than the inflation radius to
-//! an occupied cell is *lethal*: the robot's centre may not be there. Beyond it a soft band
-//! makes cells near obstacles dearer, falling quadratically to zero at its outer edge, so
-//! that a path keeps to the middle of a gap. Unknown cells cost extra but are allowed.
+//! The distance is exact (Euclidean, between cell centres) up to the outer edge of the soft
+//! band, and "far" beyond it. It is computed in two separable passes: along each row, the
+//! distance to the nearest obstacle cell of that row; then for each cell the minimum of
+//! `row_distance² + dy²` over the rows within the band. Both passes are plain loops over
+//! rows, which the compiler vectorises, so the cost is fixed per cell and independent of
+//! how many obstacles there are. A cell closer than the inflation radius to an occupied cell
+//! is *lethal*: the robot's centre may not be there. Beyond it a soft band makes cells near
+//! obstacles dearer, falling quadratically to zero at its outer edge, so that a path keeps
+//! to the middle of a gap. Unknown cells cost extra but are allowed.
 
 use crate::map::{CellState, LocalMap};
-
-/// The chamfer distance of one cell side.
-const UNIT: u16 = 5;
-/// "Farther than anything the costs look at". Well below `u16::MAX - 11`.
-const FAR: u16 = 30_000;
-/// Padding around the window, so the 5 × 5 chamfer masks need no bounds checks.
-const PAD: usize = 2;
 
 /// How cells are costed, in the grid's own units.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,14 +32,23 @@ pub struct CostGrid {
     n: usize,
     cell: f64,
     origin: (i64, i64),
-    /// Padded `(n + 2·PAD)²` chamfer distances.
-    dist: Vec<u16>,
-    /// `n²` cost per metre (≥ 1), `f32::INFINITY` for lethal cells.
+    /// The band in whole cells: distances are exact up to it.
+    band: usize,
+    /// "Far": the squared distance stored beyond the band, `(band + 1)²`.
+    far2: u16,
+    /// Per cell: the squared distance to the nearest obstacle cell, in cells², at most `far2`.
+    dist2: Vec<u16>,
+    /// Per cell: whether it is unknown (1) while building; scratch otherwise.
+    unknown: Vec<u8>,
+    /// Per cell: the squared distance along its row to the nearest obstacle cell.
+    row2: Vec<u16>,
+    /// Per cell: cost per metre (≥ 1), `f32::INFINITY` for lethal cells.
     cost: Vec<f32>,
+    /// Cost per metre by squared distance, `0 ..= far2`, for a known cell.
+    by_dist2: Vec<f32>,
     /// Scratch: one map row.
     row: Vec<i8>,
-    lethal_d: u16,
-    soft_d: u16,
+    lethal2: u16,
     params: CostParams,
 }
 
@@ -51,22 +56,40 @@ impl CostGrid {
     /// A grid of `n × n` cells of `cell` m.
     pub fn new(n: usize, cell: f64, params: CostParams) -> Self {
         let n = n.max(4);
-        let stride = n + 2 * PAD;
-        let to_d = |m: f64| {
-            let d = (m * f64::from(UNIT) / cell).ceil();
-            d.clamp(0.0, f64::from(FAR - 1)) as u16
-        };
-        let lethal_d = to_d(params.lethal_m);
-        let soft_d = to_d(params.lethal_m + params.soft_band_m).max(lethal_d);
+        let lethal_cells = (params.lethal_m / cell).max(0.0);
+        let outer_cells = lethal_cells + (params.soft_band_m / cell).max(0.0);
+        // Squared distances must fit in u16: 180 cells (9 m at 5 cm) is far more than needed.
+        let band = (outer_cells.ceil() as usize).clamp(1, 180);
+        let far2 = ((band + 1) * (band + 1)) as u16;
+        let lethal2 = ((lethal_cells * lethal_cells).ceil() as u16).min(far2);
+        let by_dist2 = (0..=far2)
+            .map(|d2| {
+                if d2 < lethal2 {
+                    return f32::INFINITY;
+                }
+                let d = f64::from(d2).sqrt();
+                let soft = outer_cells - lethal_cells;
+                if d < outer_cells && soft > 0.0 {
+                    let f = (outer_cells - d) / soft;
+                    (1.0 + params.soft_cost * f * f) as f32
+                } else {
+                    1.0
+                }
+            })
+            .collect();
         Self {
             n,
             cell,
             origin: (0, 0),
-            dist: vec![FAR; stride * stride],
+            band,
+            far2,
+            dist2: vec![far2; n * n],
+            unknown: vec![0; n * n],
+            row2: vec![far2; n * n],
             cost: vec![1.0; n * n],
+            by_dist2,
             row: vec![0; n],
-            lethal_d,
-            soft_d,
+            lethal2,
             params,
         }
     }
@@ -86,9 +109,9 @@ impl CostGrid {
         self.origin
     }
 
-    /// The chamfer distance below which a cell is lethal.
+    /// The squared distance (cells²) below which a cell is lethal.
     pub fn lethal_d(&self) -> u16 {
-        self.lethal_d
+        self.lethal2
     }
 
     /// Rebuilds the window of `map` whose centre cell is global cell `centre`.
@@ -96,90 +119,56 @@ impl CostGrid {
         let n = self.n;
         let half = (n / 2) as i64;
         self.origin = (centre.0 - half, centre.1 - half);
-        let stride = n + 2 * PAD;
-        self.dist.fill(FAR);
-        // Seed: occupied cells at distance 0; remember unknown ones in the cost for now.
+        let band = self.band as u16;
+        let far = band + 1;
+        // Pass 1: along each row, the distance to the nearest obstacle cell (capped).
         for y in 0..n {
             map.read_row(self.origin.1 + y as i64, self.origin.0, &mut self.row);
-            let base = (y + PAD) * stride + PAD;
-            for (x, &l) in self.row.iter().enumerate() {
+            let out = &mut self.row2[y * n..(y + 1) * n];
+            let unknown = &mut self.unknown[y * n..(y + 1) * n];
+            let mut d = far;
+            for ((o, u), &l) in out.iter_mut().zip(unknown.iter_mut()).zip(&self.row) {
                 let state = CellState::of(l);
-                if state == CellState::Occupied {
-                    self.dist[base + x] = 0;
-                }
-                self.cost[y * n + x] = if state == CellState::Unknown {
-                    -1.0
+                d = if state == CellState::Occupied {
+                    0
                 } else {
-                    1.0
+                    (d + 1).min(far)
                 };
+                *o = d;
+                *u = u8::from(state == CellState::Unknown);
+            }
+            let mut d = far;
+            for o in out.iter_mut().rev() {
+                d = if *o == 0 { 0 } else { (d + 1).min(far) };
+                *o = (*o).min(d);
+            }
+            for o in out.iter_mut() {
+                *o *= *o;
             }
         }
-        self.chamfer();
-        let (lethal, soft) = (self.lethal_d, self.soft_d);
-        let band = f32::from(soft - lethal).max(1.0);
-        let soft_cost = self.params.soft_cost as f32;
-        let unknown_cost = self.params.unknown_cost as f32;
+        // Pass 2: the nearest over the rows within the band.
+        let far2 = self.far2;
         for y in 0..n {
-            let base = (y + PAD) * stride + PAD;
-            for x in 0..n {
-                let d = self.dist[base + x];
-                let c = &mut self.cost[y * n + x];
-                if d < lethal {
-                    *c = f32::INFINITY;
-                    continue;
+            let out = &mut self.dist2[y * n..(y + 1) * n];
+            out.fill(far2);
+            let lo = y.saturating_sub(self.band);
+            let hi = (y + self.band).min(n - 1);
+            for yy in lo..=hi {
+                let dy = yy.abs_diff(y) as u16;
+                let dy2 = dy * dy;
+                let src = &self.row2[yy * n..(yy + 1) * n];
+                for (o, &r) in out.iter_mut().zip(src) {
+                    *o = (*o).min(r.saturating_add(dy2));
                 }
-                let mut m = if *c < 0.0 { 1.0 + unknown_cost } else { 1.0 };
-                if d < soft {
-                    let f = f32::from(soft - d) / band;
-                    m += soft_cost * f * f;
-                }
-                *c = m;
+            }
+            for o in out.iter_mut() {
+                *o = (*o).min(far2);
             }
         }
-    }
-
-    /// The two chamfer passes over the padded buffer.
-    fn chamfer(&mut self) {
-        let n = self.n;
-        let s = n + 2 * PAD;
-        let d = &mut self.dist;
-        for y in PAD..PAD + n {
-            for x in PAD..PAD + n {
-                let p = y * s + x;
-                let mut v = d[p];
-                if v == 0 {
-                    continue;
-                }
-                v = v
-                    .min(d[p - 1] + 5)
-                    .min(d[p - s] + 5)
-                    .min(d[p - s - 1] + 7)
-                    .min(d[p - s + 1] + 7)
-                    .min(d[p - s - 2] + 11)
-                    .min(d[p - s + 2] + 11)
-                    .min(d[p - 2 * s - 1] + 11)
-                    .min(d[p - 2 * s + 1] + 11);
-                d[p] = v;
-            }
-        }
-        for y in (PAD..PAD + n).rev() {
-            for x in (PAD..PAD + n).rev() {
-                let p = y * s + x;
-                let mut v = d[p];
-                if v == 0 {
-                    continue;
-                }
-                v = v
-                    .min(d[p + 1] + 5)
-                    .min(d[p + s] + 5)
-                    .min(d[p + s + 1] + 7)
-                    .min(d[p + s - 1] + 7)
-                    .min(d[p + s + 2] + 11)
-                    .min(d[p + s - 2] + 11)
-                    .min(d[p + 2 * s + 1] + 11)
-                    .min(d[p + 2 * s - 1] + 11);
-                d[p] = v;
-            }
+        let unknown_cost = self.params.unknown_cost as f32;
+        for ((c, &d2), &u) in self.cost.iter_mut().zip(&self.dist2).zip(&self.unknown) {
+            let base = self.by_dist2[usize::from(d2)];
+            *c = if u == 1 { base + unknown_cost } else { base };
         }
     }
 
@@ -189,15 +178,17 @@ impl CostGrid {
         self.cost[i]
     }
 
-    /// The chamfer distance of window cell (x, y) to the nearest obstacle.
+    /// The squared distance (cells²) of window cell (x, y) to the nearest obstacle cell,
+    /// capped beyond the soft band.
     #[inline]
     pub fn dist(&self, x: usize, y: usize) -> u16 {
-        self.dist[(y + PAD) * (self.n + 2 * PAD) + x + PAD]
+        self.dist2[y * self.n + x]
     }
 
-    /// The distance of window cell (x, y) to the nearest obstacle, m (capped far away).
+    /// The distance of window cell (x, y) to the nearest obstacle, m (capped beyond the soft
+    /// band).
     pub fn clearance_m(&self, x: usize, y: usize) -> f64 {
-        f64::from(self.dist(x, y)) * self.cell / f64::from(UNIT)
+        f64::from(self.dist(x, y)).sqrt() * self.cell
     }
 
     /// The window cell holding odometry-frame point `p`, if inside.
@@ -230,13 +221,13 @@ impl CostGrid {
     /// Whether the odometry-frame point lies in a lethal cell (outside the window: no).
     pub fn lethal_at(&self, p: [f64; 2]) -> bool {
         match self.cell_of(p) {
-            Some((x, y)) => self.dist(x, y) < self.lethal_d,
+            Some((x, y)) => self.dist(x, y) < self.lethal2,
             None => false,
         }
     }
 
     /// Whether the straight segment between the centres of window cells `a` and `b` only
-    /// crosses cells whose chamfer distance is at least `floor` (every cell it touches,
+    /// crosses cells whose squared distance is at least `floor` (every cell it touches,
     /// found by an exact grid traversal).
     pub fn segment_clear(&self, a: (usize, usize), b: (usize, usize), floor: u16) -> bool {
         let (mut x, mut y) = (a.0 as i64, a.1 as i64);
@@ -295,16 +286,28 @@ mod tests {
     }
 
     #[test]
-    fn chamfer_is_close_to_euclid() {
+    fn distances_are_euclidean_within_the_band() {
         let mut map = LocalMap::new(0.05, 100);
         map.set_at(0.01, 0.01, CellState::Occupied);
         let mut g = CostGrid::new(60, 0.05, params());
         g.build(&map, (0, 0));
         let (cx, cy) = (30usize, 30usize);
-        for (x, y) in [(40, 30), (30, 45), (37, 37), (50, 41), (31, 33)] {
+        for (x, y) in [
+            (40, 30),
+            (30, 45),
+            (37, 37),
+            (50, 41),
+            (31, 33),
+            (35, 33),
+            (33, 30),
+        ] {
             let e = (((x - cx) as f64).powi(2) + ((y - cy) as f64).powi(2)).sqrt() * 0.05;
             let c = g.clearance_m(x, y);
-            assert!((c - e).abs() <= 0.02 * e + 1e-9, "({x}, {y}): {c} vs {e}");
+            if e < 0.4 {
+                assert!((c - e).abs() < 1e-9, "({x}, {y}): {c} vs {e}");
+            } else {
+                assert!(c >= 0.4, "({x}, {y}): {c} beyond the band");
+            }
         }
     }
 

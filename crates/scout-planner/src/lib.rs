@@ -10,8 +10,8 @@
 //!   `map_image()` draws the map.
 //! - [`map`]: [`LocalMap`], the rolling log-odds grid (torus storage recentred by whole
 //!   cells, beam traversal, clamping).
-//! - [`costmap`]: [`CostGrid`], the search window: the chamfer distance to the nearest
-//!   obstacle, the lethal inflation, the soft band and the unknown cost.
+//! - [`costmap`]: [`CostGrid`], the search window: the distance to the nearest obstacle,
+//!   the lethal inflation, the soft band and the unknown cost.
 //! - [`search`]: [`Search`], A* on the cost grid with exits at the window's border, the
 //!   escape from a lethal start, and its reusable buffers.
 //! - [`params`]: [`PlannerParams`], with defaults and ranges.

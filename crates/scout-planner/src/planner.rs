@@ -84,6 +84,11 @@ impl Planner {
         &mut self.map
     }
 
+    /// Cells the last plan's search expanded.
+    pub fn expanded(&self) -> usize {
+        self.search.expanded
+    }
+
     /// The cost grid of the last plan.
     pub fn grid(&self) -> &CostGrid {
         &self.grid
@@ -204,7 +209,7 @@ impl Planner {
         self.cells.reverse();
     }
 
-    /// The chamfer distance a straight line of this path may not go below: the inflation
+    /// The squared distance a straight line of this path may not go below: the inflation
     /// radius, or the start's own clearance when the robot stands inside it.
     fn floor(&self) -> u16 {
         let (x, y) = self.cells.first().copied().unwrap_or((0, 0));

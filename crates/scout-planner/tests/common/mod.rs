@@ -123,8 +123,10 @@ pub fn pose(x: f64, y: f64, theta: f64) -> OdomPose {
 }
 
 /// A BARN-like world: side walls 4.5 m apart, posts of 7.5 cm radius on a 0.15 m lattice in a
-/// 4.5 × 4.5 m field starting 2.1 m ahead of the start, the start at (0, 0) facing +x.
-/// `seed` picks the posts (a fixed LCG, so the world is the same on every run).
+/// 4.5 × 4.2 m field starting 2.1 m ahead of the start, the start at (0, 0) facing +x. A
+/// winding lane keeps post centres 0.45 m (measured across x) from its middle line, so at
+/// least one way through has gaps of about 0.6 m, as narrow as BARN's. `seed` picks the posts (a fixed LCG, so the
+/// world is the same on every run).
 pub fn barn_like(seed: u64, posts: usize) -> World {
     let mut w = World::default()
         .wall([-3.0, -2.25], [15.0, -2.25])
@@ -137,16 +139,19 @@ pub fn barn_like(seed: u64, posts: usize) -> World {
             .wrapping_add(1_442_695_040_888_963_407);
         (s >> 33) as usize
     };
+    let phase = (seed % 7) as f64;
+    let lane = |x: f64| 0.8 * (x / 1.2 + phase).sin();
     let mut taken = std::collections::HashSet::new();
-    while w.posts.len() < posts {
+    let mut tries = 0;
+    while w.posts.len() < posts && tries < 100 * posts {
+        tries += 1;
         let (i, j) = (next() % 30, next() % 29);
-        // Keep a lane free near the middle every few rows, so a way through exists.
-        if j % 6 == 0 && (13..=16).contains(&i) {
+        let x = 2.1 + i as f64 * 0.15;
+        let y = -2.1 + j as f64 * 0.15;
+        if (y - lane(x)).abs() < 0.45 {
             continue;
         }
         if taken.insert((i, j)) {
-            let x = 2.1 + i as f64 * 0.15;
-            let y = -2.1 + j as f64 * 0.15;
             w.posts.push((x, y, 0.075));
         }
     }
