@@ -1,7 +1,7 @@
 //! The local planner: a rolling occupancy map in the odometry frame, built from every scan,
 //! and a look-ahead search on it from the robot toward the goal, so that the robot gets out
 //! of every trap it has seen. Sans-I/O: scans and poses go in, a
-//! [`Plan`](scout_types::plan::Plan) comes out; no channels, clocks or sockets. The method,
+//! [`Plan`] comes out; no channels, clocks or sockets. The method,
 //! its costs and its figures are in `docs/planner.md`.
 //!
 //! # Layout

@@ -9,7 +9,7 @@
 //!
 //! Each cell holds a clamped log-odds value in units of [`L_HIT`]: a hit adds [`L_HIT`], a beam
 //! passing through adds [`L_MISS`]. The clamps bound how long a cell takes to change its mind
-//! (a moving obstacle's ghost is gone after `L_MAX / -L_MISS` beams through it), and a cell
+//! (a moving obstacle's ghost is gone after 15 beams through it), and a cell
 //! the scanner no longer sees keeps its value: there is no decay, so a dead end seen once
 //! stays known until the robot sees it again or it leaves the map.
 
@@ -20,9 +20,9 @@ pub const L_HIT: i8 = 24;
 /// Added to a cell by a beam that passes through it. Smaller than a hit, so that the beams
 /// grazing a thin post (a 15 cm cylinder spans a few 1° beams at 2 m) do not erase it.
 pub const L_MISS: i8 = -6;
-/// The occupied clamp: 16 beams through it to forget a certain obstacle.
+/// The occupied clamp: 15 beams through a certain obstacle make it no longer one.
 pub const L_MAX: i8 = 96;
-/// The free clamp: 2 hits to turn a certainly free cell occupied.
+/// The free clamp: 3 hits turn a certainly free cell occupied.
 pub const L_MIN: i8 = -48;
 /// At or above this a cell is an obstacle for the planner.
 pub const L_OCCUPIED: i8 = 12;
