@@ -22,6 +22,8 @@ pub struct Planner {
     search: Search,
     /// Scratch: the raw path in window cells, start first.
     cells: Vec<(usize, usize)>,
+    /// Scratch: the thinned path in window cells.
+    thinned: Vec<(usize, usize)>,
 }
 
 impl Planner {
@@ -60,6 +62,7 @@ impl Planner {
             grid,
             search: Search::new(n_search),
             cells: Vec::with_capacity(4 * n_search),
+            thinned: Vec::with_capacity(4 * n_search),
             params,
         }
     }
@@ -175,16 +178,22 @@ impl Planner {
             }
         };
         self.trace_back(end);
-        let mut path = Vec::with_capacity(self.cells.len() / 2 + 2);
-        self.thin(&mut path);
-        let carrot = self.carrot(&path);
-        Plan {
+        let mut thinned = std::mem::take(&mut self.thinned);
+        thinned.clear();
+        self.thin(&mut thinned);
+        let carrot = self.carrot(&thinned);
+        let plan = Plan {
             stamp,
             state: PlanState::Ok,
-            path: path.iter().map(|&(x, y)| self.grid.centre(x, y)).collect(),
+            path: thinned
+                .iter()
+                .map(|&(x, y)| self.grid.centre(x, y))
+                .collect(),
             carrot: Some(self.grid.centre(carrot.0, carrot.1)),
             cost,
-        }
+        };
+        self.thinned = thinned;
+        plan
     }
 
     /// The map for display: see [`MapImage`] for the encoding.
