@@ -159,6 +159,7 @@ fn inputs(scan: Arc<Scan>, now: Stamp) -> ArbiterInputs {
         link: LinkState::Connected,
         laser: LinkState::Connected,
         estop: EStop::default(),
+        plan: None,
     }
 }
 

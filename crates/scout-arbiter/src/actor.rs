@@ -12,9 +12,11 @@ use crate::arbiter::{Arbiter, ArbiterInputs};
 use scout_types::bus::Bus;
 use scout_types::config::Config;
 use scout_types::health::{LaserHealth, LinkHealth};
+use scout_types::plan::Plan;
 use scout_types::timer::sleep_until;
 use scout_types::{
-    Avoidance, Behaviour, DecisionTrace, DriveCommand, EStop, GoalDirection, Scan, Sensors,
+    Avoidance, Behaviour, DeadReckoning, DecisionTrace, DriveCommand, EStop, GoalDirection, Scan,
+    Sensors,
 };
 use std::sync::Arc;
 use std::time::Duration;
@@ -33,6 +35,8 @@ pub struct ArbiterChannels {
     pub link_health: watch::Receiver<LinkHealth>,
     pub laser_health: watch::Receiver<LaserHealth>,
     pub estop: watch::Receiver<EStop>,
+    /// The local planner's plan (read as the latest value; it never triggers a decision).
+    pub plan: watch::Receiver<Option<Arc<Plan>>>,
 }
 
 impl ArbiterChannels {
@@ -46,8 +50,18 @@ impl ArbiterChannels {
             link_health: bus.link_health.clone(),
             laser_health: bus.laser_health.clone(),
             estop: bus.estop.clone(),
+            plan: bus.plan.clone(),
         }
     }
+}
+
+/// What the arbiter publishes.
+#[derive(Debug)]
+pub struct ArbiterOutputs {
+    pub drive: watch::Sender<DriveCommand>,
+    pub trace: watch::Sender<DecisionTrace>,
+    /// The dead-reckoned pose after each decision (the planner maps and plans on it).
+    pub odometry: watch::Sender<Option<DeadReckoning>>,
 }
 
 /// Handle of the running arbiter task.
@@ -64,11 +78,10 @@ impl ArbiterHandle {
         token: CancellationToken,
         config: watch::Receiver<Arc<Config>>,
         inputs: ArbiterChannels,
-        drive_tx: watch::Sender<DriveCommand>,
-        trace_tx: watch::Sender<DecisionTrace>,
+        outputs: ArbiterOutputs,
     ) -> Self {
         let task_token = token.clone();
-        tracker.spawn(run(task_token, config, inputs, drive_tx, trace_tx));
+        tracker.spawn(run(task_token, config, inputs, outputs));
         Self { token }
     }
 
@@ -92,9 +105,13 @@ async fn run(
     token: CancellationToken,
     mut config: watch::Receiver<Arc<Config>>,
     mut ch: ArbiterChannels,
-    drive_tx: watch::Sender<DriveCommand>,
-    trace_tx: watch::Sender<DecisionTrace>,
+    out: ArbiterOutputs,
 ) {
+    let ArbiterOutputs {
+        drive: drive_tx,
+        trace: trace_tx,
+        odometry: odometry_tx,
+    } = out;
     let cfg = config.borrow_and_update().clone();
     let mut arbiter = Arbiter::new(&cfg);
     let hz = if cfg.arbiter.tick_hz.is_finite() {
@@ -155,6 +172,7 @@ async fn run(
             link: ch.link_health.borrow().state,
             laser: ch.laser_health.borrow().state,
             estop: *ch.estop.borrow_and_update(),
+            plan: ch.plan.borrow_and_update().clone(),
         };
         let now = Instant::now();
         // While scans arrive, a tick could only repeat the last decision (at 15 Hz scans a
@@ -164,6 +182,7 @@ async fn run(
         tick_at = stale_at.map_or(now + period, |t| t.max(now + period));
         let (cmd, trace) = arbiter.step(&inputs, now);
         drive_tx.send_replace(cmd);
+        odometry_tx.send_replace(Some(arbiter.dead_reckoning(&inputs, now)));
         trace_tx.send_if_modified(|t| {
             let changed = t.behaviour != trace.behaviour || t.reason != trace.reason;
             if changed {

@@ -11,12 +11,15 @@ pub use crate::inputs::ArbiterInputs;
 use crate::memory::Odometry;
 use crate::params::Params;
 use crate::perception::Perception;
+use crate::pursuit;
 use crate::safety::{Ground, SafetyLayer, Situation};
 use crate::shaping::{Shaped, Shaper, mix};
 use crate::stale::stale_reason;
-use scout_types::config::Config;
+use scout_types::config::{Config, NavMode};
+use scout_types::plan::OdomPose;
 use scout_types::{
-    Avoidance, Behaviour, DecisionTrace, DriveCommand, MetersPerSecond, RadiansPerSecond, Stamp,
+    Avoidance, Behaviour, DeadReckoning, DecisionTrace, DriveCommand, MetersPerSecond,
+    RadiansPerSecond, Stamp,
 };
 
 /// The arbiter core. One per robot; call [`Arbiter::step`] on every new avoidance output and
@@ -36,6 +39,8 @@ pub struct Arbiter {
     shaper: Shaper,
     last_step: Option<Stamp>,
     last_avoidance: Option<Stamp>,
+    /// The goal of the last decision in the odometry frame, for [`Arbiter::dead_reckoning`].
+    last_goal: Option<[f64; 2]>,
 }
 
 impl Arbiter {
@@ -55,6 +60,7 @@ impl Arbiter {
             shaper: Shaper::new(),
             last_step: None,
             last_avoidance: None,
+            last_goal: None,
         }
     }
 
@@ -86,6 +92,25 @@ impl Arbiter {
     /// The dead-reckoned pose in the odometry frame.
     pub fn pose(&self) -> Pose {
         self.odom.pose()
+    }
+
+    /// The pose now and at the stamp of the scan in `inputs`, and the goal the last step saw,
+    /// for the planner.
+    pub fn dead_reckoning(&self, inputs: &ArbiterInputs, now: Stamp) -> DeadReckoning {
+        let odom = |p: Pose| OdomPose {
+            x: p.x,
+            y: p.y,
+            theta: p.theta,
+        };
+        DeadReckoning {
+            stamp: now,
+            pose: odom(self.odom.pose()),
+            at_scan: inputs
+                .scan
+                .as_ref()
+                .map(|s| (s.stamp, odom(self.odom.pose_at(s.stamp)))),
+            goal: self.last_goal,
+        }
     }
 
     /// The obstacle points (robot frame) the last step decided on: scan, ultrasonic and the
@@ -207,7 +232,20 @@ impl Arbiter {
             return Desire::stop(Behaviour::SafetyStop, "no avoidance output yet");
         };
         self.turns.gamma_hint = gamma_side(&av);
-        match self.goal.aim(&inputs.goal, &self.odom, &self.params, now) {
+        let aim = self.goal.aim(&inputs.goal, &self.odom, &self.params, now);
+        self.last_goal = match &aim {
+            Aim::Goal(GoalView {
+                relative,
+                distance: Some(d),
+                ..
+            }) => {
+                let p = self.odom.pose();
+                let heading = p.theta + relative;
+                Some([p.x + d * heading.cos(), p.y + d * heading.sin()])
+            }
+            _ => None,
+        };
+        match aim {
             Aim::Stop(stop) => {
                 self.escape.pause(now);
                 stop
@@ -222,6 +260,14 @@ impl Arbiter {
                 }
             }
             Aim::Goal(view) => {
+                if self.params.mode == NavMode::Planner
+                    && let Some(carrot) =
+                        pursuit::carrot(inputs.plan.as_deref(), self.odom.pose(), &self.params, now)
+                {
+                    // The plan finds the way: the no-progress clock waits while it does.
+                    self.escape.pause(now);
+                    return pursuit::follow(&av, carrot, view.distance, &self.params);
+                }
                 if self.params.full() && self.params.escape {
                     let around = Surroundings {
                         obstacles: &self.perception.obstacles(),

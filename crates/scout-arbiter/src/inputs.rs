@@ -1,6 +1,7 @@
 //! What the arbiter decides on: the latest value of every input.
 
 use scout_types::health::LinkState;
+use scout_types::plan::Plan;
 use scout_types::{Avoidance, EStop, GoalDirection, GoalState, Scan, Sensors, Stamp};
 use std::sync::Arc;
 
@@ -19,6 +20,8 @@ pub struct ArbiterInputs {
     /// State of the laser driver (`LaserHealth::state`).
     pub laser: LinkState,
     pub estop: EStop,
+    /// The local planner's latest plan (used in `nav.mode = "planner"`).
+    pub plan: Option<Arc<Plan>>,
 }
 
 impl ArbiterInputs {
@@ -35,6 +38,7 @@ impl ArbiterInputs {
             link: LinkState::Connecting,
             laser: LinkState::Connecting,
             estop: EStop::default(),
+            plan: None,
         }
     }
 

@@ -11,6 +11,7 @@
 //!   - `stale`: the safety stop on missing, stale or non-finite inputs;
 //!   - `goal`: the goal direction as the behaviours see it, and the no-fix policy;
 //!   - `escape`: pocket escape by boundary following, with the new-ground memory;
+//!   - `pursuit`: steering at the local planner's carrot (`nav.mode = "planner"`);
 //!   - `handover`: collision avoidance over goal seeking, with the handover hysteresis;
 //!   - `safety`: the footprint safety layer over every motion, with its back-off.
 //! - `perception`: this step's obstacle points (scan, ultrasonic, the memory of the blind
@@ -40,11 +41,12 @@ mod inputs;
 pub mod memory;
 mod params;
 mod perception;
+mod pursuit;
 mod safety;
 pub mod shaping;
 mod stale;
 
-pub use actor::{ArbiterChannels, ArbiterHandle};
+pub use actor::{ArbiterChannels, ArbiterHandle, ArbiterOutputs};
 pub use arbiter::Arbiter;
 pub use escape::EscapeState;
 pub use handover::Handover;

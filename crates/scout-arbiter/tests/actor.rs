@@ -4,7 +4,7 @@
 mod common;
 
 use common::*;
-use scout_arbiter::{ArbiterChannels, ArbiterHandle};
+use scout_arbiter::{ArbiterChannels, ArbiterHandle, ArbiterOutputs};
 use scout_types::bus::{Senders, channels};
 use scout_types::config::{Config, NavMode};
 use scout_types::health::LinkState;
@@ -27,14 +27,17 @@ fn rig(config: Config) -> Rig {
     let (bus, controls, senders) = channels(config, Instant::now());
     let tracker = TaskTracker::new();
     let token = CancellationToken::new();
-    let (drive_tx, trace_tx) = (senders.drive.clone(), senders.trace.clone());
+    let outputs = ArbiterOutputs {
+        drive: senders.drive.clone(),
+        trace: senders.trace.clone(),
+        odometry: senders.odometry.clone(),
+    };
     let handle = ArbiterHandle::spawn(
         &tracker,
         token.clone(),
         bus.config.clone(),
         ArbiterChannels::from_bus(&bus),
-        drive_tx,
-        trace_tx,
+        outputs,
     );
     senders
         .link_health
@@ -197,8 +200,11 @@ async fn live_config_is_taken() {
         token.clone(),
         bus.config.clone(),
         ArbiterChannels::from_bus(&bus),
-        senders.drive.clone(),
-        senders.trace.clone(),
+        ArbiterOutputs {
+            drive: senders.drive.clone(),
+            trace: senders.trace.clone(),
+            odometry: senders.odometry.clone(),
+        },
     );
     senders
         .link_health

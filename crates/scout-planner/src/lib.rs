@@ -14,34 +14,21 @@
 //!   the lethal inflation, the soft band and the unknown cost.
 //! - [`search`]: [`Search`], A* on the cost grid with exits at the window's border, the
 //!   escape from a lethal start, and its reusable buffers.
-//! - [`params`]: [`PlannerParams`], with defaults and ranges.
+//! - [`actor`]: [`PlannerHandle::spawn`], the thin Tokio shell.
+//!
+//! Its parameters are the `[planner]` section of the configuration
+//! ([`PlannerParams`](scout_types::config::PlannerParams)).
 
+pub mod actor;
 pub mod costmap;
 pub mod map;
-pub mod params;
 pub mod planner;
 pub mod search;
 
+pub use actor::{PlannerChannels, PlannerHandle};
 pub use costmap::CostGrid;
 pub use map::{CellState, LocalMap};
-pub use params::PlannerParams;
 pub use planner::Planner;
+pub use scout_types::config::PlannerParams;
 pub use scout_types::plan::{MapImage, OdomPose, Plan, PlanState};
 pub use search::Search;
-
-/// What can be wrong with the planner's parameters.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum PlannerError {
-    /// A value outside its range (or not a number).
-    #[error("planner.{key} = {value} is outside {low}..={high}")]
-    OutOfRange {
-        key: &'static str,
-        value: f64,
-        low: f64,
-        high: f64,
-    },
-    /// Values that do not fit together.
-    #[error("planner parameters: {0}")]
-    Inconsistent(String),
-}

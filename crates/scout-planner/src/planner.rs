@@ -2,8 +2,8 @@
 
 use crate::costmap::{CostGrid, CostParams};
 use crate::map::{LocalMap, MAX_COORD_M};
-use crate::params::PlannerParams;
 use crate::search::{Outcome, Search};
+use scout_types::config::PlannerParams;
 use scout_types::config::RobotParams;
 use scout_types::plan::{MapImage, OdomPose, Plan, PlanState};
 use scout_types::{Scan, Stamp};
@@ -148,7 +148,7 @@ impl Planner {
             start,
             goal,
             goal_tol,
-            self.params.max_expansions,
+            self.params.max_expansions as usize,
         );
         let (end, cost) = match outcome {
             Outcome::Found { end, cost } => (end, cost),

@@ -10,11 +10,12 @@
 //! reads and the one sender it writes.
 
 use crate::StackError;
-use scout_arbiter::{ArbiterChannels, ArbiterHandle};
+use scout_arbiter::{ArbiterChannels, ArbiterHandle, ArbiterOutputs};
 use scout_arm::{ArmChannels, ArmHandle};
 use scout_fuzzy::FuzzyHandle;
 use scout_gps::{GpsChannels, GpsHandle};
 use scout_laser::LaserHandle;
+use scout_planner::{PlannerChannels, PlannerHandle};
 use scout_telemetry::{TelemetryHandle, TelemetryOptions};
 use scout_types::bus::{Bus, Controls, channels};
 use scout_types::config::{Config, GpsSource};
@@ -123,13 +124,26 @@ impl Stack {
             bus.scan.clone(),
             tx.avoidance,
         );
+        PlannerHandle::spawn(
+            &tracker,
+            token.clone(),
+            bus.config.clone(),
+            PlannerChannels {
+                scan: bus.scan.clone(),
+                odometry: bus.odometry.clone(),
+                plan: tx.plan,
+            },
+        );
         ArbiterHandle::spawn(
             &tracker,
             token.clone(),
             bus.config.clone(),
             ArbiterChannels::from_bus(&bus),
-            tx.drive,
-            tx.trace,
+            ArbiterOutputs {
+                drive: tx.drive,
+                trace: tx.trace,
+                odometry: tx.odometry,
+            },
         );
         Ok(Stack {
             bus,

@@ -12,6 +12,7 @@
 use crate::config::Config;
 use crate::health::{GpsHealth, LaserHealth, LinkHealth, TelemetryHealth};
 use crate::msg::*;
+use crate::plan::Plan;
 use std::sync::Arc;
 use tokio::sync::{broadcast, watch};
 
@@ -26,6 +27,10 @@ pub struct Bus {
     pub avoidance: watch::Receiver<Option<Avoidance>>,
     pub drive: watch::Receiver<DriveCommand>,
     pub trace: watch::Receiver<DecisionTrace>,
+    /// The arbiter's dead-reckoned pose, after each decision.
+    pub odometry: watch::Receiver<Option<DeadReckoning>>,
+    /// The local planner's latest plan (`nav.mode = "planner"`).
+    pub plan: watch::Receiver<Option<Arc<Plan>>>,
     pub estop: watch::Receiver<EStop>,
     pub mission: watch::Receiver<Mission>,
     pub laser_health: watch::Receiver<LaserHealth>,
@@ -73,6 +78,8 @@ pub struct Senders {
     pub avoidance: watch::Sender<Option<Avoidance>>,
     pub drive: watch::Sender<DriveCommand>,
     pub trace: watch::Sender<DecisionTrace>,
+    pub odometry: watch::Sender<Option<DeadReckoning>>,
+    pub plan: watch::Sender<Option<Arc<Plan>>>,
     pub laser_health: watch::Sender<LaserHealth>,
     pub link_health: watch::Sender<LinkHealth>,
     pub gps_health: watch::Sender<GpsHealth>,
@@ -99,6 +106,8 @@ pub fn channels(config: Config, now: crate::Stamp) -> (Bus, Controls, Senders) {
         behaviour: Behaviour::Idle,
         reason: "starting".into(),
     });
+    let (odometry_tx, odometry_rx) = watch::channel(None);
+    let (plan_tx, plan_rx) = watch::channel(None);
     let (lh_tx, lh_rx) = watch::channel(LaserHealth::default());
     let (kh_tx, kh_rx) = watch::channel(LinkHealth::default());
     let (gh_tx, gh_rx) = watch::channel(GpsHealth::default());
@@ -115,6 +124,8 @@ pub fn channels(config: Config, now: crate::Stamp) -> (Bus, Controls, Senders) {
             avoidance: avoid_rx,
             drive: drive_rx,
             trace: trace_rx,
+            odometry: odometry_rx,
+            plan: plan_rx,
             estop: estop_rx,
             mission: mission_rx,
             laser_health: lh_rx,
@@ -136,6 +147,8 @@ pub fn channels(config: Config, now: crate::Stamp) -> (Bus, Controls, Senders) {
             avoidance: avoid_tx,
             drive: drive_tx,
             trace: trace_tx,
+            odometry: odometry_tx,
+            plan: plan_tx,
             laser_health: lh_tx,
             link_health: kh_tx,
             gps_health: gh_tx,

@@ -279,6 +279,8 @@ pub enum Behaviour {
     BoxedIn,
     /// Following an obstacle boundary out of a pocket.
     Escape,
+    /// Steering along the local planner's path (at its carrot).
+    FollowingPlan,
     /// Fuzzy obstacle avoidance.
     Avoidance,
     /// Steering toward the GPS goal.
@@ -334,6 +336,22 @@ pub struct DecisionTrace {
     pub behaviour: Behaviour,
     /// A short human-readable reason ("scan 0.31 s old", "left side blocked at 0.28 m").
     pub reason: String,
+}
+
+/// The arbiter's dead-reckoned pose in the odometry frame, published after each decision:
+/// where the robot is now, and where it was when the scan of that decision was taken (the
+/// pose the planner maps that scan from).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DeadReckoning {
+    #[serde(skip, default = "Stamp::now")]
+    pub stamp: Stamp,
+    pub pose: crate::plan::OdomPose,
+    /// The stamp of the scan the decision used, and the pose at that stamp.
+    #[serde(skip)]
+    pub at_scan: Option<(Stamp, crate::plan::OdomPose)>,
+    /// Where the goal lies in the odometry frame as the decision saw it (its GPS direction
+    /// turned by the robot's rotation since, and its distance), when there is one.
+    pub goal: Option<[f64; 2]>,
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -116,10 +116,8 @@ mod tests {
 
     #[test]
     fn plan_state_serialises_with_its_name() {
-        let json = serde_json::to_string(&PlanState::NoPath {
-            reason: "x".into(),
-        })
-        .unwrap_or_default();
+        let json =
+            serde_json::to_string(&PlanState::NoPath { reason: "x".into() }).unwrap_or_default();
         assert_eq!(json, r#"{"state":"no_path","reason":"x"}"#);
     }
 }

@@ -97,6 +97,7 @@ pub fn healthy(now: Stamp) -> ArbiterInputs {
         link: LinkState::Connected,
         laser: LinkState::Connected,
         estop: EStop::default(),
+        plan: None,
     }
 }
 
@@ -298,6 +299,7 @@ fn closed_loop_with(
             link: LinkState::Connected,
             laser: LinkState::Connected,
             estop: EStop::default(),
+            plan: None,
         };
         // A decision on the scan, then one tick half a period later.
         for half in 0..2 {

@@ -15,6 +15,7 @@ mod arm;
 mod fuzzy;
 mod gps;
 mod laser;
+mod planner;
 mod robot;
 mod safety;
 mod sim;
@@ -26,6 +27,7 @@ pub use arm::*;
 pub use fuzzy::*;
 pub use gps::*;
 pub use laser::*;
+pub use planner::*;
 pub use robot::*;
 pub use safety::*;
 pub use sim::*;
@@ -46,6 +48,7 @@ pub struct Config {
     pub arbiter: ArbiterParams,
     pub safety: SafetyParams,
     pub nav: NavParams,
+    pub planner: PlannerParams,
     pub arm: ArmConfig,
     pub telemetry: TelemetryConfig,
     pub record: RecordConfig,
@@ -79,6 +82,7 @@ pub fn specs() -> impl Iterator<Item = &'static ParamSpec> {
         gps::SPECS,
         arbiter::SPECS,
         safety::SPECS,
+        planner::SPECS,
         arm::SPECS,
         telemetry::SPECS,
         sim::SPECS,
@@ -163,6 +167,7 @@ impl Config {
         self.telemetry.check(&mut rules);
         self.laser.check(&mut rules);
         self.arm.check(&mut rules);
+        self.planner.check(&mut rules);
         // A value out of range is reported once, not again by each rule it takes part in.
         let flagged: Vec<String> = issues.iter().map(|i| i.key().to_owned()).collect();
         issues.extend(rules.into_iter().filter(|rule| {

@@ -1,0 +1,113 @@
+//! The planner actor: a thin shell that maps every new scan from the pose the arbiter
+//! dead-reckoned for it, plans to the goal the arbiter saw, and publishes the [`Plan`].
+//!
+//! It wakes on the arbiter's [`DeadReckoning`], which follows each decision: the drive
+//! command of a scan is out before the plan for the next one is searched, so planning never
+//! delays the control path. It plans only in `nav.mode = "planner"`; in the other modes it
+//! waits for a configuration that switches it on and costs nothing.
+
+use crate::{Planner, PlannerParams};
+use scout_types::config::{Config, NavMode};
+use scout_types::plan::{Plan, PlanState};
+use scout_types::{DeadReckoning, Scan, Stamp};
+use std::sync::Arc;
+use tokio::sync::watch;
+use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
+
+/// What the planner reads and writes.
+#[derive(Debug)]
+pub struct PlannerChannels {
+    pub scan: watch::Receiver<Option<Arc<Scan>>>,
+    pub odometry: watch::Receiver<Option<DeadReckoning>>,
+    pub plan: watch::Sender<Option<Arc<Plan>>>,
+}
+
+/// Handle of the running planner task.
+#[derive(Debug, Clone)]
+pub struct PlannerHandle {
+    token: CancellationToken,
+}
+
+impl PlannerHandle {
+    /// Spawns the planner on `tracker`; it runs until `token` is cancelled.
+    pub fn spawn(
+        tracker: &TaskTracker,
+        token: CancellationToken,
+        config: watch::Receiver<Arc<Config>>,
+        channels: PlannerChannels,
+    ) -> Self {
+        tracker.spawn(run(token.clone(), config, channels));
+        Self { token }
+    }
+
+    /// Stops the planner.
+    pub fn shutdown(&self) {
+        self.token.cancel();
+    }
+}
+
+async fn run(
+    token: CancellationToken,
+    mut config: watch::Receiver<Arc<Config>>,
+    mut ch: PlannerChannels,
+) {
+    let cfg = config.borrow_and_update().clone();
+    let mut planner = Planner::new(&params_of(&cfg), &cfg.robot);
+    let mut robot = cfg.robot.clone();
+    let mut planning = cfg.nav.mode == NavMode::Planner;
+    let mut config_open = true;
+    let mut mapped: Option<Stamp> = None;
+    loop {
+        tokio::select! {
+            biased;
+            _ = token.cancelled() => break,
+            r = config.changed(), if config_open => {
+                config_open = r.is_ok();
+                let next = config.borrow_and_update().clone();
+                // A new robot size or new planner parameters start a new map.
+                if next.robot != robot || params_of(&next) != *planner.params() {
+                    planner = Planner::new(&params_of(&next), &next.robot);
+                    robot = next.robot.clone();
+                    mapped = None;
+                }
+                planning = next.nav.mode == NavMode::Planner;
+                continue;
+            }
+            r = ch.odometry.changed(), if planning => {
+                if r.is_err() {
+                    break;
+                }
+            }
+        }
+        let Some(odometry) = *ch.odometry.borrow_and_update() else {
+            continue;
+        };
+        let scan = ch.scan.borrow().clone();
+        let Some((stamp, at_scan)) = odometry.at_scan else {
+            continue;
+        };
+        // One plan per scan, made on the scan the arbiter's decision used.
+        let Some(scan) = scan.filter(|s| s.stamp == stamp && mapped != Some(stamp)) else {
+            continue;
+        };
+        mapped = Some(stamp);
+        planner.observe(&scan, at_scan);
+        let plan = match odometry.goal {
+            Some([gx, gy]) => {
+                let p = odometry.pose;
+                let (dx, dy) = (gx - p.x, gy - p.y);
+                let rel = scout_types::angle::wrap_pi(dy.atan2(dx) - p.theta);
+                planner.plan(p, rel, dx.hypot(dy), stamp)
+            }
+            None => Plan::without_path(stamp, PlanState::NoGoal),
+        };
+        ch.plan.send_replace(Some(Arc::new(plan)));
+    }
+    tracing::debug!("planner stopped");
+}
+
+/// The planner's parameters in `config`.
+fn params_of(config: &Config) -> PlannerParams {
+    config.planner.clone()
+}
