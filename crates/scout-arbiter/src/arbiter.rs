@@ -11,7 +11,7 @@ pub use crate::inputs::ArbiterInputs;
 use crate::memory::Odometry;
 use crate::params::Params;
 use crate::perception::Perception;
-use crate::pursuit;
+use crate::pursuit::{self, Pursuit};
 use crate::safety::{Ground, SafetyLayer, Situation};
 use crate::shaping::{Shaped, Shaper, mix};
 use crate::stale::stale_reason;
@@ -34,6 +34,7 @@ pub struct Arbiter {
     safety: SafetyLayer,
     escape: EscapeLayer,
     handover: HandoverLayer,
+    pursuit: Pursuit,
     goal: GoalTracker,
     turns: Turns,
     shaper: Shaper,
@@ -55,6 +56,7 @@ impl Arbiter {
             safety: SafetyLayer::default(),
             escape: EscapeLayer::default(),
             handover: HandoverLayer::default(),
+            pursuit: Pursuit::default(),
             goal: GoalTracker::default(),
             turns: Turns::default(),
             shaper: Shaper::new(),
@@ -266,8 +268,11 @@ impl Arbiter {
                 {
                     // The plan finds the way: the no-progress clock waits while it does.
                     self.escape.pause(now);
-                    return pursuit::follow(&av, carrot, view.distance, &self.params);
+                    return self
+                        .pursuit
+                        .follow(&av, carrot, view.distance, &self.params);
                 }
+                self.pursuit.idle();
                 if self.params.full() && self.params.escape {
                     let around = Surroundings {
                         obstacles: &self.perception.obstacles(),

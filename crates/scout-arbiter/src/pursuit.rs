@@ -6,12 +6,12 @@
 //! escape, stand aside; the footprint safety layer still checks every motion after this one.
 //! Without a fresh plan, or with a plan that found no path, the reactive stack decides.
 
-use crate::desire::{Desire, clamp_abs};
+use crate::desire::{Desire, clamp_abs, turn_name};
 use crate::geometry::Pose;
 use crate::params::Params;
 use scout_types::angle::wrap_pi;
 use scout_types::plan::Plan;
-use scout_types::{Avoidance, Behaviour, Stamp};
+use scout_types::{Avoidance, Behaviour, Stamp, Turn};
 
 /// The speed never drops below this fraction of `speed.v_max_mps` for a blocked street: the
 /// seed's street also counts points beside the path, and the safety layer slows the motion
@@ -19,6 +19,11 @@ use scout_types::{Avoidance, Behaviour, Stamp};
 const MIN_SPEED: f64 = 0.3;
 /// Beyond this carrot direction the robot turns in place toward it, rad.
 const TURN_IN_PLACE_RAD: f64 = 1.2;
+/// A turn in place, once begun, goes on the same way until the carrot is within this, rad.
+/// Two ways round an obstacle often cost about the same; as the robot turns, the map it sees
+/// tips the plan from one to the other, and a turn that followed each flip would swing
+/// between them for ever.
+const TURN_DONE_RAD: f64 = 0.5;
 
 /// Where the carrot lies from the robot now.
 #[derive(Debug, Clone, Copy)]
@@ -49,30 +54,60 @@ pub fn carrot(plan: Option<&Plan>, pose: Pose, params: &Params, now: Stamp) -> O
     })
 }
 
-/// Steers at `carrot`: ω = `goal_turn_gain`·(carrot direction), at the street speed (at
-/// least [`MIN_SPEED`] of v_max) scaled by how far ahead the carrot lies.
-pub fn follow(av: &Avoidance, carrot: Carrot, goal_m: Option<f64>, params: &Params) -> Desire {
-    let rel = carrot.relative;
-    let street = if av.speed.0.is_finite() {
-        av.speed.0.max(0.0)
-    } else {
-        0.0
-    };
-    let v = if rel.abs() > TURN_IN_PLACE_RAD {
-        0.0
-    } else {
-        street.max(MIN_SPEED * params.v_max) * rel.cos().max(0.0)
-    };
-    let w = clamp_abs(params.goal_turn_gain * rel, params.max_turn);
-    let goal = goal_m.map_or(String::new(), |d| format!(", goal {d:.1} m"));
-    Desire {
-        v,
-        w,
-        behaviour: Behaviour::FollowingPlan,
-        reason: format!(
+/// The plan follower's state: the way a turn in place goes.
+#[derive(Debug, Clone, Default)]
+pub struct Pursuit {
+    turning: Option<Turn>,
+}
+
+impl Pursuit {
+    /// Another layer decided: a turn in place begins anew next time.
+    pub fn idle(&mut self) {
+        self.turning = None;
+    }
+
+    /// Steers at `carrot`: ω = `goal_turn_gain`·(carrot direction), at the street speed (at
+    /// least [`MIN_SPEED`] of v_max) scaled by how far ahead the carrot lies; a carrot far
+    /// to the side is turned to in place, the way the turn began.
+    pub fn follow(
+        &mut self,
+        av: &Avoidance,
+        carrot: Carrot,
+        goal_m: Option<f64>,
+        params: &Params,
+    ) -> Desire {
+        let rel = carrot.relative;
+        let goal = goal_m.map_or(String::new(), |d| format!(", goal {d:.1} m"));
+        let reason = format!(
             "plan: carrot {:.0}° at {:.2} m{goal}",
             rel.to_degrees(),
             carrot.distance
-        ),
+        );
+        if rel.abs() < TURN_DONE_RAD {
+            self.turning = None;
+        }
+        if rel.abs() > TURN_IN_PLACE_RAD || self.turning.is_some() {
+            let side =
+                *self
+                    .turning
+                    .get_or_insert(if rel >= 0.0 { Turn::Left } else { Turn::Right });
+            return Desire {
+                v: 0.0,
+                w: side.sign() * params.turn_rate,
+                behaviour: Behaviour::FollowingPlan,
+                reason: format!("{reason}: turning {} to it", turn_name(side)),
+            };
+        }
+        let street = if av.speed.0.is_finite() {
+            av.speed.0.max(0.0)
+        } else {
+            0.0
+        };
+        Desire {
+            v: street.max(MIN_SPEED * params.v_max) * rel.cos().max(0.0),
+            w: clamp_abs(params.goal_turn_gain * rel, params.max_turn),
+            behaviour: Behaviour::FollowingPlan,
+            reason,
+        }
     }
 }

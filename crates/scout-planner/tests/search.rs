@@ -5,7 +5,7 @@
 mod common;
 
 use common::{World, planner, pose};
-use scout_planner::{Plan, PlanState, Planner};
+use scout_planner::{Plan, PlanState, Planner, PlannerParams};
 use scout_types::Stamp;
 
 fn plan_in(world: &World, at: [f64; 2]) -> (Planner, Plan) {
@@ -52,8 +52,9 @@ fn open_ground_goes_straight_for_the_goal() {
     let last = plan.path.last().copied().unwrap_or_default();
     assert!(last[0] > 4.8 && last[1].abs() < 0.1, "ends at {last:?}");
     let carrot = plan.carrot.unwrap_or_default();
+    let carrot_m = PlannerParams::default().carrot_m;
     assert!(
-        (carrot[0] - 0.8).abs() < 0.16 && carrot[1].abs() < 0.06,
+        (carrot[0] - carrot_m).abs() < 0.16 && carrot[1].abs() < 0.06,
         "carrot {carrot:?}"
     );
     for w in plan.path.windows(2) {

@@ -40,11 +40,11 @@ impl Default for PlannerParams {
             map_size_m: 20.0,
             cell_m: 0.05,
             search_size_m: 10.0,
-            inflation_margin_m: 0.0,
+            inflation_margin_m: 0.05,
             soft_band_m: 0.25,
             soft_cost: 3.0,
             unknown_cost: 1.0,
-            carrot_m: 0.8,
+            carrot_m: 0.5,
             path_spacing_m: 0.15,
             max_expansions: 40_000,
         }
