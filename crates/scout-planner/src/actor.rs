@@ -5,12 +5,19 @@
 //! command of a scan is out before the plan for the next one is searched, so planning never
 //! delays the control path. It plans only in `nav.mode = "planner"`; in the other modes it
 //! waits for a configuration that switches it on and costs nothing.
+//!
+//! It also publishes the map as an image, at most once per [`MAP_PERIOD`] of scan time and
+//! always after the plan. The image is one byte per cell (400 × 400 at the default 20 m and
+//! 5 cm), and drawing it reads every cell: at the scan rate that would be 2.4 MB/s copied,
+//! sent to every dashboard and recorded, for a picture a person looks at and that changes
+//! little between scans. The plan itself goes out on every scan.
 
 use crate::{Planner, PlannerParams};
 use scout_types::config::{Config, NavMode};
-use scout_types::plan::{Plan, PlanState};
+use scout_types::plan::{MapImage, Plan, PlanState};
 use scout_types::{DeadReckoning, Scan, Stamp};
 use std::sync::Arc;
+use std::time::Duration;
 use tokio::sync::watch;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
@@ -21,7 +28,12 @@ pub struct PlannerChannels {
     pub scan: watch::Receiver<Option<Arc<Scan>>>,
     pub odometry: watch::Receiver<Option<DeadReckoning>>,
     pub plan: watch::Sender<Option<Arc<Plan>>>,
+    /// The map for display, at most once per [`MAP_PERIOD`].
+    pub map: watch::Sender<Option<Arc<MapImage>>>,
 }
+
+/// The least scan time between two map images (1 Hz).
+pub const MAP_PERIOD: Duration = Duration::from_secs(1);
 
 /// Handle of the running planner task.
 #[derive(Debug, Clone)]
@@ -58,6 +70,7 @@ async fn run(
     let mut planning = cfg.nav.mode == NavMode::Planner;
     let mut config_open = true;
     let mut mapped: Option<Stamp> = None;
+    let mut map_sent: Option<Stamp> = None;
     loop {
         tokio::select! {
             biased;
@@ -70,6 +83,7 @@ async fn run(
                     planner = Planner::new(&params_of(&next), &next.robot);
                     robot = next.robot.clone();
                     mapped = None;
+                    map_sent = None;
                 }
                 planning = next.nav.mode == NavMode::Planner;
                 continue;
@@ -103,6 +117,10 @@ async fn run(
             None => Plan::without_path(stamp, PlanState::NoGoal),
         };
         ch.plan.send_replace(Some(Arc::new(plan)));
+        if map_sent.is_none_or(|t| stamp.saturating_duration_since(t) >= MAP_PERIOD) {
+            map_sent = Some(stamp);
+            ch.map.send_replace(Some(Arc::new(planner.map_image())));
+        }
     }
     tracing::debug!("planner stopped");
 }

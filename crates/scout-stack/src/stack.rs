@@ -132,6 +132,7 @@ impl Stack {
                 scan: bus.scan.clone(),
                 odometry: bus.odometry.clone(),
                 plan: tx.plan,
+                map: tx.map,
             },
         );
         ArbiterHandle::spawn(

@@ -12,7 +12,7 @@
 use crate::config::Config;
 use crate::health::{GpsHealth, LaserHealth, LinkHealth, TelemetryHealth};
 use crate::msg::*;
-use crate::plan::Plan;
+use crate::plan::{MapImage, Plan};
 use std::sync::Arc;
 use tokio::sync::{broadcast, watch};
 
@@ -31,6 +31,8 @@ pub struct Bus {
     pub odometry: watch::Receiver<Option<DeadReckoning>>,
     /// The local planner's latest plan (`nav.mode = "planner"`).
     pub plan: watch::Receiver<Option<Arc<Plan>>>,
+    /// The planner's rolling map as an image, at a low rate (for display and recording).
+    pub map: watch::Receiver<Option<Arc<MapImage>>>,
     pub estop: watch::Receiver<EStop>,
     pub mission: watch::Receiver<Mission>,
     pub laser_health: watch::Receiver<LaserHealth>,
@@ -80,6 +82,7 @@ pub struct Senders {
     pub trace: watch::Sender<DecisionTrace>,
     pub odometry: watch::Sender<Option<DeadReckoning>>,
     pub plan: watch::Sender<Option<Arc<Plan>>>,
+    pub map: watch::Sender<Option<Arc<MapImage>>>,
     pub laser_health: watch::Sender<LaserHealth>,
     pub link_health: watch::Sender<LinkHealth>,
     pub gps_health: watch::Sender<GpsHealth>,
@@ -108,6 +111,7 @@ pub fn channels(config: Config, now: crate::Stamp) -> (Bus, Controls, Senders) {
     });
     let (odometry_tx, odometry_rx) = watch::channel(None);
     let (plan_tx, plan_rx) = watch::channel(None);
+    let (map_tx, map_rx) = watch::channel(None);
     let (lh_tx, lh_rx) = watch::channel(LaserHealth::default());
     let (kh_tx, kh_rx) = watch::channel(LinkHealth::default());
     let (gh_tx, gh_rx) = watch::channel(GpsHealth::default());
@@ -126,6 +130,7 @@ pub fn channels(config: Config, now: crate::Stamp) -> (Bus, Controls, Senders) {
             trace: trace_rx,
             odometry: odometry_rx,
             plan: plan_rx,
+            map: map_rx,
             estop: estop_rx,
             mission: mission_rx,
             laser_health: lh_rx,
@@ -149,6 +154,7 @@ pub fn channels(config: Config, now: crate::Stamp) -> (Bus, Controls, Senders) {
             trace: trace_tx,
             odometry: odometry_tx,
             plan: plan_tx,
+            map: map_tx,
             laser_health: lh_tx,
             link_health: kh_tx,
             gps_health: gh_tx,
