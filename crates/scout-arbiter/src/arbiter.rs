@@ -273,24 +273,37 @@ impl Arbiter {
                         .follow(&av, carrot, view.distance, &self.params);
                 }
                 self.pursuit.idle();
-                if self.params.full() && self.params.escape {
-                    let around = Surroundings {
-                        obstacles: &self.perception.obstacles(),
-                        footprint: self.guard.footprint(),
-                        corridor_half_width: self.guard.corridor_half_width(),
-                        pose: self.odom.pose(),
-                        street: street_speed(&av),
-                        params: &self.params,
+                let d = self.reactive(&av, view, now);
+                if self.params.mode == NavMode::Planner {
+                    let why = pursuit::why_no_carrot(inputs.plan.as_deref(), &self.params, now);
+                    return Desire {
+                        reason: format!("{why}; {}", d.reason),
+                        ..d
                     };
-                    if let Some(d) = self.escape.step(view, around, &mut self.turns, now) {
-                        return d;
-                    }
-                } else {
-                    self.escape.cancel();
                 }
-                self.avoid_or_seek(&av, view, now)
+                d
             }
         }
+    }
+
+    /// The reactive layers toward `view`: pocket escape over avoidance over goal seeking.
+    fn reactive(&mut self, av: &Avoidance, view: GoalView, now: Stamp) -> Desire {
+        if self.params.full() && self.params.escape {
+            let around = Surroundings {
+                obstacles: &self.perception.obstacles(),
+                footprint: self.guard.footprint(),
+                corridor_half_width: self.guard.corridor_half_width(),
+                pose: self.odom.pose(),
+                street: street_speed(av),
+                params: &self.params,
+            };
+            if let Some(d) = self.escape.step(view, around, &mut self.turns, now) {
+                return d;
+            }
+        } else {
+            self.escape.cancel();
+        }
+        self.avoid_or_seek(av, view, now)
     }
 
     fn avoid_or_seek(&mut self, av: &Avoidance, goal: GoalView, now: Stamp) -> Desire {

@@ -10,7 +10,7 @@ use crate::desire::{Desire, clamp_abs, turn_name};
 use crate::geometry::Pose;
 use crate::params::Params;
 use scout_types::angle::wrap_pi;
-use scout_types::plan::Plan;
+use scout_types::plan::{Plan, PlanState};
 use scout_types::{Avoidance, Behaviour, Stamp, Turn};
 
 /// The speed never drops below this fraction of `speed.v_max_mps` for a blocked street: the
@@ -52,6 +52,20 @@ pub fn carrot(plan: Option<&Plan>, pose: Pose, params: &Params, now: Stamp) -> O
         relative: wrap_pi(dy.atan2(dx) - pose.theta),
         distance,
     })
+}
+
+/// Why there is no carrot to follow, for the reason of the reactive layers' decision.
+pub fn why_no_carrot(plan: Option<&Plan>, params: &Params, now: Stamp) -> String {
+    let Some(plan) = plan else {
+        return "no plan yet".into();
+    };
+    let age = now.saturating_duration_since(plan.stamp).as_secs_f64();
+    match &plan.state {
+        PlanState::NoPath { reason } => format!("no path: {reason}"),
+        PlanState::NoGoal => "plan: no goal".into(),
+        PlanState::Ok if age > params.stale_scan_s => format!("plan {age:.2} s old"),
+        PlanState::Ok => "plan without a carrot".into(),
+    }
 }
 
 /// The plan follower's state: the way a turn in place goes.
