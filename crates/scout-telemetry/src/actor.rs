@@ -226,6 +226,9 @@ struct Open {
     avoidance: bool,
     drive: bool,
     trace: bool,
+    odometry: bool,
+    plan: bool,
+    map: bool,
     estop: bool,
     mission: bool,
     nmea: bool,
@@ -241,6 +244,9 @@ impl Default for Open {
             avoidance: true,
             drive: true,
             trace: true,
+            odometry: true,
+            plan: true,
+            map: true,
             estop: true,
             mission: true,
             nmea: true,
@@ -397,6 +403,36 @@ impl Task {
                         }
                     }
                     Err(_) => open.trace = false,
+                },
+                r = bus.odometry.changed(), if open.odometry => match r {
+                    Ok(()) => {
+                        let d = *bus.odometry.borrow_and_update();
+                        if let Some(d) = d {
+                            self.topics.log_odometry(&d.pose, unix_nanos(d.stamp, now));
+                        }
+                    }
+                    Err(_) => open.odometry = false,
+                },
+                r = bus.plan.changed(), if open.plan => match r {
+                    Ok(()) => {
+                        let p = bus.plan.borrow_and_update().clone();
+                        if let Some(p) = p {
+                            self.topics.log_plan(&p, unix_nanos(p.stamp, now));
+                        }
+                    }
+                    Err(_) => open.plan = false,
+                },
+                r = bus.map.changed(), if open.map => match r {
+                    Ok(()) => {
+                        let m = bus.map.borrow_and_update().clone();
+                        if let Some(m) = m {
+                            self.topics.log_map(&m, unix_nanos(now, now));
+                            if self.app.has_clients() {
+                                self.app.publish_map(&m);
+                            }
+                        }
+                    }
+                    Err(_) => open.map = false,
                 },
                 r = bus.estop.changed(), if open.estop => match r {
                     Ok(()) => {

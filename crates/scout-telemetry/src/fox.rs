@@ -3,20 +3,29 @@
 //!
 //! Topics (see `docs/telemetry.md`):
 //! - well-known schemas for the viewers: `/scan` (`LaserScan`, frame `laser`), `/gps` and
-//!   `/goal_fix` (`LocationFix`, Map panel), `/tf` (`FrameTransforms`, `base_link→laser`),
-//!   `/markers` (`SceneUpdate`: the red/blue/green direction arrows), `/log` (`Log`);
+//!   `/goal_fix` (`LocationFix`, Map panel), `/tf` (`FrameTransforms`, `base_link→laser`
+//!   and `odom→base_link`), `/markers` (`SceneUpdate`: the red/blue/green direction arrows),
+//!   `/map` (`Grid`, frame `odom`: the planner's map), `/plan/markers` (`SceneUpdate`, frame
+//!   `odom`: the planned path and its carrot), `/log` (`Log`);
 //! - JSON for plots: `/steering`, `/ultrasonic`, `/currents`;
 //! - JSON of Scout's own messages, exactly as `scout_types` serialises them, so a replay reads
 //!   them back with `serde_json`: `/laser/scan`, `/sensors`, `/gps/fix`, `/nmea`, `/goal`,
-//!   `/avoidance`, `/decision`, `/drive`, `/mission`, `/estop`.
+//!   `/avoidance`, `/decision`, `/drive`, `/plan`, `/mission`, `/estop`.
+//!
+//! Frames: `odom` is the odometry frame the arbiter dead-reckons and the planner maps in;
+//! `base_link` is the robot, placed in `odom` by each dead-reckoned pose; `laser` sits at
+//! `base_link`'s origin. The map and the path are drawn where the robot thinks they are, so
+//! they stay put in `odom` while the robot moves over them.
 //!
 //! Services `/set_goal`, `/set_waypoints`, `/estop`, `/resume` (JSON) and the Parameters
 //! capability go through the same [`Commander`] as the web page.
 
 use crate::command::{Command, Commander, LogEvent, LogLevel};
+use foxglove::messages::packed_element_field::NumericType;
 use foxglove::messages::{
-    ArrowPrimitive, Color, FrameTransform, FrameTransforms, LaserScan, LocationFix, Log, Pose,
-    Quaternion, SceneEntity, SceneUpdate, Timestamp, Vector3,
+    ArrowPrimitive, Color, FrameTransform, FrameTransforms, Grid, LaserScan, LinePrimitive,
+    LocationFix, Log, PackedElementField, Point3, Pose, Quaternion, SceneEntity, SceneUpdate,
+    SpherePrimitive, Timestamp, Vector2, Vector3,
 };
 use foxglove::websocket::service::{Service, ServiceSchema};
 use foxglove::websocket::{
@@ -26,6 +35,7 @@ use foxglove::websocket::{
 use foxglove::{Channel, Context, FoxgloveError, PartialMetadata, RawChannel, Schema};
 use scout_types::angle::{bearing_to_robot_rad, true_heading_deg};
 use scout_types::config::{Config, specs};
+use scout_types::plan::{MapImage, OdomPose, Plan};
 use scout_types::{GoalState, GpsFix, Scan, Sensors, Stamp};
 use serde::Serialize;
 use serde_json::{Value, json};
@@ -100,6 +110,8 @@ pub struct Topics {
     pub goal_fix: Channel<LocationFix>,
     pub tf: Channel<FrameTransforms>,
     pub markers: Channel<SceneUpdate>,
+    pub map: Channel<Grid>,
+    pub plan_markers: Channel<SceneUpdate>,
     pub log: Channel<Log>,
     pub steering: JsonTopic,
     pub ultrasonic: JsonTopic,
@@ -112,6 +124,7 @@ pub struct Topics {
     pub avoidance: JsonTopic,
     pub decision: JsonTopic,
     pub drive: JsonTopic,
+    pub plan: JsonTopic,
     pub mission: JsonTopic,
     pub estop: JsonTopic,
 }
@@ -123,6 +136,8 @@ pub const TOPIC_NAMES: &[&str] = &[
     "/goal_fix",
     "/tf",
     "/markers",
+    "/map",
+    "/plan/markers",
     "/log",
     "/steering",
     "/ultrasonic",
@@ -135,6 +150,7 @@ pub const TOPIC_NAMES: &[&str] = &[
     "/avoidance",
     "/decision",
     "/drive",
+    "/plan",
     "/mission",
     "/estop",
 ];
@@ -148,6 +164,8 @@ impl Topics {
             goal_fix: ctx.channel_builder("/goal_fix").build(),
             tf: ctx.channel_builder("/tf").build(),
             markers: ctx.channel_builder("/markers").build(),
+            map: ctx.channel_builder("/map").build(),
+            plan_markers: ctx.channel_builder("/plan/markers").build(),
             log: ctx.channel_builder("/log").build(),
             steering: JsonTopic::new(
                 ctx,
@@ -223,6 +241,12 @@ impl Topics {
                 "/drive",
                 "scout.DriveCommand",
                 opaque("scout_types::DriveCommand"),
+            )?,
+            plan: JsonTopic::new(
+                ctx,
+                "/plan",
+                "scout.Plan",
+                opaque("scout_types::plan::Plan"),
             )?,
             mission: JsonTopic::new(
                 ctx,
@@ -339,6 +363,54 @@ impl Topics {
         };
         self.tf
             .log_with_meta(&msg, PartialMetadata::with_log_time(ns));
+    }
+
+    /// `odom → base_link`: where the robot is in the frame of the map and the path.
+    pub fn log_odometry(&self, pose: &OdomPose, ns: u64) {
+        if !self.tf.has_sinks() {
+            return;
+        }
+        let half = pose.theta / 2.0;
+        let msg = FrameTransforms {
+            transforms: vec![FrameTransform {
+                timestamp: Some(timestamp(ns)),
+                parent_frame_id: "odom".into(),
+                child_frame_id: "base_link".into(),
+                translation: Some(Vector3 {
+                    x: pose.x,
+                    y: pose.y,
+                    z: 0.0,
+                }),
+                rotation: Some(Quaternion {
+                    x: 0.0,
+                    y: 0.0,
+                    z: half.sin(),
+                    w: half.cos(),
+                }),
+            }],
+        };
+        self.tf
+            .log_with_meta(&msg, PartialMetadata::with_log_time(ns));
+    }
+
+    /// A plan: `/plan` raw, `/plan/markers` for the 3D panel.
+    pub fn log_plan(&self, plan: &Plan, ns: u64) {
+        self.plan.log(plan, ns);
+        if self.plan_markers.has_sinks() {
+            self.plan_markers
+                .log_with_meta(&plan_scene(plan, ns), PartialMetadata::with_log_time(ns));
+        }
+    }
+
+    /// The planner's map on `/map`.
+    pub fn log_map(&self, image: &MapImage, ns: u64) {
+        if !self.map.has_sinks() {
+            return;
+        }
+        if let Some(grid) = map_grid(image, ns) {
+            self.map
+                .log_with_meta(&grid, PartialMetadata::with_log_time(ns));
+        }
     }
 
     pub fn log_event(&self, e: &LogEvent, ns: u64) {
@@ -490,6 +562,97 @@ fn markers(d: &Directions, ns: u64) -> SceneUpdate {
             id: "directions".into(),
             frame_locked: true,
             arrows,
+            ..Default::default()
+        }],
+    }
+}
+
+/// The map as a foxglove `Grid` in `odom`: one `uint8` field `occupancy` per cell (0 free,
+/// 255 occupied, 128 never seen), rows from the lowest y as the `Grid` schema lays them out.
+/// `None` when the image's size and its cells disagree.
+pub fn map_grid(image: &MapImage, ns: u64) -> Option<Grid> {
+    let cells = u64::from(image.width) * u64::from(image.height);
+    if cells == 0 || cells != image.cells.len() as u64 {
+        return None;
+    }
+    Some(Grid {
+        timestamp: Some(timestamp(ns)),
+        frame_id: "odom".into(),
+        pose: Some(Pose {
+            position: Some(Vector3 {
+                x: image.origin[0],
+                y: image.origin[1],
+                z: 0.0,
+            }),
+            orientation: identity_pose().orientation,
+        }),
+        column_count: image.width,
+        cell_size: Some(Vector2 {
+            x: image.cell_m,
+            y: image.cell_m,
+        }),
+        row_stride: image.width,
+        cell_stride: 1,
+        fields: vec![PackedElementField {
+            name: "occupancy".into(),
+            offset: 0,
+            r#type: NumericType::Uint8 as i32,
+        }],
+        data: image.cells.clone().into(),
+    })
+}
+
+/// The plan in `odom`: the path as a magenta line a little above the map, the carrot as a
+/// sphere. A plan without a path sends the entity empty, which clears the last path.
+pub fn plan_scene(plan: &Plan, ns: u64) -> SceneUpdate {
+    let magenta = Color {
+        r: 0.85,
+        g: 0.27,
+        b: 0.94,
+        a: 1.0,
+    };
+    let lines = if plan.path.len() >= 2 {
+        vec![LinePrimitive {
+            r#type: foxglove::messages::line_primitive::Type::LineStrip as i32,
+            pose: Some(identity_pose()),
+            thickness: 0.04,
+            scale_invariant: false,
+            points: plan
+                .path
+                .iter()
+                .map(|&[x, y]| Point3 { x, y, z: 0.02 })
+                .collect(),
+            color: Some(magenta),
+            ..Default::default()
+        }]
+    } else {
+        Vec::new()
+    };
+    let spheres = plan
+        .carrot
+        .map(|[x, y]| SpherePrimitive {
+            pose: Some(Pose {
+                position: Some(Vector3 { x, y, z: 0.05 }),
+                orientation: identity_pose().orientation,
+            }),
+            size: Some(Vector3 {
+                x: 0.12,
+                y: 0.12,
+                z: 0.12,
+            }),
+            color: Some(magenta),
+        })
+        .into_iter()
+        .collect();
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![SceneEntity {
+            timestamp: Some(timestamp(ns)),
+            frame_id: "odom".into(),
+            id: "plan".into(),
+            frame_locked: true,
+            lines,
+            spheres,
             ..Default::default()
         }],
     }
@@ -664,6 +827,49 @@ mod tests {
                 "layout names {n}, which Scout does not publish"
             );
         }
+    }
+
+    #[test]
+    fn the_map_is_a_grid_at_its_origin_in_odom() {
+        let img = MapImage {
+            width: 3,
+            height: 2,
+            cell_m: 0.05,
+            origin: [1.0, -2.0],
+            cells: vec![0, 128, 255, 128, 128, 0],
+        };
+        let g = map_grid(&img, 1).unwrap();
+        assert_eq!(g.frame_id, "odom");
+        assert_eq!((g.column_count, g.row_stride, g.cell_stride), (3, 3, 1));
+        let p = g.pose.unwrap().position.unwrap();
+        assert_eq!((p.x, p.y), (1.0, -2.0));
+        assert_eq!(g.cell_size.unwrap().x, 0.05);
+        assert_eq!(g.data.as_ref(), img.cells.as_slice());
+        assert_eq!(g.fields[0].r#type, NumericType::Uint8 as i32);
+        let bad = MapImage {
+            cells: vec![0; 5],
+            ..img
+        };
+        assert!(map_grid(&bad, 1).is_none(), "size and cells disagree");
+    }
+
+    #[test]
+    fn the_path_is_a_line_and_a_plan_without_one_clears_it() {
+        let plan = Plan {
+            stamp: Stamp::now(),
+            state: scout_types::plan::PlanState::Ok,
+            path: vec![[0.0, 0.0], [0.5, 0.1], [1.0, 0.3]],
+            carrot: Some([0.5, 0.1]),
+            cost: 1.1,
+        };
+        let e = &plan_scene(&plan, 1).entities[0];
+        assert_eq!((e.frame_id.as_str(), e.id.as_str()), ("odom", "plan"));
+        assert_eq!(e.lines[0].points.len(), 3);
+        assert_eq!(e.lines[0].points[2].y, 0.3);
+        assert_eq!(e.spheres.len(), 1);
+        let none = Plan::without_path(Stamp::now(), scout_types::plan::PlanState::NoGoal);
+        let e = &plan_scene(&none, 1).entities[0];
+        assert!(e.lines.is_empty() && e.spheres.is_empty());
     }
 
     #[test]

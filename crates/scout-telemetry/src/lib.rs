@@ -4,6 +4,8 @@
 //! # Layout
 //! - [`state`]: the JSON state message of `/ws` and `GET /api/state` ([`StateMessage`],
 //!   [`SCHEMA_VERSION`]), built from the bus values by a plain function, and the GPS [`Track`].
+//! - [`map`]: the map message of `/ws` ([`MapMessage`]): the planner's map image, sent at
+//!   its own low rate, apart from the states.
 //! - [`command`]: the commands a GUI may send, parsed and validated with no I/O
 //!   ([`parse_command`], [`plan`]), and the [`Commander`] that applies them to the
 //!   [`Controls`](scout_types::bus::Controls) and counts refusals. Both GUIs (web and Foxglove)
@@ -12,7 +14,8 @@
 //!   for a non-loopback bind without one.
 //! - [`web`]: the axum [`router`] (embedded page, `/ws`, `/api/*`) and the per-client
 //!   WebSocket tasks (latest-state queue of one, bounded reply queue, send timeout).
-//! - [`fox`]: the Foxglove adapter: topics, the `/set_goal` service and the parameters.
+//! - [`fox`]: the Foxglove adapter: topics (the map as a `Grid` and the path in a scene, in
+//!   the `odom` frame), the `/set_goal` service and the parameters.
 //! - [`record`]: MCAP recording on the same foxglove `Context`, with rotation by size.
 //! - [`actor`]: [`TelemetryHandle::spawn`], the one task that reads the bus, publishes state
 //!   at `telemetry.rate_hz`, logs to Foxglove/MCAP, and shuts everything down on cancellation.
@@ -27,6 +30,7 @@ pub mod auth;
 pub mod command;
 mod error;
 pub mod fox;
+pub mod map;
 pub mod options;
 pub mod record;
 pub mod state;
@@ -35,6 +39,7 @@ pub mod web;
 pub use actor::TelemetryHandle;
 pub use command::{Ack, Command, CommandError, Commander, parse_command, plan};
 pub use error::TelemetryError;
+pub use map::MapMessage;
 pub use options::{FoxgloveOptions, RecordTarget, TelemetryOptions, WorldInfo};
 pub use state::{SCHEMA_VERSION, StateMessage, Track};
 pub use web::{AppState, router};

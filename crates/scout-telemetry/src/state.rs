@@ -9,9 +9,10 @@ use scout_types::angle::{bearing_to_robot_rad, true_heading_deg};
 use scout_types::bus::Bus;
 use scout_types::config::Config;
 use scout_types::health::{GpsHealth, LaserHealth, LinkHealth, TelemetryHealth};
+use scout_types::plan::{Plan, PlanState};
 use scout_types::{
-    Avoidance, Behaviour, DecisionTrace, DriveCommand, EStop, FixQuality, GeoPoint, GoalDirection,
-    GoalState, GpsFix, Mission, Scan, Sensors, Stamp, Turn, Ultrasonic,
+    Avoidance, Behaviour, DeadReckoning, DecisionTrace, DriveCommand, EStop, FixQuality, GeoPoint,
+    GoalDirection, GoalState, GpsFix, Mission, Scan, Sensors, Stamp, Turn, Ultrasonic,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
@@ -32,6 +33,8 @@ pub struct BusSnapshot {
     pub avoidance: Option<Avoidance>,
     pub drive: DriveCommand,
     pub trace: DecisionTrace,
+    pub odometry: Option<DeadReckoning>,
+    pub plan: Option<Arc<Plan>>,
     pub estop: EStop,
     pub mission: Mission,
     pub laser_health: LaserHealth,
@@ -52,6 +55,8 @@ impl BusSnapshot {
             avoidance: *bus.avoidance.borrow(),
             drive: *bus.drive.borrow(),
             trace: bus.trace.borrow().clone(),
+            odometry: *bus.odometry.borrow(),
+            plan: bus.plan.borrow().clone(),
             estop: *bus.estop.borrow(),
             mission: bus.mission.borrow().clone(),
             laser_health: bus.laser_health.borrow().clone(),
@@ -97,6 +102,10 @@ pub struct StateMessage {
     pub behaviour: Behaviour,
     /// The arbiter's reason for its last decision.
     pub reason: String,
+    /// The robot's dead-reckoned pose in the odometry frame (the frame of `plan`).
+    pub odometry: Option<OdometryState>,
+    /// The local planner's latest plan (`nav.mode = "planner"`).
+    pub plan: Option<PlanView>,
     pub estop: bool,
     pub mission: MissionState,
     pub health: HealthState,
@@ -163,6 +172,47 @@ pub struct DriveState {
     pub left_mps: f64,
     pub right_mps: f64,
     pub behaviour: Behaviour,
+}
+
+/// A pose in the odometry frame: x forward at start, y left, heading CCW from x.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OdometryState {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub theta_deg: f64,
+}
+
+/// The plan as the dashboard draws it; points are `[x, y]` in the odometry frame, m.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanView {
+    /// `ok`, `no_path` or `no_goal`.
+    pub state: String,
+    /// Why there is no path (with `no_path`).
+    pub reason: Option<String>,
+    pub path: Vec<[f64; 2]>,
+    pub carrot: Option<[f64; 2]>,
+    /// The path's cost in metre-equivalents; `None` without a path.
+    pub cost: Option<f64>,
+    /// Age of the scan it was planned on, s.
+    pub age_s: f64,
+}
+
+impl PlanView {
+    pub fn new(plan: &Plan, now: Stamp) -> Self {
+        let (state, reason) = match &plan.state {
+            PlanState::Ok => ("ok", None),
+            PlanState::NoPath { reason } => ("no_path", Some(reason.clone())),
+            PlanState::NoGoal => ("no_goal", None),
+        };
+        Self {
+            state: state.into(),
+            reason,
+            path: plan.path.clone(),
+            carrot: plan.carrot,
+            cost: Some(plan.cost).filter(|c| c.is_finite()),
+            age_s: age(now, plan.stamp),
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -281,6 +331,12 @@ impl StateMessage {
             },
             behaviour: snap.trace.behaviour,
             reason: snap.trace.reason.clone(),
+            odometry: snap.odometry.map(|d| OdometryState {
+                x_m: d.pose.x,
+                y_m: d.pose.y,
+                theta_deg: d.pose.theta.to_degrees(),
+            }),
+            plan: snap.plan.as_ref().map(|p| PlanView::new(p, now)),
             estop: snap.estop.engaged,
             mission: MissionState {
                 waypoints: snap
@@ -444,9 +500,57 @@ mod tests {
         assert_eq!(v["behaviour"], "idle");
         assert!(v["gps"].is_null());
         assert!(v["avoidance"].is_null());
+        assert!(v["plan"].is_null());
+        assert!(v["odometry"].is_null());
         // It reads back as the same struct.
         let back: StateMessage = serde_json::from_value(v).unwrap();
         assert_eq!(back, msg);
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn state_carries_the_plan_and_the_pose_of_its_frame() {
+        use scout_types::plan::OdomPose;
+        let now = Stamp::now();
+        let (bus, _controls, senders) = bus::channels(Config::default(), now);
+        senders.odometry.send_replace(Some(DeadReckoning {
+            stamp: now,
+            pose: OdomPose {
+                x: 1.0,
+                y: 2.0,
+                theta: std::f64::consts::FRAC_PI_2,
+            },
+            at_scan: None,
+            goal: Some([5.0, 2.0]),
+        }));
+        senders.plan.send_replace(Some(Arc::new(Plan {
+            stamp: now,
+            state: PlanState::Ok,
+            path: vec![[1.0, 2.0], [1.0, 2.5], [1.5, 3.0]],
+            carrot: Some([1.0, 2.5]),
+            cost: 1.3,
+        })));
+        let v =
+            serde_json::to_value(StateMessage::build(&BusSnapshot::take(&bus), 1, 0, now)).unwrap();
+        assert_eq!(v["plan"]["state"], "ok");
+        assert!(v["plan"]["reason"].is_null());
+        assert_eq!(v["plan"]["path"].as_array().unwrap().len(), 3);
+        assert_eq!(v["plan"]["carrot"], serde_json::json!([1.0, 2.5]));
+        assert_eq!(v["plan"]["cost"], 1.3);
+        assert_eq!(v["odometry"]["x_m"], 1.0);
+        assert!((v["odometry"]["theta_deg"].as_f64().unwrap() - 90.0).abs() < 1e-9);
+
+        senders.plan.send_replace(Some(Arc::new(Plan::without_path(
+            now,
+            PlanState::NoPath {
+                reason: "enclosed".into(),
+            },
+        ))));
+        let v =
+            serde_json::to_value(StateMessage::build(&BusSnapshot::take(&bus), 2, 0, now)).unwrap();
+        assert_eq!(v["plan"]["state"], "no_path");
+        assert_eq!(v["plan"]["reason"], "enclosed");
+        assert!(v["plan"]["cost"].is_null(), "an infinite cost is absent");
+        assert!(v["plan"]["carrot"].is_null());
     }
 
     #[test]

@@ -5,10 +5,13 @@
 //! a slow client skips states, counted by the `seq` gap in `dropped_states`), a bounded queue
 //! for its command replies, and a send timeout after which a stalled client is dropped.
 //! Commands are read and applied by a separate reader, so a client whose writer is stuck can
-//! still press the e-stop. Publishing never waits for any client.
+//! still press the e-stop. Publishing never waits for any client. The planner's map has a
+//! `watch` of its own ([`AppState::publish_map`]): it is large and comes about once a second,
+//! so it never rides in a state frame, and a client skips maps as it skips states.
 
 use crate::auth;
 use crate::command::{CommandError, Commander};
+use crate::map::MapMessage;
 use crate::options::WorldInfo;
 use crate::state::{BusSnapshot, StateMessage, Track};
 use axum::Router;
@@ -65,6 +68,8 @@ struct Shared {
     commander: Commander,
     token: Option<String>,
     state_tx: watch::Sender<StateFrame>,
+    /// The latest map message, serialised once for every client.
+    map_tx: watch::Sender<Option<Utf8Bytes>>,
     seq: AtomicU64,
     config_rev: AtomicU64,
     track: Mutex<Track>,
@@ -107,6 +112,7 @@ impl AppState {
                 commander,
                 token,
                 state_tx,
+                map_tx: watch::channel(None).0,
                 seq: AtomicU64::new(0),
                 config_rev: AtomicU64::new(0),
                 track: Mutex::new(Track::default()),
@@ -139,6 +145,17 @@ impl AppState {
             json: Utf8Bytes::from(json),
         });
         seq
+    }
+
+    /// Serialises the planner's map once and hands it to every client (a client still sending
+    /// the previous one gets only the newest). Never waits.
+    pub fn publish_map(&self, image: &scout_types::plan::MapImage) {
+        match serde_json::to_string(&MapMessage::new(image)) {
+            Ok(json) => {
+                self.inner.map_tx.send_replace(Some(Utf8Bytes::from(json)));
+            }
+            Err(e) => tracing::warn!("map message: {e}"),
+        }
     }
 
     /// Whether any dashboard client is waiting for states (the task skips building them
@@ -370,6 +387,9 @@ async fn client(app: AppState, socket: WebSocket, slot: ClientSlot) {
     let (reply_tx, mut reply_rx) = mpsc::channel::<Utf8Bytes>(REPLY_QUEUE);
     let mut state_rx = app.inner.state_tx.subscribe();
     state_rx.mark_changed();
+    // A new client gets the last map at once rather than up to a second later.
+    let mut map_rx = app.inner.map_tx.subscribe();
+    map_rx.mark_changed();
     let health = app.inner.commander.health().clone();
 
     let writer = async {
@@ -385,6 +405,18 @@ async fn client(app: AppState, socket: WebSocket, slot: ClientSlot) {
                     Some(r) => r,
                     None => return "reader ended",
                 },
+                // Before the state: a map comes once a second, so it cannot starve the
+                // states, while states that are always ready would starve the map.
+                changed = map_rx.changed() => {
+                    if changed.is_err() {
+                        return "server ended";
+                    }
+                    let map = map_rx.borrow_and_update().clone();
+                    match map {
+                        Some(m) => m,
+                        None => continue,
+                    }
+                }
                 changed = state_rx.changed() => {
                     if changed.is_err() {
                         return "server ended";

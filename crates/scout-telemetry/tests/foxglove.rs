@@ -209,3 +209,63 @@ async fn topics_services_and_parameters() {
     assert_eq!(h.commands_refused.total(), 2, "{h:?}");
     s.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_map_is_a_grid_and_the_path_a_scene_in_odom() {
+    let s = Stack::start(with_foxglove());
+    let mut ws = fox_connect(&s).await;
+    let adv = next_op(&mut ws, "advertise").await;
+    let channels = adv["channels"].as_array().unwrap();
+    let topic = |name: &str| {
+        channels
+            .iter()
+            .find(|c| c["topic"] == name)
+            .cloned()
+            .unwrap_or_else(|| panic!("{name} not advertised"))
+    };
+    assert_eq!(topic("/map")["schemaName"], "foxglove.Grid");
+    assert_eq!(topic("/plan/markers")["schemaName"], "foxglove.SceneUpdate");
+    assert_eq!(topic("/plan")["encoding"], "json");
+    let subs: Vec<Value> = ["/map", "/plan/markers", "/plan", "/tf"]
+        .iter()
+        .enumerate()
+        .map(|(i, t)| json!({"id": i + 1, "channelId": topic(t)["id"]}))
+        .collect();
+    ws.send(Message::text(
+        json!({"op": "subscribe", "subscriptions": subs}).to_string(),
+    ))
+    .await
+    .unwrap();
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    s.senders.odometry.send_replace(Some(common::odometry(4)));
+    s.senders.plan.send_replace(Some(common::plan(0.2)));
+    s.senders.map.send_replace(Some(common::map_image()));
+
+    // Message data: opcode 1, subscription id (u32), log time (u64), payload.
+    let mut got: std::collections::BTreeMap<u32, Vec<u8>> = Default::default();
+    while got.len() < 4 {
+        let b = next_binary(&mut ws, 1).await;
+        let sub = u32::from_le_bytes(b[1..5].try_into().unwrap());
+        let payload = b[13..].to_vec();
+        // /tf also carries base_link → laser once a second; wait for the robot's pose.
+        if sub == 4 && !payload.windows(4).any(|w| w == b"odom") {
+            continue;
+        }
+        got.insert(sub, payload);
+    }
+    // The grid carries every cell (protobuf: the 160 000 bytes plus the header fields).
+    assert!(got[&1].len() > 160_000, "grid of {} bytes", got[&1].len());
+    assert!(
+        got[&1].windows(4).any(|w| w == b"odom"),
+        "the grid is in the odom frame"
+    );
+    assert!(got[&2].windows(4).any(|w| w == b"odom"), "scene in odom");
+    let plan: scout_types::plan::Plan = serde_json::from_slice(&got[&3]).unwrap();
+    assert_eq!(plan.path.len(), 20);
+    assert_eq!(plan.carrot, Some([0.7, 0.2]));
+    assert!(
+        got[&4].windows(9).any(|w| w == b"base_link"),
+        "odom → base_link on /tf"
+    );
+    s.stop().await;
+}

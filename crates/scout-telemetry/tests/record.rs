@@ -79,6 +79,16 @@ fn publish_cycle(s: &Stack, i: u16) {
         right: MetersPerSecond(0.42),
         behaviour,
     });
+    // The planner: a pose and a plan per scan, its map once a second.
+    s.senders
+        .odometry
+        .send_replace(Some(common::odometry(u32::from(i))));
+    s.senders
+        .plan
+        .send_replace(Some(common::plan(f64::from(i) * 0.05)));
+    if i % 15 == 1 {
+        s.senders.map.send_replace(Some(common::map_image()));
+    }
     if i.is_multiple_of(3) {
         s.senders.fix.send_replace(Some(common::fix(u32::from(i))));
         s.senders
@@ -127,6 +137,9 @@ async fn a_recording_has_every_channel_with_the_counts_published() {
         ("/goal", 30),
         ("/decision", 30),
         ("/drive", 30),
+        ("/plan", 30),
+        ("/plan/markers", 30),
+        ("/map", 2),
         ("/gps/fix", 10),
         ("/gps", 10),
         ("/nmea", 10),
@@ -138,8 +151,20 @@ async fn a_recording_has_every_channel_with_the_counts_published() {
     }
     // Three behaviours, each announced once on /log.
     assert!(counts["/log"] >= 3, "{counts:?}");
-    // ~2 s of run: /tf once a second, the goal fix with it.
-    assert!((2..=4).contains(&counts["/tf"]), "{counts:?}");
+    // ~2 s of run: /tf has base_link → laser once a second and odom → base_link per pose.
+    assert!((30 + 2..=30 + 4).contains(&counts["/tf"]), "{counts:?}");
+
+    // The plan reads back as the scout-types struct; the map is a whole grid.
+    let plans: Vec<scout_types::plan::Plan> = messages
+        .iter()
+        .filter(|m| m.channel.topic == "/plan")
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect();
+    assert_eq!(plans.last().unwrap().path.len(), 20);
+    let map = messages.iter().find(|m| m.channel.topic == "/map").unwrap();
+    let schema = map.channel.schema.as_ref().unwrap();
+    assert_eq!(schema.name, "foxglove.Grid");
+    assert!(map.data.len() > 160_000, "{} bytes", map.data.len());
 
     // Scout's own messages read back as the scout-types structs (a replay needs no schema).
     let raw: Vec<Scan> = messages
@@ -207,11 +232,14 @@ async fn recordings_rotate_by_size_and_lose_nothing() {
     files.sort();
     assert!(files.len() >= 3, "{files:?}");
     let mut scans = 0;
+    let mut maps = 0;
     let mut counters = Vec::new();
     for f in &files {
         let size = std::fs::metadata(f).unwrap().len();
         let (counts, messages) = read_counts(f);
         scans += counts.get("/scan").copied().unwrap_or(0);
+        let file_maps = counts.get("/map").copied().unwrap_or(0);
+        maps += file_maps;
         counters.extend(
             messages
                 .iter()
@@ -223,14 +251,17 @@ async fn recordings_rotate_by_size_and_lose_nothing() {
                         .scan_counter
                 }),
         );
-        // Within the limit plus one chunk and the summary.
+        // Within the limit plus one chunk and the summary, and plus the maps it holds: a
+        // map (160 kB) is larger than this test's chunk, so it overshoots by itself.
+        let map_bytes = file_maps as u64 * 161 * 1024;
         assert!(
-            size < 64 * 1024 + 48 * 1024,
-            "{} is {size} bytes",
+            size < 64 * 1024 + 48 * 1024 + map_bytes,
+            "{} is {size} bytes with {file_maps} maps",
             f.display()
         );
     }
     assert_eq!(scans, 120, "every scan in exactly one file");
+    assert_eq!(maps, 8, "every map in exactly one file");
     counters.sort_unstable();
     assert_eq!(counters, (1..=120).collect::<Vec<u16>>());
 }

@@ -91,6 +91,76 @@ async fn state_arrives_with_271_ranges() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_plan_rides_in_the_state_and_the_map_comes_on_its_own() {
+    let s = Stack::start(TelemetryOptions::local());
+    let mut ws = connect(&s.ws_url("")).await;
+    // Once a state arrives the client is subscribed, and maps are built for it.
+    next_of(&mut ws, "state").await;
+    s.senders.odometry.send_replace(Some(common::odometry(4)));
+    s.senders.plan.send_replace(Some(common::plan(0.2)));
+    let image = common::map_image();
+    s.senders.map.send_replace(Some(image.clone()));
+
+    let map = next_of(&mut ws, "map").await;
+    assert_eq!(
+        (map["width"].as_u64(), map["height"].as_u64()),
+        (Some(400), Some(400))
+    );
+    assert_eq!(map["cell_m"], 0.05);
+    assert_eq!(map["origin"], json!([-10.0, -10.0]));
+    let b64 = map["cells_b64"].as_str().unwrap();
+    assert_eq!(
+        b64.len(),
+        160_000usize.div_ceil(3) * 4,
+        "every cell, base64"
+    );
+    assert_eq!(b64, scout_telemetry::map::base64(&image.cells));
+    assert!(map.get("seq").is_none(), "a map is not a state");
+
+    let mut state = next_of(&mut ws, "state").await;
+    while state["plan"].is_null() || state["odometry"].is_null() {
+        state = next_of(&mut ws, "state").await;
+    }
+    let plan = &state["plan"];
+    assert_eq!(plan["state"], "ok");
+    assert_eq!(plan["path"].as_array().unwrap().len(), 20);
+    assert_eq!(plan["carrot"], json!([0.7, 0.2]));
+    assert_eq!(plan["cost"], 3.2);
+    assert!((state["odometry"]["x_m"].as_f64().unwrap() - 0.2).abs() < 1e-9);
+    assert!(
+        state.get("map").is_none(),
+        "the map never rides in a state frame"
+    );
+
+    // A client that connects later gets the last map at once, not a second later.
+    let mut late = connect(&s.ws_url("")).await;
+    let again = next_of(&mut late, "map").await;
+    assert_eq!(again["cells_b64"], map["cells_b64"]);
+
+    // No path: the state says so, with the reason.
+    s.senders.plan.send_replace(Some(std::sync::Arc::new(
+        scout_types::plan::Plan::without_path(
+            Stamp::now(),
+            scout_types::plan::PlanState::NoPath {
+                reason: "enclosed: no free or unknown cell leads toward the goal".into(),
+            },
+        ),
+    )));
+    let mut state = next_of(&mut ws, "state").await;
+    while state["plan"]["state"] != "no_path" {
+        state = next_of(&mut ws, "state").await;
+    }
+    assert!(
+        state["plan"]["reason"]
+            .as_str()
+            .unwrap()
+            .starts_with("enclosed")
+    );
+    assert_eq!(state["plan"]["path"], json!([]));
+    s.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn every_command_works() {
     let s = Stack::start(TelemetryOptions::local());
     let mut ws = connect(&s.ws_url("")).await;

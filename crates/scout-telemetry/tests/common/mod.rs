@@ -5,8 +5,9 @@
 use scout_telemetry::{TelemetryHandle, TelemetryOptions};
 use scout_types::bus::{self, Bus, Controls, Senders};
 use scout_types::config::Config;
+use scout_types::plan::{MapImage, OdomPose, Plan, PlanState};
 use scout_types::{
-    Amperes, Currents, FixQuality, GeoPoint, GpsFix, Heading, Meters, Radians, Scan,
+    Amperes, Currents, DeadReckoning, FixQuality, GeoPoint, GpsFix, Heading, Meters, Radians, Scan,
     ScanDeviceInfo, Sensors, Stamp, Ultrasonic, Volts,
 };
 use std::sync::Arc;
@@ -67,6 +68,62 @@ pub fn fix(i: u32) -> GpsFix {
         trusted: true,
         distrust: None,
     }
+}
+
+/// The robot `i` × 5 cm along x, facing +x, with a goal 10 m ahead.
+pub fn odometry(i: u32) -> DeadReckoning {
+    let pose = OdomPose {
+        x: f64::from(i) * 0.05,
+        y: 0.0,
+        theta: 0.0,
+    };
+    DeadReckoning {
+        stamp: Stamp::now(),
+        pose,
+        at_scan: Some((Stamp::now(), pose)),
+        goal: Some([10.0, 0.0]),
+    }
+}
+
+/// A plan from `x` toward +x with a bend, its carrot 0.5 m ahead.
+pub fn plan(x: f64) -> Arc<Plan> {
+    Arc::new(Plan {
+        stamp: Stamp::now(),
+        state: PlanState::Ok,
+        path: (0..20)
+            .map(|k| [x + f64::from(k) * 0.15, (f64::from(k) * 0.2).sin() * 0.3])
+            .collect(),
+        carrot: Some([x + 0.5, 0.2]),
+        cost: 3.2,
+    })
+}
+
+/// A planner-sized map (400 × 400 cells of 5 cm around the origin): unknown, a free disc
+/// around the robot and a wall 2 m ahead.
+pub fn map_image() -> Arc<MapImage> {
+    let n = 400u32;
+    let cell = 0.05;
+    let origin = -10.0;
+    let cells = (0..n * n)
+        .map(|i| {
+            let x = origin + (f64::from(i % n) + 0.5) * cell;
+            let y = origin + (f64::from(i / n) + 0.5) * cell;
+            if (2.0..2.05).contains(&x) && y.abs() < 1.5 {
+                MapImage::OCCUPIED
+            } else if x.hypot(y) < 3.0 {
+                MapImage::FREE
+            } else {
+                MapImage::UNKNOWN
+            }
+        })
+        .collect();
+    Arc::new(MapImage {
+        width: n,
+        height: n,
+        cell_m: cell,
+        origin: [origin, origin],
+        cells,
+    })
 }
 
 pub struct Stack {
