@@ -1,13 +1,15 @@
-//! Issue 8's scenarios on virtual time, the whole stack against the simulated world: a post
-//! at the corner while the robot must turn, a corridor just wider than the robot, a U-shaped
-//! pocket in front of the goal, and the seed's symmetric pair of obstacles. None may collide;
-//! the pocket must be left. `cargo test -p scout --test scenarios`.
+//! Scenarios on virtual time, the whole stack against the simulated world: a post at the
+//! corner while the robot must turn, a corridor just wider than the robot, a U-shaped pocket
+//! in front of the goal, and the seed's symmetric pair of obstacles. None may collide; the
+//! pocket must be left. In planner mode, a cup and a dead-end corridor across the way must be
+//! left and the goal reached. `cargo test -p scout --test scenarios`.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use scout_sim::World;
 use scout_stack::{SimReport, run_world};
-use scout_types::config::Config;
+use scout_types::Behaviour;
+use scout_types::config::{Config, NavMode};
 
 fn config() -> Config {
     let mut c = Config::default();
@@ -20,9 +22,37 @@ fn world(toml: &str) -> World {
 }
 
 fn run(w: World, seed: u64, timeout: f64) -> SimReport {
-    let r = run_world(w, config(), seed, Vec::new(), timeout).unwrap();
+    run_with(w, config(), seed, timeout)
+}
+
+fn run_with(w: World, config: Config, seed: u64, timeout: f64) -> SimReport {
+    let r = run_world(w, config, seed, Vec::new(), timeout).unwrap();
     eprintln!("{:?}", r.result);
     r
+}
+
+/// The defaults in planner mode, set explicitly so that these tests keep testing the planner
+/// whatever the default mode is. The GPS and compass error models stay on (the defaults).
+fn planner() -> Config {
+    let mut c = config();
+    c.nav.mode = NavMode::Planner;
+    c
+}
+
+/// Runs `w` in planner mode for each seed: the goal must be reached within `timeout`, with
+/// no contact, and the plan must have been followed on the way.
+fn reaches_in_planner_mode(w: &World, seeds: std::ops::RangeInclusive<u64>, timeout: f64) {
+    for seed in seeds {
+        let r = run_with(w.clone(), planner(), seed, timeout);
+        assert_ne!(r.result.result, "collision", "seed {seed}: {:?}", r.result);
+        assert_eq!(r.result.result, "reached", "seed {seed}: {:?}", r.result);
+        assert!(
+            r.timeline
+                .iter()
+                .any(|s| s.behaviour == Behaviour::FollowingPlan),
+            "seed {seed}: the plan was never followed"
+        );
+    }
 }
 
 #[test]
@@ -165,4 +195,40 @@ fn a_stop_that_has_not_stopped_the_turn_yet_is_accounted_for() {
     let r = barn_run(world, 5, &config);
     assert!(r.min_clearance_m > 0.0, "{r:?}");
     assert_eq!(r.result, "reached", "{r:?}");
+}
+
+/// A cup across the way: 4 m wide, 3 m deep, open toward the robot 3 m ahead, the goal 8 m
+/// behind its bottom. The planner remembers the bottom and the sides once seen and leads
+/// round a side; seeds 1–6 reached the goal in 37–46 s. In reactive mode the robot wanders
+/// in and out of the cup: seeds 1–5 had not reached the goal after 60 s (seeds 1–3 did after
+/// 69–104 s), and seed 6 touched a wall.
+#[test]
+fn planner_mode_leaves_a_cup_across_the_way() {
+    let w = world(
+        r#"
+name = "cup"
+start = { x = 0.0, y = 0.0, heading_deg = 0.0 }
+goal = { x = 0.0, y = 14.0 }
+wall = [ { points = [[-2.0, 3.0], [-2.0, 6.0], [2.0, 6.0], [2.0, 3.0]] } ]
+"#,
+    );
+    reaches_in_planner_mode(&w, 1..=2, 60.0);
+}
+
+/// A dead-end corridor straight ahead: 1.1 m wide (the robot is 0.43 m), from 2 m to 6 m
+/// ahead, leading toward the goal and closed at its far end, which the scanner sees from the
+/// mouth. The planner goes round it; seeds 1–6 reached the goal in 33–40 s. In reactive
+/// mode seeds 1–5 had not reached the goal after 60 s (seed 3 not even after 120 s), and
+/// seed 6 touched a wall.
+#[test]
+fn planner_mode_goes_round_a_dead_end_corridor() {
+    let w = world(
+        r#"
+name = "dead-end-corridor"
+start = { x = 0.0, y = 0.0, heading_deg = 0.0 }
+goal = { x = 0.0, y = 14.0 }
+wall = [ { points = [[-0.55, 2.0], [-0.55, 6.0], [0.55, 6.0], [0.55, 2.0]] } ]
+"#,
+    );
+    reaches_in_planner_mode(&w, 1..=2, 60.0);
 }

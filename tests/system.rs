@@ -9,7 +9,7 @@
 use scout_sim::{Fault, World};
 use scout_stack::{Sample, SimReport, run_world};
 use scout_types::Behaviour;
-use scout_types::config::{Config, NoFixPolicy};
+use scout_types::config::{Config, NavMode, NoFixPolicy};
 
 fn config() -> Config {
     let mut c = Config::default();
@@ -55,6 +55,33 @@ fn the_default_world_reaches_the_goal() {
     assert!(r.result.path_m > 40.0);
     // Within the arrival radius of where its GPS puts the goal, plus a receiver's error.
     assert!(r.result.distance_to_goal_m < 5.0, "{:?}", r.result);
+}
+
+/// Planner mode with the GPS and compass error models on (set here, whatever the defaults):
+/// the receiver's wandering bias and the compass noise and motor-current bias move the goal
+/// the planner plans to by a metre or two and turn the robot's idea of north. The default
+/// world's trees, hut and gated wall must still be passed without contact and the goal
+/// reached, along the plan.
+#[test]
+fn planner_mode_with_the_gps_error_model_reaches_the_goal() {
+    let mut c = config();
+    c.nav.mode = NavMode::Planner;
+    // The error models' defaults (about 1.2 m RMS horizontal), as a BARN run switches off.
+    c.sim.gps_noise = true;
+    c.sim.gps_noise_m = 0.5;
+    c.sim.compass_noise_deg = 1.0;
+    c.sim.compass_bias_per_amp_deg = 0.5;
+    let r = run_with(World::default_world(), c, 2, &[], 200.0);
+    assert_eq!(r.result.result, "reached", "{:?}", r.result);
+    assert!(r.result.min_clearance_m > 0.0, "{:?}", r.result);
+    assert!(r.result.path_m > 40.0, "{:?}", r.result);
+    assert!(r.result.distance_to_goal_m < 5.0, "{:?}", r.result);
+    assert!(
+        r.timeline
+            .iter()
+            .any(|s| s.behaviour == Behaviour::FollowingPlan),
+        "the plan was never followed"
+    );
 }
 
 #[test]
