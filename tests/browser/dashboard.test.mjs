@@ -1,6 +1,8 @@
 // Headless Chromium test of the Scout dashboard: live data arrives, the scan, the four kinds
-// of lines and the currents graph are drawn, a goal set through the form makes the robot
-// turn toward it, and a screenshot is saved. Run through ./run.sh (it starts a server).
+// of lines and the currents graph are drawn, the planner's map canvas and plan state are on
+// the page (and, with the planner running, a map and the plan's state are drawn), a goal set
+// through the form makes the robot turn toward it, and a screenshot is saved. Run through
+// ./run.sh (it starts a server).
 import { chromium } from "playwright-core";
 import { mkdtempSync, mkdirSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
@@ -9,6 +11,9 @@ import { dirname, join } from "node:path";
 const url = process.env.SCOUT_URL;
 const shot = process.env.SCOUT_SCREENSHOT || "target/browser/dashboard.png";
 const turnTimeoutMs = Number(process.env.SCOUT_TURN_TIMEOUT_MS || 20000);
+// The simulator reads its config from SCOUT_<SECTION>__<FIELD> too, so
+// `SCOUT_NAV__MODE=planner ./run.sh` runs the planner and checks its map and path as well.
+const expectMap = process.env.SCOUT_EXPECT_MAP === "1" || process.env.SCOUT_NAV__MODE === "planner";
 if (!url) {
   console.error("SCOUT_URL is not set (run ./run.sh)");
   process.exit(2);
@@ -83,6 +88,31 @@ try {
   check(d.rows > 20, `sensor value panel has ${d.rows} rows`);
   check(d.params > 5, `${d.params} live parameters listed`);
 
+  // The planner's map and the plan's state: always on the page; drawn when a planner runs.
+  const m0 = await page.evaluate(() => ({
+    canvas: !!document.querySelector("canvas#map"),
+    planState: document.getElementById("plan-state") && document.getElementById("plan-state").textContent,
+    mapDraws: window.scoutDebug.mapDraws,
+  }));
+  check(m0.canvas && typeof m0.planState === "string", `map canvas and plan state on the page (plan: ${m0.planState})`);
+  if (expectMap) {
+    // A goal ahead gives the planner something to plan to; the map comes about once a second.
+    await page.waitForFunction(() => window.scoutDebug.maps >= 1 && window.scoutDebug.mapDraws > 2 && window.scoutDebug.planState, null, { timeout: 15000 })
+      .catch(() => {});
+    const m = await page.evaluate(() => {
+      const c = document.getElementById("map");
+      const px = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+      let grey = 0;
+      for (let i = 0; i < px.length; i += 4) if (Math.abs(px[i] - px[i + 1]) < 4 && Math.abs(px[i + 1] - px[i + 2]) < 4 && px[i + 3] > 200) grey++;
+      const dbg = window.scoutDebug;
+      return { maps: dbg.maps, cells: dbg.mapCells, planState: dbg.planState, text: document.getElementById("plan-state").textContent, grey };
+    });
+    console.log("map:", JSON.stringify(m));
+    check(m.maps >= 1 && m.cells > 10000, `planner map received (${m.maps} maps of ${m.cells} cells)`);
+    check(m.grey > 10000, `map drawn as grey levels (${m.grey} px)`);
+    check(!!m.planState && m.text !== "–" && m.text !== "none", `plan state shown: ${m.text}`);
+  }
+
   // A goal 15 m to the robot's right: the green line appears and the robot turns toward it.
   await page.waitForFunction(() => { const s = window.scoutDebug.last; return s.gps && s.heading_deg !== null; }, null, { timeout: 30000 });
   const s = await page.evaluate(() => window.scoutDebug.last);
@@ -123,6 +153,18 @@ try {
   check(turned, `robot turned toward the goal: ${g0.rel.toFixed(1)}° → ${g1.rel === null ? "–" : g1.rel.toFixed(1)}°, heading ${g0.heading.toFixed(0)}° → ${g1.heading.toFixed(0)}°, behaviour ${g1.behaviour}`);
   const green = await page.evaluate(() => window.scoutDebug.lines.green);
   check(green > 0, "green goal line drawn");
+  if (expectMap) {
+    // With a goal, the planner has a path, drawn in magenta in the scan view.
+    await page.waitForFunction(() => window.scoutDebug.lines.magenta > 0, null, { timeout: 10000 }).catch(() => {});
+    const p = await page.evaluate(() => {
+      const c = document.getElementById("scan");
+      const px = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+      let n = 0;
+      for (let i = 0; i < px.length; i += 4) if (px[i] > 190 && px[i + 1] < 110 && px[i + 2] > 200) n++;
+      return { lines: window.scoutDebug.lines.magenta, points: window.scoutDebug.pathPoints, px: n, state: window.scoutDebug.planState };
+    });
+    check(p.lines > 0 && p.points >= 2, `planned path drawn in the scan view (${p.points} points, ${p.px} magenta px, plan ${p.state})`);
+  }
 
   mkdirSync(dirname(shot), { recursive: true });
   await page.screenshot({ path: shot, fullPage: true });

@@ -8,7 +8,8 @@ const $ = (id) => document.getElementById(id);
 // Counters for the browser test (tests/browser) and for anyone debugging the page.
 const dbg = (window.scoutDebug = {
   states: 0, scanDraws: 0, scanPoints: 0, scanEchoes: 0, graphDraws: 0, graphSamples: 0, trackDraws: 0,
-  lines: { red: 0, blue: 0, yellow: 0, green: 0 }, acks: 0, errors: 0, replies: [],
+  maps: 0, mapDraws: 0, mapCells: 0, pathPoints: 0, planState: null,
+  lines: { red: 0, blue: 0, yellow: 0, green: 0, magenta: 0 }, acks: 0, errors: 0, replies: [],
   connected: false, last: null,
 });
 
@@ -19,6 +20,7 @@ let configRev = -1;
 const currents = []; // {t, e, m}
 let track = [];      // [lat, lon, trusted]
 let world = null;
+let map = null;      // {width, height, cell_m, origin, image: a canvas of the cells}
 const rateWindow = [];
 
 function authHeaders(extra) {
@@ -54,6 +56,7 @@ function connect() {
     let msg;
     try { msg = JSON.parse(ev.data); } catch (e) { return; }
     if (msg.type === "state") onState(msg);
+    else if (msg.type === "map") onMap(msg);
     else if (msg.type === "ack" || msg.type === "error") onReply(msg);
   };
 }
@@ -120,6 +123,33 @@ function onState(s) {
   updateValues(s);
 }
 
+// The planner's map, about once a second: the cells become an image once, here, and every
+// animation frame only scales that image onto the canvas.
+function onMap(m) {
+  const bin = atob(m.cells_b64);
+  const n = m.width * m.height;
+  if (bin.length !== n || n === 0) return;
+  const image = map && map.width === m.width && map.height === m.height ? map.image : document.createElement("canvas");
+  image.width = m.width;
+  image.height = m.height;
+  const ictx = image.getContext("2d");
+  const px = ictx.createImageData(m.width, m.height);
+  // Row 0 of the map is its lowest y; row 0 of an image is its top.
+  for (let row = 0; row < m.height; row++) {
+    const src = row * m.width, dst = (m.height - 1 - row) * m.width;
+    for (let col = 0; col < m.width; col++) {
+      const g = 255 - bin.charCodeAt(src + col); // 0 = free: white; 255 = occupied: black
+      const o = (dst + col) * 4;
+      px.data[o] = px.data[o + 1] = px.data[o + 2] = g;
+      px.data[o + 3] = 255;
+    }
+  }
+  ictx.putImageData(px, 0, 0);
+  map = { width: m.width, height: m.height, cell_m: m.cell_m, origin: m.origin, image };
+  dbg.maps++;
+  dbg.mapCells = n;
+}
+
 function fmt(v, digits, unit) {
   if (v === null || v === undefined || Number.isNaN(v)) return "–";
   if (typeof v === "number") return v.toFixed(digits === undefined ? 2 : digits) + (unit ? " " + unit : "");
@@ -146,6 +176,11 @@ function updateStatus(s) {
   $("st-laser").textContent = (laser.state || "?") + (laser.errors && totalErrors(laser.errors) ? ` · ${totalErrors(laser.errors)} err` : "");
   $("st-laser").className = stateClass(laser.state);
   $("st-reason").textContent = s.reason || "";
+  const ps = $("plan-state");
+  const p = s.plan;
+  ps.textContent = !p ? "none" : p.state === "no_path" ? `no path: ${p.reason}` : p.state.replace(/_/g, " ");
+  ps.className = !p ? "" : p.state === "ok" ? "ok" : p.state === "no_path" ? "bad" : "";
+  dbg.planState = p ? p.state : null;
   $("estop-banner").classList.toggle("hidden", !s.estop);
   $("schema").textContent = s.schema;
   $("seq").textContent = s.seq;
@@ -217,6 +252,13 @@ function updateValues(s) {
   setRow("Drive", "behaviour", d.behaviour.replace(/_/g, " "));
   setRow("Drive", "linear / angular", `${fmt(d.linear_mps, 2, "m/s")} / ${fmt(d.angular_dps, 1, "°/s")}`);
   setRow("Drive", "left / right", `${fmt(d.left_mps, 2)} / ${fmt(d.right_mps, 2, "m/s")}`);
+  const p = s.plan;
+  setRow("Planner", "state", p ? p.state.replace(/_/g, " ") : "none");
+  setRow("Planner", "reason", p && p.reason ? p.reason : "–");
+  setRow("Planner", "path / cost", p ? `${p.path.length} points / ${fmt(p.cost, 1, "m")}` : "–");
+  setRow("Planner", "plan age", fmt(p && p.age_s, 3, "s"));
+  const o = s.odometry;
+  setRow("Planner", "odometry pose", o ? `${o.x_m.toFixed(2)}, ${o.y_m.toFixed(2)} m, ${o.theta_deg.toFixed(0)}°` : "–");
   const sc = s.scan;
   setRow("Laser", "beams", sc ? `${sc.ranges_m.length} from ${sc.angle_min_deg.toFixed(0)}° by ${sc.angle_step_deg.toFixed(2)}°` : "–");
   setRow("Laser", "scan age", fmt(sc && sc.age_s, 3, "s"));
@@ -315,6 +357,30 @@ function drawScan() {
       ctx.beginPath(); ctx.arc(x1, y1, 4, 0, 2 * Math.PI); ctx.fill();
     }
     dbg.lines.yellow++;
+  }
+  // the planned path (magenta), from the odometry frame into the robot's
+  const path = s.plan && s.odometry ? s.plan.path : [];
+  if (path.length >= 2) {
+    const o = s.odometry, th = o.theta_deg * Math.PI / 180, c = Math.cos(th), sn = Math.sin(th);
+    const R = ([px, py]) => {
+      const dx = px - o.x_m, dy = py - o.y_m;
+      const ahead = c * dx + sn * dy, left = -sn * dx + c * dy;
+      return [cx - left * scale, cy - ahead * scale];
+    };
+    ctx.save();
+    ctx.strokeStyle = "#d946ef";
+    ctx.lineWidth = 3;
+    ctx.beginPath();
+    path.forEach((q, i) => { const [x, y] = R(q); i ? ctx.lineTo(x, y) : ctx.moveTo(x, y); });
+    ctx.stroke();
+    if (s.plan.carrot) {
+      const [x, y] = R(s.plan.carrot);
+      ctx.fillStyle = "#d946ef";
+      ctx.beginPath(); ctx.arc(x, y, 6, 0, 2 * Math.PI); ctx.fill();
+    }
+    ctx.restore();
+    dbg.pathPoints = path.length;
+    dbg.lines.magenta++;
   }
   // north (blue), goal (green), avoidance (red): drawn last so they stay visible
   if (s.north_deg !== null && s.north_deg !== undefined) {
@@ -419,6 +485,57 @@ function drawGraph() {
   if (currents.length >= 2) dbg.graphDraws++;
 }
 
+// The planner's map in the odometry frame (x right, y up), with the path and the robot.
+function drawMap() {
+  const c = $("map");
+  const ctx = c.getContext("2d");
+  const W = c.width, H = c.height;
+  ctx.clearRect(0, 0, W, H);
+  if (!map) {
+    ctx.fillStyle = "#0f172a";
+    ctx.font = "13px system-ui, sans-serif";
+    ctx.fillText("no map yet (the planner runs with nav.mode = planner)", 12, 24);
+    return;
+  }
+  ctx.imageSmoothingEnabled = false;
+  ctx.drawImage(map.image, 0, 0, W, H);
+  const sx = W / (map.width * map.cell_m), sy = H / (map.height * map.cell_m);
+  const S = ([x, y]) => [(x - map.origin[0]) * sx, H - (y - map.origin[1]) * sy];
+  const s = state;
+  const path = (s && s.plan && s.plan.path) || [];
+  if (path.length >= 2) {
+    ctx.strokeStyle = "#d946ef";
+    ctx.lineWidth = 2;
+    ctx.beginPath();
+    path.forEach((q, i) => { const [x, y] = S(q); i ? ctx.lineTo(x, y) : ctx.moveTo(x, y); });
+    ctx.stroke();
+    if (s.plan.carrot) {
+      const [x, y] = S(s.plan.carrot);
+      ctx.fillStyle = "#d946ef";
+      ctx.beginPath(); ctx.arc(x, y, 3, 0, 2 * Math.PI); ctx.fill();
+    }
+  }
+  if (s && s.odometry) {
+    const o = s.odometry, th = o.theta_deg * Math.PI / 180;
+    const [x, y] = S([o.x_m, o.y_m]);
+    // A triangle pointing along the heading; screen y grows downward.
+    const tip = [x + Math.cos(th) * 10, y - Math.sin(th) * 10];
+    const l = [x + Math.cos(th + 2.5) * 7, y - Math.sin(th + 2.5) * 7];
+    const r = [x + Math.cos(th - 2.5) * 7, y - Math.sin(th - 2.5) * 7];
+    ctx.fillStyle = "#f97316";
+    ctx.strokeStyle = "#0f172a";
+    ctx.lineWidth = 1;
+    ctx.beginPath(); ctx.moveTo(...tip); ctx.lineTo(...l); ctx.lineTo(...r); ctx.closePath();
+    ctx.fill(); ctx.stroke();
+  }
+  // a 1 m scale bar
+  ctx.fillStyle = "#0f172a";
+  ctx.font = "11px system-ui, sans-serif";
+  line(ctx, 10, H - 10, 10 + sx, H - 10, "#0f172a", 2);
+  ctx.fillText("1 m", 12, H - 15);
+  dbg.mapDraws++;
+}
+
 function distM(lat1, lon1, lat2, lon2) {
   const R = 6371008.8, rad = Math.PI / 180;
   const x = (lon2 - lon1) * rad * Math.cos(((lat1 + lat2) / 2) * rad);
@@ -510,7 +627,7 @@ function niceStep(x) {
 }
 
 function frame() {
-  try { drawScan(); drawGraph(); drawTrack(); } catch (e) { console.error(e); }
+  try { drawScan(); drawGraph(); drawMap(); drawTrack(); } catch (e) { console.error(e); }
   requestAnimationFrame(frame);
 }
 
