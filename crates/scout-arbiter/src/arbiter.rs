@@ -265,6 +265,7 @@ impl Arbiter {
                 if self.params.mode == NavMode::Planner
                     && let Some(carrot) =
                         pursuit::carrot(inputs.plan.as_deref(), self.odom.pose(), &self.params, now)
+                    && self.pursuit.may_follow(self.odom.pose(), now)
                 {
                     // The plan finds the way: the no-progress clock waits while it does.
                     self.escape.pause(now);
@@ -272,10 +273,18 @@ impl Arbiter {
                         .pursuit
                         .follow(&av, carrot, view.distance, &self.params);
                 }
-                self.pursuit.idle();
+                let handed_back = self.pursuit.handed_back();
+                if !handed_back {
+                    self.pursuit.idle();
+                }
                 let d = self.reactive(&av, view, now);
                 if self.params.mode == NavMode::Planner {
-                    let why = pursuit::why_no_carrot(inputs.plan.as_deref(), &self.params, now);
+                    let why = pursuit::why_no_carrot(
+                        inputs.plan.as_deref(),
+                        handed_back,
+                        &self.params,
+                        now,
+                    );
                     return Desire {
                         reason: format!("{why}; {}", d.reason),
                         ..d

@@ -55,7 +55,15 @@ pub fn carrot(plan: Option<&Plan>, pose: Pose, params: &Params, now: Stamp) -> O
 }
 
 /// Why there is no carrot to follow, for the reason of the reactive layers' decision.
-pub fn why_no_carrot(plan: Option<&Plan>, params: &Params, now: Stamp) -> String {
+pub fn why_no_carrot(
+    plan: Option<&Plan>,
+    handed_back: bool,
+    params: &Params,
+    now: Stamp,
+) -> String {
+    if handed_back {
+        return "the plan led nowhere for a while: the reactive layers decide".into();
+    }
     let Some(plan) = plan else {
         return "no plan yet".into();
     };
@@ -68,16 +76,63 @@ pub fn why_no_carrot(plan: Option<&Plan>, params: &Params, now: Stamp) -> String
     }
 }
 
-/// The plan follower's state: the way a turn in place goes.
+/// Following the plan without getting this far from where the robot was...
+const STUCK_M: f64 = 0.5;
+/// ...for this long means the plan leads nowhere (it swings between two ways), s.
+const STUCK_S: f64 = 8.0;
+/// Then the reactive layers (with the escape) decide for this long, s.
+const HAND_BACK_S: f64 = 20.0;
+
+/// The plan follower's state: the way a turn in place goes, and whether following the plan
+/// gets the robot anywhere.
 #[derive(Debug, Clone, Default)]
 pub struct Pursuit {
     turning: Option<Turn>,
+    /// Where and when the robot last got [`STUCK_M`] away from the previous such place.
+    anchor: Option<(Pose, Stamp)>,
+    /// Until when the plan is not followed, after it led nowhere.
+    handed_back_until: Option<Stamp>,
 }
 
 impl Pursuit {
-    /// Another layer decided: a turn in place begins anew next time.
+    /// Whether the plan may be followed now. A plan that kept the robot within [`STUCK_M`]
+    /// for [`STUCK_S`] (two ways round an obstacle whose costs swap as the robot looks from
+    /// one to the other, or a way the safety layer will not let it take) hands the robot to
+    /// the reactive layers for [`HAND_BACK_S`]: their escape follows walls instead of
+    /// costs.
+    pub fn may_follow(&mut self, pose: Pose, now: Stamp) -> bool {
+        if let Some(until) = self.handed_back_until {
+            if now < until {
+                return false;
+            }
+            self.handed_back_until = None;
+            self.anchor = None;
+        }
+        match self.anchor {
+            Some((at, since)) if (pose.x - at.x).hypot(pose.y - at.y) < STUCK_M => {
+                if now.saturating_duration_since(since).as_secs_f64() > STUCK_S {
+                    self.handed_back_until =
+                        Some(now + std::time::Duration::from_secs_f64(HAND_BACK_S));
+                    self.anchor = None;
+                    self.turning = None;
+                    return false;
+                }
+            }
+            _ => self.anchor = Some((pose, now)),
+        }
+        true
+    }
+
+    /// Another layer decided: a turn in place begins anew next time, and the stuck clock
+    /// starts again.
     pub fn idle(&mut self) {
         self.turning = None;
+        self.anchor = None;
+    }
+
+    /// Whether the plan was handed back to the reactive layers for now.
+    pub fn handed_back(&self) -> bool {
+        self.handed_back_until.is_some()
     }
 
     /// Steers at `carrot`: ω = `goal_turn_gain`·(carrot direction), at the street speed (at

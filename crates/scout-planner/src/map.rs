@@ -32,6 +32,9 @@ pub const L_FREE: i8 = -6;
 /// Poses and points farther than this from the odometry origin are refused, m. It keeps cell
 /// indices far from overflow; a rover does not dead-reckon a thousand kilometres.
 pub const MAX_COORD_M: f64 = 1.0e6;
+/// A beam counts as a miss of an occupied cell only when it passes this close to the cell's
+/// centre, as a fraction of the cell side.
+const OCCUPIED_MISS_FRACTION: f64 = 0.25;
 
 /// What a cell is, for the search and the tests.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -134,6 +137,12 @@ impl LocalMap {
         }
     }
 
+    /// The log-odds of the cell holding (x, y); 0 (unknown) outside the window.
+    pub fn log_odds_at(&self, x: f64, y: f64) -> i8 {
+        self.index_of(x, y)
+            .map_or(0, |(gx, gy)| self.log_odds(gx, gy))
+    }
+
     /// The state of the cell holding (x, y); unknown outside the window.
     pub fn state_at(&self, x: f64, y: f64) -> CellState {
         match self.index_of(x, y) {
@@ -232,7 +241,7 @@ impl LocalMap {
             if t_enter >= range {
                 break;
             }
-            if t_enter < clear_until {
+            if t_enter < clear_until && self.clears(gx, gy, from, dir) {
                 self.add(gx, gy, L_MISS);
             }
             if tx < ty {
@@ -254,6 +263,22 @@ impl LocalMap {
                 self.add(hx, hy, L_HIT);
             }
         }
+    }
+
+    /// Whether a beam from `from` along `dir` (unit) that crosses cell (`gx`, `gy`) counts
+    /// as seeing through it. A free or unknown cell, yes. A cell with any evidence of an
+    /// echo only when the beam passes through its middle: beams that graze a wall at a
+    /// shallow angle clip the corners of its cells on their way to a hit farther along, and
+    /// counting those as misses wore holes into thin walls, which plans then ran through.
+    fn clears(&self, gx: i64, gy: i64, from: [f64; 2], dir: [f64; 2]) -> bool {
+        if self.log_odds(gx, gy) <= 0 {
+            return true;
+        }
+        let c = [
+            (gx as f64 + 0.5) * self.cell - from[0],
+            (gy as f64 + 0.5) * self.cell - from[1],
+        ];
+        (c[0] * dir[1] - c[1] * dir[0]).abs() < OCCUPIED_MISS_FRACTION * self.cell
     }
 
     /// Takes a scan taken from the laser at `laser` (odometry frame) with the scanner's

@@ -8,6 +8,9 @@ use scout_types::config::RobotParams;
 use scout_types::plan::{MapImage, OdomPose, Plan, PlanState};
 use scout_types::{Scan, Stamp};
 
+/// How far beyond the search window, toward the goal, a way out must be clear of known
+/// walls, m.
+const EXIT_LOOK_M: f64 = 3.0;
 /// A goal whose own cell is lethal (next to a wall) counts as reached this close, m.
 const LETHAL_GOAL_TOL_M: f64 = 0.5;
 
@@ -24,6 +27,12 @@ pub struct Planner {
     cells: Vec<(usize, usize)>,
     /// Scratch: the thinned path in window cells.
     thinned: Vec<(usize, usize)>,
+    /// The last plan's raw path (cell centres, odometry frame): the route the robot is on.
+    route: Vec<[f64; 2]>,
+    /// Window cells on or beside `route`, which the search prefers (see `mark_route`).
+    prefer: Vec<bool>,
+    /// The cells set in `prefer`, to clear them cheaply.
+    marked: Vec<usize>,
 }
 
 impl Planner {
@@ -63,6 +72,9 @@ impl Planner {
             search: Search::new(n_search),
             cells: Vec::with_capacity(4 * n_search),
             thinned: Vec::with_capacity(4 * n_search),
+            route: Vec::with_capacity(4 * n_search),
+            prefer: vec![false; n_search * n_search],
+            marked: Vec::with_capacity(40 * n_search),
             params,
         }
     }
@@ -143,12 +155,34 @@ impl Planner {
         } else {
             0.75
         };
+        self.mark_route();
+        let (map, grid) = (&self.map, &self.grid);
+        // Leaving the window costs the straight distance to the goal, as if nothing stood in
+        // the way; where the map knows a wall just beyond the border (a dead end's far side
+        // 5 m away), that way out is not taken.
+        let exit_ok = |x: usize, y: usize| {
+            let from = grid.centre(x, y);
+            let (dx, dy) = (goal_xy[0] - from[0], goal_xy[1] - from[1]);
+            let d = dx.hypot(dy);
+            if !(d > 0.0) {
+                return true;
+            }
+            let steps = (EXIT_LOOK_M.min(d) / grid.cell()) as usize;
+            (1..=steps).all(|k| {
+                let t = k as f64 * grid.cell() / d;
+                // Any echo counts here, not only a confirmed wall: a wall's corner seen from
+                // afar is often a cell or two with one hit each.
+                map.log_odds_at(from[0] + t * dx, from[1] + t * dy) <= 0
+            })
+        };
         let outcome = self.search.run(
-            &self.grid,
+            grid,
             start,
             goal,
             goal_tol,
             self.params.max_expansions as usize,
+            (&self.prefer, 1.0 - self.params.route_preference as f32),
+            exit_ok,
         );
         let (end, cost) = match outcome {
             Outcome::Found { end, cost } => (end, cost),
@@ -178,6 +212,9 @@ impl Planner {
             }
         };
         self.trace_back(end);
+        self.route.clear();
+        self.route
+            .extend(self.cells.iter().map(|&(x, y)| self.grid.centre(x, y)));
         let mut thinned = std::mem::take(&mut self.thinned);
         thinned.clear();
         self.thin(&mut thinned);
@@ -194,6 +231,37 @@ impl Planner {
         };
         self.thinned = thinned;
         plan
+    }
+
+    /// Marks the window cells on and beside the last route as preferred. Two ways round an
+    /// obstacle often cost about the same, and what the robot sees as it moves tips the
+    /// cheaper one from side to side; a route that costs a little less because the robot is
+    /// on it keeps the plan on one way until the other is clearly better.
+    fn mark_route(&mut self) {
+        for &i in &self.marked {
+            self.prefer[i] = false;
+        }
+        self.marked.clear();
+        if self.params.route_preference <= 0.0 {
+            return;
+        }
+        let n = self.grid.side();
+        for &p in &self.route {
+            let Some((x, y)) = self.grid.cell_of(p) else {
+                continue;
+            };
+            for (dx, dy) in (-1i64..=1).flat_map(|dx| (-1i64..=1).map(move |dy| (dx, dy))) {
+                let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                if nx < 0 || ny < 0 || nx >= n as i64 || ny >= n as i64 {
+                    continue;
+                }
+                let i = ny as usize * n + nx as usize;
+                if !self.prefer[i] {
+                    self.prefer[i] = true;
+                    self.marked.push(i);
+                }
+            }
+        }
     }
 
     /// The map for display: see [`MapImage`] for the encoding.

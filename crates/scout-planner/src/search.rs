@@ -92,7 +92,10 @@ impl Search {
 
     /// Searches from window cell `start` toward `goal` (continuous window coordinates, may
     /// lie outside the window), expanding at most `budget` cells. A cell within `goal_tol`
-    /// cells of the goal counts as the goal.
+    /// cells of the goal counts as the goal; a border cell is a way out only where `exit_ok`
+    /// says so. Moves into a cell marked in `prefer` cost
+    /// `factor` times as much (the route the robot is on; the heuristic may then overestimate
+    /// by up to 1/factor, which only costs optimality by as much).
     pub fn run(
         &mut self,
         grid: &CostGrid,
@@ -100,6 +103,8 @@ impl Search {
         goal: (f64, f64),
         goal_tol: f64,
         budget: usize,
+        (prefer, factor): (&[bool], f32),
+        exit_ok: impl Fn(usize, usize) -> bool,
     ) -> Outcome {
         let n = self.n;
         debug_assert_eq!(grid.side(), n);
@@ -136,7 +141,12 @@ impl Search {
             let (x, y) = (i % n, i / n);
             let hi = h(x, y);
             let gi = self.g[i];
-            if hi <= tol || x == 0 || y == 0 || x == n - 1 || y == n - 1 {
+            let border = x == 0 || y == 0 || x == n - 1 || y == n - 1;
+            if border && hi > tol && !exit_ok(x, y) {
+                // The map knows a wall just beyond: no way out here.
+                continue;
+            }
+            if hi <= tol || border {
                 return Outcome::Found {
                     end: i,
                     cost: f64::from(gi + hi),
@@ -179,7 +189,12 @@ impl Search {
                     {
                         continue;
                     }
-                    len * cell * 0.5 * (ci + cj)
+                    let step = len * cell * 0.5 * (ci + cj);
+                    if prefer.get(j).copied().unwrap_or(false) {
+                        step * factor
+                    } else {
+                        step
+                    }
                 };
                 let gj = gi + step;
                 if self.seen[j] != generation || gj < self.g[j] {

@@ -32,6 +32,10 @@ pub struct PlannerParams {
     pub path_spacing_m: f64,
     /// Most cells one search may expand; bounds the cost of a plan.
     pub max_expansions: u32,
+    /// How much cheaper the ground along the last plan's route is (0: not at all, 0.2: a
+    /// fifth), so that the plan keeps to one way round an obstacle until another is clearly
+    /// better.
+    pub route_preference: f64,
 }
 
 impl Default for PlannerParams {
@@ -47,6 +51,7 @@ impl Default for PlannerParams {
             carrot_m: 0.5,
             path_spacing_m: 0.15,
             max_expansions: 40_000,
+            route_preference: 0.2,
         }
     }
 }
@@ -93,6 +98,7 @@ impl PlannerParams {
             ("planner.carrot_m", self.carrot_m),
             ("planner.path_spacing_m", self.path_spacing_m),
             ("planner.max_expansions", f64::from(self.max_expansions)),
+            ("planner.route_preference", self.route_preference),
         ];
         let in_range = numbers.iter().all(|(key, v)| {
             SPECS
@@ -187,6 +193,14 @@ pub(super) const SPECS: &[ParamSpec] = &[
         max: 10_000_000.0,
         unit: "cells",
         doc: "most cells one search may expand",
+        live: false,
+    },
+    ParamSpec {
+        key: "planner.route_preference",
+        min: 0.0,
+        max: 0.5,
+        unit: "",
+        doc: "how much cheaper the ground along the last route is",
         live: false,
     },
 ];
