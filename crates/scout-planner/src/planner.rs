@@ -164,7 +164,7 @@ impl Planner {
             let from = grid.centre(x, y);
             let (dx, dy) = (goal_xy[0] - from[0], goal_xy[1] - from[1]);
             let d = dx.hypot(dy);
-            if !(d > 0.0) {
+            if d.is_nan() || d <= 0.0 {
                 return true;
             }
             let steps = (EXIT_LOOK_M.min(d) / grid.cell()) as usize;
@@ -178,8 +178,7 @@ impl Planner {
         let outcome = self.search.run(
             grid,
             start,
-            goal,
-            goal_tol,
+            (goal, goal_tol),
             self.params.max_expansions as usize,
             (&self.prefer, 1.0 - self.params.route_preference as f32),
             exit_ok,
