@@ -199,9 +199,10 @@ fn a_stop_that_has_not_stopped_the_turn_yet_is_accounted_for() {
 
 /// A cup across the way: 4 m wide, 3 m deep, open toward the robot 3 m ahead, the goal 8 m
 /// behind its bottom. The planner remembers the bottom and the sides once seen and leads
-/// round a side; seeds 1–6 reached the goal in 37–46 s. In reactive mode the robot wanders
-/// in and out of the cup: seeds 1–5 had not reached the goal after 60 s (seeds 1–3 did after
-/// 69–104 s), and seed 6 touched a wall.
+/// round a side; seeds 1, 2, 4, 5 and 6 reached the goal in 32–40 s (seed 3 in 64 s: it
+/// turned in place at the mouth until the reactive layers took over for a while). In
+/// reactive mode the robot wanders in and out of the cup: seeds 1–5 had not reached the goal
+/// after 60 s (seeds 1–3 did after 69–104 s), and seed 6 touched a wall.
 #[test]
 fn planner_mode_leaves_a_cup_across_the_way() {
     let w = world(
@@ -217,7 +218,7 @@ wall = [ { points = [[-2.0, 3.0], [-2.0, 6.0], [2.0, 6.0], [2.0, 3.0]] } ]
 
 /// A dead-end corridor straight ahead: 1.1 m wide (the robot is 0.43 m), from 2 m to 6 m
 /// ahead, leading toward the goal and closed at its far end, which the scanner sees from the
-/// mouth. The planner goes round it; seeds 1–6 reached the goal in 33–40 s. In reactive
+/// mouth. The planner goes round it; seeds 1–6 reached the goal in 32–37 s. In reactive
 /// mode seeds 1–5 had not reached the goal after 60 s (seed 3 not even after 120 s), and
 /// seed 6 touched a wall.
 #[test]
