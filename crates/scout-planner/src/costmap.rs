@@ -40,7 +40,10 @@ pub struct CostGrid {
     dist2: Vec<u16>,
     /// Per cell: whether it is unknown (1) while building; scratch otherwise.
     unknown: Vec<u8>,
-    /// Per cell: the squared distance along its row to the nearest obstacle cell.
+    /// Per cell of the window grown by the band on every side: the squared distance along
+    /// its row to the nearest obstacle cell. The band around the window is read too, so a
+    /// wall just outside the window still makes the cells beside it lethal (a search could
+    /// otherwise run along the window's border right under a wall it does not see).
     row2: Vec<u16>,
     /// Per cell: cost per metre (≥ 1), `f32::INFINITY` for lethal cells.
     cost: Vec<f32>,
@@ -85,10 +88,10 @@ impl CostGrid {
             far2,
             dist2: vec![far2; n * n],
             unknown: vec![0; n * n],
-            row2: vec![far2; n * n],
+            row2: vec![far2; (n + 2 * band) * (n + 2 * band)],
             cost: vec![1.0; n * n],
             by_dist2,
-            row: vec![0; n],
+            row: vec![0; n + 2 * band],
             lethal2,
             params,
         }
@@ -119,23 +122,34 @@ impl CostGrid {
         let n = self.n;
         let half = (n / 2) as i64;
         self.origin = (centre.0 - half, centre.1 - half);
+        let b = self.band;
+        let m = n + 2 * b;
         let band = self.band as u16;
         let far = band + 1;
-        // Pass 1: along each row, the distance to the nearest obstacle cell (capped).
-        for y in 0..n {
-            map.read_row(self.origin.1 + y as i64, self.origin.0, &mut self.row);
-            let out = &mut self.row2[y * n..(y + 1) * n];
-            let unknown = &mut self.unknown[y * n..(y + 1) * n];
+        // Pass 1: along each row of the grown window, the distance to the nearest obstacle
+        // cell (capped); the unknown cells of the window itself.
+        for ey in 0..m {
+            map.read_row(
+                self.origin.1 + ey as i64 - b as i64,
+                self.origin.0 - b as i64,
+                &mut self.row,
+            );
+            let out = &mut self.row2[ey * m..(ey + 1) * m];
             let mut d = far;
-            for ((o, u), &l) in out.iter_mut().zip(unknown.iter_mut()).zip(&self.row) {
-                let state = CellState::of(l);
-                d = if state == CellState::Occupied {
+            for (o, &l) in out.iter_mut().zip(&self.row) {
+                d = if CellState::of(l) == CellState::Occupied {
                     0
                 } else {
                     (d + 1).min(far)
                 };
                 *o = d;
-                *u = u8::from(state == CellState::Unknown);
+            }
+            if (b..b + n).contains(&ey) {
+                let y = ey - b;
+                let unknown = &mut self.unknown[y * n..(y + 1) * n];
+                for (u, &l) in unknown.iter_mut().zip(&self.row[b..b + n]) {
+                    *u = u8::from(CellState::of(l) == CellState::Unknown);
+                }
             }
             let mut d = far;
             for o in out.iter_mut().rev() {
@@ -146,17 +160,16 @@ impl CostGrid {
                 *o *= *o;
             }
         }
-        // Pass 2: the nearest over the rows within the band.
+        // Pass 2: the nearest over the rows within the band (window row y is grown row
+        // y + b, so the band's rows are y ..= y + 2b).
         let far2 = self.far2;
         for y in 0..n {
             let out = &mut self.dist2[y * n..(y + 1) * n];
             out.fill(far2);
-            let lo = y.saturating_sub(self.band);
-            let hi = (y + self.band).min(n - 1);
-            for yy in lo..=hi {
-                let dy = yy.abs_diff(y) as u16;
+            for yy in y..=y + 2 * b {
+                let dy = yy.abs_diff(y + b) as u16;
                 let dy2 = dy * dy;
-                let src = &self.row2[yy * n..(yy + 1) * n];
+                let src = &self.row2[yy * m + b..yy * m + b + n];
                 for (o, &r) in out.iter_mut().zip(src) {
                     *o = (*o).min(r.saturating_add(dy2));
                 }

@@ -8,6 +8,8 @@ use scout_types::config::RobotParams;
 use scout_types::plan::{MapImage, OdomPose, Plan, PlanState};
 use scout_types::{Scan, Stamp};
 
+/// A kept route's end may lie this far inside the window's border (or from the goal), m.
+const ROUTE_END_SLACK_M: f64 = 1.0;
 /// How far beyond the search window, toward the goal, a way out must be clear of known
 /// walls, m.
 const EXIT_LOOK_M: f64 = 3.0;
@@ -156,7 +158,7 @@ impl Planner {
             0.75
         };
         self.mark_route();
-        let (map, grid) = (&self.map, &self.grid);
+        let (map, grid, r) = (&self.map, &self.grid, self.inflation_m);
         // Leaving the window costs the straight distance to the goal, as if nothing stood in
         // the way; where the map knows a wall just beyond the border (a dead end's far side
         // 5 m away), that way out is not taken.
@@ -170,9 +172,13 @@ impl Planner {
             let steps = (EXIT_LOOK_M.min(d) / grid.cell()) as usize;
             (1..=steps).all(|k| {
                 let t = k as f64 * grid.cell() / d;
-                // Any echo counts here, not only a confirmed wall: a wall's corner seen from
-                // afar is often a cell or two with one hit each.
-                map.log_odds_at(from[0] + t * dx, from[1] + t * dy) <= 0
+                let (x, y) = (from[0] + t * dx, from[1] + t * dy);
+                // Any echo counts here, not only a confirmed wall (a wall's corner seen from
+                // afar is often a cell or two with one hit each), and the line must pass an
+                // echo by the robot's inflation radius, as a path would.
+                [(0.0, 0.0), (r, 0.0), (-r, 0.0), (0.0, r), (0.0, -r)]
+                    .iter()
+                    .all(|&(ox, oy)| map.log_odds_at(x + ox, y + oy) <= 0)
             })
         };
         let outcome = self.search.run(
@@ -211,9 +217,18 @@ impl Planner {
             }
         };
         self.trace_back(end);
-        self.route.clear();
-        self.route
-            .extend(self.cells.iter().map(|&(x, y)| self.grid.centre(x, y)));
+        let mut cost = cost;
+        if let Some(kept) = self.kept_route_cost([pose.x, pose.y], goal_xy)
+            && kept <= cost * (1.0 + self.params.route_preference)
+        {
+            // The route the robot is on is still free and not clearly dearer: stay on it.
+            cost = kept;
+            self.cells_from_route([pose.x, pose.y]);
+        } else {
+            self.route.clear();
+            self.route
+                .extend(self.cells.iter().map(|&(x, y)| self.grid.centre(x, y)));
+        }
         let mut thinned = std::mem::take(&mut self.thinned);
         thinned.clear();
         self.thin(&mut thinned);
@@ -230,6 +245,74 @@ impl Planner {
         };
         self.thinned = thinned;
         plan
+    }
+
+    /// The cost of going on along the last route from its point nearest `at`: what its cells
+    /// cost now, and the straight distance to the goal from where it leaves the window (or
+    /// ends). `None` when there is no route, the robot has left it, or a cell of it has
+    /// turned lethal.
+    fn kept_route_cost(&self, at: [f64; 2], goal: [f64; 2]) -> Option<f64> {
+        let k = self.nearest_on_route(at)?;
+        let n = self.grid.side();
+        let mut cost = (self.route[k][0] - at[0]).hypot(self.route[k][1] - at[1]);
+        let mut last = self.route[k];
+        let mut last_c = None::<f32>;
+        let mut left_window = false;
+        for &p in &self.route[k..] {
+            let Some((x, y)) = self.grid.cell_of(p) else {
+                left_window = true;
+                break;
+            };
+            let c = self.grid.cost(y * n + x);
+            if c.is_infinite() {
+                return None;
+            }
+            let len = (p[0] - last[0]).hypot(p[1] - last[1]);
+            cost += len * f64::from(0.5 * (c + last_c.unwrap_or(c)));
+            last = p;
+            last_c = Some(c);
+        }
+        // A route that ended at the window's border of its time ends inside the window now
+        // that the robot has moved on; kept for as long as its end lies near the border (or
+        // at the goal), after that a new search carries it on.
+        let to_goal = (goal[0] - last[0]).hypot(goal[1] - last[1]);
+        let (x, y) = self.grid.cell_of(last)?;
+        let from_border = x.min(y).min(n - 1 - x).min(n - 1 - y) as f64 * self.grid.cell();
+        if !(left_window || from_border <= ROUTE_END_SLACK_M || to_goal <= ROUTE_END_SLACK_M) {
+            return None;
+        }
+        Some(cost + to_goal)
+    }
+
+    /// The index of the last route's point nearest `at`, if the robot is still on the route
+    /// (within two cells and a half of it).
+    fn nearest_on_route(&self, at: [f64; 2]) -> Option<usize> {
+        let (k, d) = self
+            .route
+            .iter()
+            .enumerate()
+            .map(|(k, p)| (k, (p[0] - at[0]).hypot(p[1] - at[1])))
+            .min_by(|a, b| a.1.total_cmp(&b.1))?;
+        (d <= 2.5 * self.grid.cell() + self.params.cell_m).then_some(k)
+    }
+
+    /// Fills `self.cells` with the last route from its point nearest `at` (the robot's cell
+    /// first), as far as it lies in the window.
+    fn cells_from_route(&mut self, at: [f64; 2]) {
+        let Some(k) = self.nearest_on_route(at) else {
+            return;
+        };
+        let start = self.cells.first().copied();
+        self.cells.clear();
+        self.cells.extend(start);
+        for &p in &self.route[k..] {
+            match self.grid.cell_of(p) {
+                Some(c) if self.cells.last() != Some(&c) => self.cells.push(c),
+                Some(_) => {}
+                None => break,
+            }
+        }
+        self.route.drain(..k);
     }
 
     /// Marks the window cells on and beside the last route as preferred. Two ways round an

@@ -32,9 +32,9 @@ pub struct PlannerParams {
     pub path_spacing_m: f64,
     /// Most cells one search may expand; bounds the cost of a plan.
     pub max_expansions: u32,
-    /// How much cheaper the ground along the last plan's route is (0: not at all, 0.2: a
-    /// fifth), so that the plan keeps to one way round an obstacle until another is clearly
-    /// better.
+    /// How much cheaper the ground along the last plan's route is (0: not at all, 0.5: half),
+    /// and how much dearer the route may have become before a new one replaces it, so that
+    /// the plan keeps to one way round an obstacle until another is clearly better.
     pub route_preference: f64,
 }
 
@@ -51,7 +51,7 @@ impl Default for PlannerParams {
             carrot_m: 0.5,
             path_spacing_m: 0.15,
             max_expansions: 40_000,
-            route_preference: 0.2,
+            route_preference: 0.5,
         }
     }
 }
@@ -198,7 +198,7 @@ pub(super) const SPECS: &[ParamSpec] = &[
     ParamSpec {
         key: "planner.route_preference",
         min: 0.0,
-        max: 0.5,
+        max: 0.9,
         unit: "",
         doc: "how much cheaper the ground along the last route is",
         live: false,
