@@ -30,6 +30,6 @@ fmt:
 config:
     cargo run --quiet -- config show --commented --defaults > config/scout.toml
 
-# the full CI gate: fmt, clippy, tests (fixtures required), smoke, fuzz, browser
+# the full CI gate: fmt, clippy, no_std link, tests (fixtures required), BARN gate, smoke, fuzz, browser
 ci *STAGES:
     .ci/run {{STAGES}}

@@ -22,11 +22,11 @@ pub enum NavMode {
     Seed,
     /// The seed's navigator under the footprint safety layer, with hysteresis and pocket
     /// escape: purely reactive, it decides on what it sees now.
-    #[default]
     Reactive,
     /// The reactive stack steered along the local planner's path: while a fresh plan has a
     /// carrot, the robot steers at it (under the footprint safety layer); without one, the
     /// reactive layers decide as in "reactive".
+    #[default]
     Planner,
 }
 
