@@ -13,6 +13,11 @@ use scout_types::Turn;
 
 /// A side counts as free for a rotation in place only with this much room to turn, rad.
 const ROOM_TO_TURN_RAD: f64 = std::f64::consts::FRAC_PI_4;
+/// A sweep that turns more than this keeps [`BLIND_TURN_EXTRA_M`] more than the margin to
+/// the points seen from one side only, rad.
+const BLIND_TURN_RAD: f64 = 0.05;
+/// How much more, m: about how far such a point may lie from the obstacle's unseen edge.
+const BLIND_TURN_EXTRA_M: f64 = 0.03;
 /// A blocked street is driven through when the footprint is free along γ for this long, m.
 pub const THROUGH_LOOK_M: f64 = 0.6;
 
@@ -120,9 +125,14 @@ impl Guard {
         let fp = self.footprint;
         let margin = self.margin;
         // Backing goes where the scanner cannot look: remembered points there were seen from
-        // one side only, so keep the larger blind margin to them.
+        // one side only, so keep the larger blind margin to them. A turn swings the rear
+        // corners through that sector too (forward on a tight arc as much as in place): a
+        // post behind beside the robot, seen only on its far side, was touched by the rear
+        // corner of an escape turning away from it.
         let blind = if sweep.s < 0.0 {
             margin.max(self.blind_margin)
+        } else if sweep.theta.abs() > BLIND_TURN_RAD {
+            margin + BLIND_TURN_EXTRA_M
         } else {
             margin
         };

@@ -25,6 +25,9 @@ const VIEWS_MAX: usize = 900;
 const REAR_VIEW_RAD: f64 = 100.0 * std::f64::consts::PI / 180.0;
 /// ... and the robot drove at most this far since, m.
 const REAR_VIEW_TRAVEL_M: f64 = 1.0;
+/// The beams at either end of a scan whose hits count as seen from one side only (15° of a
+/// 1° scan).
+const EDGE_BEAMS: usize = 15;
 /// Ultrasonic cone: the axis and this much either side, rad.
 const ULTRASONIC_HALF_CONE: f64 = 0.13;
 
@@ -34,8 +37,11 @@ pub struct Perception {
     memory: PointMemory,
     /// Robot frame: scan and ultrasonic points first, then the remembered ones.
     points: Vec<Point>,
-    /// Index in `points` where the remembered (blind-sector) points begin.
+    /// Index in `points` where the points seen from one side only begin: the hits of the
+    /// scan's outermost beams, then the remembered (blind-sector) points.
     memory_from: usize,
+    /// Scratch: this scan's hits in its outermost beams.
+    edge: Vec<Point>,
     trig: BeamTrig,
     /// The scan already taken into the memory.
     remembered_scan: Option<Stamp>,
@@ -53,6 +59,7 @@ impl Default for Perception {
             memory: PointMemory::new(),
             points: Vec::with_capacity(512),
             memory_from: 0,
+            edge: Vec::with_capacity(2 * EDGE_BEAMS),
             trig: BeamTrig::default(),
             remembered_scan: None,
             previous_scan: Vec::with_capacity(512),
@@ -91,6 +98,7 @@ impl Perception {
         params: &Params,
     ) {
         self.points.clear();
+        self.edge.clear();
         let cur = odom.pose();
         let cur_inv = cur.inverse().transform();
         let memory_on = params.memory_s > 0.0;
@@ -102,6 +110,7 @@ impl Perception {
             self.push_ultrasonic(us, params.ultrasonic_x);
         }
         self.memory_from = self.points.len();
+        self.points.extend_from_slice(&self.edge);
         if memory_on {
             for m in self.memory.iter() {
                 let p = cur_inv.apply(m.point);
@@ -154,14 +163,22 @@ impl Perception {
             }
         }
         let table = self.trig.update(scan);
-        for (&r, &(c, s)) in scan.ranges_m.iter().zip(table) {
+        let n = scan.ranges_m.len();
+        self.edge.clear();
+        for (i, (&r, &(c, s))) in scan.ranges_m.iter().zip(table).enumerate() {
             let r = f64::from(r);
             if r.is_nan() || r <= 0.0 || !r.is_finite() || r > RELEVANT_M.max(REMEMBER_M) {
                 continue;
             }
             let p = Point::new(laser.x + r * c, laser.y + r * s);
             if r < RELEVANT_M {
-                self.points.push(rel.apply(p));
+                // A hit in the outermost beams belongs to something that may go on into the
+                // blind sector, where the scanner never saw its far side.
+                if i < EDGE_BEAMS || i + EDGE_BEAMS >= n {
+                    self.edge.push(rel.apply(p));
+                } else {
+                    self.points.push(rel.apply(p));
+                }
             }
             if new_scan && memory_on && r < REMEMBER_M {
                 self.previous_scan.push(to_odom.apply(p));

@@ -55,3 +55,11 @@ proptest! {
         prop_assert!(o.min_clearance > 0.0, "collision: {o:?}");
     }
 }
+
+/// A world the property test once found, where an escape's rear corner swung into a post
+/// seen only on its far side (at the scan's edge): it must stay clear.
+#[test]
+fn the_post_at_the_scans_edge_is_not_touched() {
+    let o = run_world(NavMode::Reactive, &world(18114010030549563664, 22));
+    assert!(o.min_clearance > 0.0, "collision: {o:?}");
+}
