@@ -48,6 +48,8 @@ pub struct Plan {
     pub carrot: Option<[f64; 2]>,
     /// The path's cost (m-equivalent: free ground costs 1 per metre, unknown ground and the
     /// ground near obstacles more, and beyond the map the straight distance to the goal).
+    /// Infinite without a path: JSON writes that as `null`, which reads back as infinite.
+    #[serde(deserialize_with = "null_is_infinite")]
     pub cost: f64,
 }
 
@@ -98,6 +100,12 @@ impl MapImage {
     pub const OCCUPIED: u8 = 255;
 }
 
+/// A cost that JSON wrote as `null` (it has no infinity) reads back as infinite, so a plan
+/// without a path survives a recording.
+fn null_is_infinite<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -119,5 +127,22 @@ mod tests {
         let json =
             serde_json::to_string(&PlanState::NoPath { reason: "x".into() }).unwrap_or_default();
         assert_eq!(json, r#"{"state":"no_path","reason":"x"}"#);
+    }
+
+    #[test]
+    fn a_plan_without_a_path_reads_back_from_json() {
+        let plan = Plan::without_path(
+            crate::Stamp::now(),
+            PlanState::NoPath {
+                reason: "enclosed".into(),
+            },
+        );
+        let json = serde_json::to_string(&plan).unwrap_or_default();
+        let back: Result<Plan, _> = serde_json::from_str(&json);
+        assert!(
+            back.as_ref()
+                .is_ok_and(|b| b.cost.is_infinite() && b.state == plan.state),
+            "{json} -> {back:?}"
+        );
     }
 }
