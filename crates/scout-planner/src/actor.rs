@@ -108,12 +108,7 @@ async fn run(
         mapped = Some(stamp);
         planner.observe(&scan, at_scan);
         let plan = match odometry.goal {
-            Some([gx, gy]) => {
-                let p = odometry.pose;
-                let (dx, dy) = (gx - p.x, gy - p.y);
-                let rel = scout_types::angle::wrap_pi(dy.atan2(dx) - p.theta);
-                planner.plan(p, rel, dx.hypot(dy), stamp)
-            }
+            Some(goal) => planner.plan_to(odometry.pose, goal, stamp),
             None => Plan::without_path(stamp, PlanState::NoGoal),
         };
         ch.plan.send_replace(Some(Arc::new(plan)));

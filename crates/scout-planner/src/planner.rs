@@ -134,12 +134,32 @@ impl Planner {
         if !(goal_rel.is_finite() && goal_dist.is_finite() && goal_dist >= 0.0) {
             return Plan::without_path(stamp, PlanState::NoGoal);
         }
+        let bearing = pose.theta + goal_rel;
+        let dist = goal_dist.min(MAX_COORD_M);
+        let goal = [pose.x + dist * bearing.cos(), pose.y + dist * bearing.sin()];
+        self.plan_to(pose, goal, stamp)
+    }
+
+    /// Plans from `pose` to the goal at `goal_xy` in the odometry frame (as the arbiter's
+    /// `DeadReckoning` gives it).
+    pub fn plan_to(&mut self, pose: OdomPose, goal_xy: [f64; 2], stamp: Stamp) -> Plan {
+        if !(goal_xy[0].is_finite() && goal_xy[1].is_finite()) {
+            return Plan::without_path(stamp, PlanState::NoGoal);
+        }
         if !usable(pose) {
             return no_path(
                 stamp,
                 "the robot's pose is not finite or out of range".into(),
             );
         }
+        // A goal absurdly far keeps its direction, at a distance the grid can take.
+        let (dx, dy) = (goal_xy[0] - pose.x, goal_xy[1] - pose.y);
+        let far = dx.hypot(dy) / MAX_COORD_M;
+        let goal_xy = if far > 1.0 {
+            [pose.x + dx / far, pose.y + dy / far]
+        } else {
+            goal_xy
+        };
         self.map.recentre(pose.x, pose.y);
         let Some(centre) = self.map.index_of(pose.x, pose.y) else {
             return no_path(stamp, "the robot's pose is out of range".into());
@@ -148,9 +168,6 @@ impl Planner {
         let Some(start) = self.grid.cell_of([pose.x, pose.y]) else {
             return no_path(stamp, "the robot is outside its own search window".into());
         };
-        let bearing = pose.theta + goal_rel;
-        let dist = goal_dist.min(MAX_COORD_M);
-        let goal_xy = [pose.x + dist * bearing.cos(), pose.y + dist * bearing.sin()];
         let goal = self.grid.to_grid(goal_xy);
         let goal_tol = if self.grid.lethal_at(goal_xy) {
             LETHAL_GOAL_TOL_M / self.grid.cell()
