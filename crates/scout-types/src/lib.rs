@@ -16,6 +16,8 @@
 //! - [`health`]: counters each actor publishes about itself.
 //! - [`bus`]: the channels of one stack ([`bus::Bus`] receivers, [`bus::Controls`] for the GUI).
 //! - [`io`]: the [`io::Connector`] transport trait (TCP with timeout, in-memory), backoff.
+//! - [`limited`]: reading outside input with a size limit ([`limited::read_limited`]) or a
+//!   per-line limit ([`limited::LineLimited`]), refusing directories and devices by name.
 //! - [`timer`]: [`timer::sleep_until`], how every actor waits for its next deadline, and why.
 //! - [`fixtures`]: where tests find `../shared/fixtures`, and the skip/require rule.
 //!
@@ -28,6 +30,7 @@ pub mod config;
 pub mod fixtures;
 pub mod health;
 pub mod io;
+pub mod limited;
 pub mod msg;
 pub mod plan;
 pub mod timer;
