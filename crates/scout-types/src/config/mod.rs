@@ -15,6 +15,7 @@ mod arm;
 mod fuzzy;
 mod gps;
 mod laser;
+mod mission;
 mod planner;
 mod robot;
 mod safety;
@@ -27,6 +28,7 @@ pub use arm::*;
 pub use fuzzy::*;
 pub use gps::*;
 pub use laser::*;
+pub use mission::*;
 pub use planner::*;
 pub use robot::*;
 pub use safety::*;
@@ -49,6 +51,7 @@ pub struct Config {
     pub safety: SafetyParams,
     pub nav: NavParams,
     pub planner: PlannerParams,
+    pub mission: MissionParams,
     pub arm: ArmConfig,
     pub telemetry: TelemetryConfig,
     pub record: RecordConfig,
@@ -83,6 +86,7 @@ pub fn specs() -> impl Iterator<Item = &'static ParamSpec> {
         arbiter::SPECS,
         safety::SPECS,
         planner::SPECS,
+        mission::SPECS,
         arm::SPECS,
         telemetry::SPECS,
         sim::SPECS,
