@@ -79,10 +79,17 @@ pub enum FrameError {
     TooShort { len: usize },
     #[error("CRC mismatch: frame says {received:#010x}, bytes give {computed:#010x}")]
     Crc { received: u32, computed: u32 },
-    #[error("unknown {direction} message variant {variant} (this host knows 0..{known})")]
+    /// A variant index this protocol version does not define: of the message itself
+    /// (`enum_name` "message") or of an enum inside it ([`Message::INNER_ENUMS`]).
+    #[error(
+        "unknown {direction} {enum_name} variant {variant} (this host knows 0 to {})",
+        known.saturating_sub(1)
+    )]
     UnknownVariant {
         direction: &'static str,
+        enum_name: &'static str,
         variant: u32,
+        /// How many variants this host knows (indices `0..known`).
         known: u32,
     },
     #[error("CRC good but not a {direction} message: {error}")]
@@ -142,24 +149,40 @@ pub fn decode_frame<M: Message>(frame: &mut [u8]) -> Result<M, FrameError> {
     match postcard::take_from_bytes::<M>(body) {
         Ok((msg, [])) => Ok(msg),
         Ok((_, rest)) => Err(FrameError::TrailingBytes { count: rest.len() }),
-        Err(error) => {
-            // Name the variant when that is what is wrong: the usual symptom of a firmware
-            // speaking a newer protocol.
-            if let Ok((variant, _)) = postcard::take_from_bytes::<u32>(body)
-                && variant >= M::VARIANTS
-            {
-                return Err(FrameError::UnknownVariant {
-                    direction: M::DIRECTION,
-                    variant,
-                    known: M::VARIANTS,
-                });
-            }
-            Err(FrameError::Decode {
-                direction: M::DIRECTION,
-                error,
-            })
-        }
+        // Name the variant when that is what is wrong: the usual symptom of a firmware
+        // speaking a newer protocol. postcard itself only says "Serde Deserialization Error".
+        Err(error) => Err(unknown_variant::<M>(body).unwrap_or(FrameError::Decode {
+            direction: M::DIRECTION,
+            error,
+        })),
     }
+}
+
+/// The unknown variant index in `body`, if that is why it does not decode: the message's
+/// own index, or that of one of its [`Message::INNER_ENUMS`] (each a varint right after the
+/// indices of its path).
+fn unknown_variant<M: Message>(body: &[u8]) -> Option<FrameError> {
+    let unknown = |enum_name, variant, known| FrameError::UnknownVariant {
+        direction: M::DIRECTION,
+        enum_name,
+        variant,
+        known,
+    };
+    let (variant, _) = postcard::take_from_bytes::<u32>(body).ok()?;
+    if variant >= M::VARIANTS {
+        return Some(unknown("message", variant, M::VARIANTS));
+    }
+    M::INNER_ENUMS.iter().find_map(|inner| {
+        let mut rest = body;
+        for &want in inner.path {
+            match postcard::take_from_bytes::<u32>(rest) {
+                Ok((got, r)) if got == want => rest = r,
+                _ => return None,
+            }
+        }
+        let (variant, _) = postcard::take_from_bytes::<u32>(rest).ok()?;
+        (variant >= inner.variants).then(|| unknown(inner.name, variant, inner.variants))
+    })
 }
 
 /// The outcome of one [`FrameAccumulator::feed`] call.

@@ -25,8 +25,8 @@ pub use frame::{
     MAX_FRAME_LEN, MAX_MESSAGE_LEN, decode_frame, encode,
 };
 pub use msg::{
-    BoardToHost, Drive, Fault, FirmwareVersion, FrameErrorKind, Hello, HostToBoard, Message,
-    NMEA_CHUNK_MAX, NmeaBytes, SensorFrame,
+    BoardToHost, Drive, Fault, FirmwareVersion, FrameErrorKind, Hello, HostToBoard, InnerEnum,
+    Message, NMEA_CHUNK_MAX, NmeaBytes, SensorFrame,
 };
 pub use watchdog::Watchdog;
 
@@ -41,7 +41,8 @@ pub const DEFAULT_DRIVE_TTL_MS: u16 = 250;
 /// The board sends a [`SensorFrame`] this often, ms (20 Hz).
 pub const SENSOR_PERIOD_MS: u32 = 50;
 
-/// The host repeats its latest drive command at least this often, ms.
+/// The host's default drive repeat, ms (`arm.drive_repeat_ms`): a drive command goes out when
+/// it changes, and again each time this long has passed since the last drive frame.
 pub const DRIVE_REPEAT_MS: u32 = 50;
 
 /// Whether a board speaking `board_protocol` can be driven by this host.

@@ -98,7 +98,7 @@ impl FrameErrorKind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Fault {
     /// The watchdog stopped the motors: no drive command arrived within its TTL.
-    /// `last_seq` is the sequence number of the last drive command obeyed.
+    /// `last_seq` is the sequence number of the last `Drive` received.
     WatchdogStop { last_seq: u32 },
     /// The board rejected a frame from the host.
     BadHostFrame { reason: FrameErrorKind },
@@ -134,15 +134,17 @@ pub enum BoardToHost {
 /// A wheel command: both sides of the skid-steer platform, in wire units.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct Drive {
-    /// Increments by one per drive frame sent (repeats included, wrapping), so the board can
-    /// count lost frames.
+    /// Increments by one per `Drive` frame sent (repeats included, wrapping; a `Stop` carries
+    /// none), so the board can count lost frames. The first `Drive` of each connection has
+    /// seq 1: a seq that goes back means the host reconnected, not lost frames.
     pub seq: u32,
     /// Left wheel speed, millimetres per second, forward positive.
     pub left_mm_s: i16,
     /// Right wheel speed, millimetres per second, forward positive.
     pub right_mm_s: i16,
     /// Obey this command for at most this long (see [`Watchdog`](crate::Watchdog)),
-    /// milliseconds. The board may shorten it to its own limit, never lengthen it.
+    /// milliseconds. The board may shorten it to its own limit, never lengthen it. `0` stops
+    /// the motors at once, like `Stop` (no `WatchdogStop` follows: nothing ran out).
     pub ttl_ms: u16,
 }
 
@@ -173,12 +175,40 @@ pub trait Message:
     const DIRECTION: &'static str;
     /// How many variants this protocol version defines (variant indices `0..VARIANTS`).
     const VARIANTS: u32;
+    /// The enums inside a message, so that an unknown variant of one is reported by its
+    /// number like the message's own.
+    const INNER_ENUMS: &'static [InnerEnum];
 }
+
+/// An enum inside a message whose variant index comes first in its variant's fields, so it
+/// sits right after the indices of `path` (the message variant, then any enclosing enum's).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct InnerEnum {
+    pub path: &'static [u32],
+    /// As error messages name it ("Fault").
+    pub name: &'static str,
+    /// How many variants this protocol version defines.
+    pub variants: u32,
+}
+
 impl Message for BoardToHost {
     const DIRECTION: &'static str = "board-to-host";
     const VARIANTS: u32 = 4;
+    const INNER_ENUMS: &'static [InnerEnum] = &[
+        InnerEnum {
+            path: &[3],
+            name: "Fault",
+            variants: 9,
+        },
+        InnerEnum {
+            path: &[3, 1],
+            name: "BadHostFrame reason",
+            variants: 6,
+        },
+    ];
 }
 impl Message for HostToBoard {
     const DIRECTION: &'static str = "host-to-board";
     const VARIANTS: u32 = 3;
+    const INNER_ENUMS: &'static [InnerEnum] = &[];
 }

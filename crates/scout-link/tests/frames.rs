@@ -170,25 +170,105 @@ fn each_bad_frame_is_reported_once_with_its_reason_and_offset() {
     assert_eq!(acc.offset(), wire.len() as u64);
 }
 
-#[test]
-fn an_unknown_variant_is_named() {
-    // A board speaking a newer protocol: variant 9 with a valid CRC.
-    let body = [0x09u8, 0x01];
+/// A frame of `body` with a valid CRC, as a board of another protocol version might send.
+fn raw_frame(body: &[u8]) -> Vec<u8> {
     let mut raw = body.to_vec();
-    raw.extend(CRC.checksum(&body).to_le_bytes());
-    let mut wire = vec![0u8; 16];
+    raw.extend(CRC.checksum(body).to_le_bytes());
+    let mut wire = vec![0u8; raw.len() + 2];
     let n = cobs::encode(&raw, &mut wire);
     wire.truncate(n);
     wire.push(0);
-    let got = feed_all::<BoardToHost>(&mut FrameAccumulator::new(), &wire);
-    let Err(e) = &got[0] else { panic!("{got:?}") };
+    wire
+}
+
+fn rejection<M: Message>(body: &[u8]) -> FrameError {
+    let got = feed_all::<M>(&mut FrameAccumulator::new(), &raw_frame(body));
+    match &got[..] {
+        [Err(e)] => e.error.clone(),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn an_unknown_variant_is_named() {
+    // A board speaking a newer protocol: variant 9 with a valid CRC.
+    let e = rejection::<BoardToHost>(&[0x09, 0x01]);
     assert_eq!(
-        e.error,
+        e,
         FrameError::UnknownVariant {
             direction: "board-to-host",
+            enum_name: "message",
             variant: 9,
             known: 4
         }
+    );
+    assert_eq!(
+        e.to_string(),
+        "unknown board-to-host message variant 9 (this host knows 0 to 3)"
+    );
+    assert_eq!(e.kind(), FrameErrorKind::Decode);
+    assert_eq!(
+        rejection::<HostToBoard>(&[0x03]).to_string(),
+        "unknown host-to-board message variant 3 (this host knows 0 to 2)"
+    );
+}
+
+#[test]
+fn an_unknown_variant_inside_a_message_is_named_too() {
+    // Fault 9 (one past `Other`), and a `BadHostFrame` reason 7 (past `TrailingBytes`).
+    assert_eq!(
+        rejection::<BoardToHost>(&[0x03, 0x09]).to_string(),
+        "unknown board-to-host Fault variant 9 (this host knows 0 to 8)"
+    );
+    assert_eq!(
+        rejection::<BoardToHost>(&[0x03, 0x01, 0x07]).to_string(),
+        "unknown board-to-host BadHostFrame reason variant 7 (this host knows 0 to 5)"
+    );
+    // A known variant with a bad field is a plain decode error (here: a `Hello` cut short).
+    let e = rejection::<BoardToHost>(&[0x00, 0x01]);
+    assert!(matches!(e, FrameError::Decode { .. }), "{e:?}");
+}
+
+#[test]
+fn the_variant_counts_match_the_enums() {
+    // The last variant of each enum encodes as its count minus one: the tables that name
+    // unknown variants stay true when a variant is appended.
+    let body = |m: &BoardToHost| {
+        let mut buf = [0u8; MAX_MESSAGE_LEN];
+        postcard::to_slice(m, &mut buf).unwrap().to_vec()
+    };
+    let last_fault = body(&BoardToHost::Fault(Fault::Other { code: 0 }));
+    assert_eq!(u32::from(last_fault[0]), BoardToHost::VARIANTS - 1);
+    let [fault, reason] = BoardToHost::INNER_ENUMS else {
+        panic!("two inner enums")
+    };
+    assert_eq!(fault.path, [u32::from(last_fault[0])]);
+    assert_eq!(u32::from(last_fault[1]), fault.variants - 1);
+    let last_reason = body(&BoardToHost::Fault(Fault::BadHostFrame {
+        reason: FrameErrorKind::TrailingBytes,
+    }));
+    assert_eq!(reason.path, [3, u32::from(last_reason[1])]);
+    assert_eq!(u32::from(last_reason[2]), reason.variants - 1);
+    let mut buf = [0u8; MAX_MESSAGE_LEN];
+    let last_host = postcard::to_slice(&HostToBoard::Heartbeat { protocol: 1 }, &mut buf).unwrap();
+    assert_eq!(u32::from(last_host[0]), HostToBoard::VARIANTS - 1);
+}
+
+#[test]
+fn a_bad_host_frame_reason_is_one_varint_byte() {
+    // `reason` is an enum, so postcard writes its variant index as a varint; with six
+    // variants that is always one byte, the same as a raw `u8`.
+    let fault = BoardToHost::Fault(Fault::BadHostFrame {
+        reason: FrameErrorKind::Crc,
+    });
+    let mut buf = [0u8; MAX_MESSAGE_LEN];
+    assert_eq!(
+        postcard::to_slice(&fault, &mut buf).unwrap(),
+        [0x03, 0x01, 0x03]
+    );
+    assert_eq!(
+        enc(&fault),
+        [0x08, 0x03, 0x01, 0x03, 0x8a, 0x08, 0xb8, 0x8a, 0x00]
     );
 }
 
