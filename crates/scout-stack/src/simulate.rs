@@ -41,6 +41,10 @@ pub struct RunSpec {
     pub progress: Progress,
     /// On a paused clock: keep to this many times real time (`None` = as fast as possible).
     pub pace: Option<f64>,
+    /// `true`: the run ends when the robot is at the world's goal. `false` (a run with a
+    /// dashboard): that goal is only the first; at a goal the robot waits for the next one,
+    /// and only `token`, a collision or `config.sim.timeout_s` end the run.
+    pub stop_at_goal: bool,
 }
 
 /// A current-thread runtime whose clock starts paused: the virtual time of [`simulate`].
@@ -64,13 +68,20 @@ pub async fn simulate(spec: RunSpec, token: CancellationToken) -> Result<SimRepo
         telemetry,
         progress,
         pace,
+        stop_at_goal,
     } = spec;
+    // The simulator halts the robot for good once the world's goal is reached. A run that
+    // waits for further goals gives it none to reach, so the robot can drive on to the next.
+    let mut sim_world = world.clone();
+    if !stop_at_goal {
+        sim_world.goal_radius = f64::NEG_INFINITY;
+    }
     let sim_tracker = TaskTracker::new();
     let sim_token = CancellationToken::new();
     let (sim, devices) = Simulation::spawn(
         &sim_tracker,
         sim_token.clone(),
-        world.clone(),
+        sim_world,
         &config,
         seed,
         faults,
@@ -96,6 +107,7 @@ pub async fn simulate(spec: RunSpec, token: CancellationToken) -> Result<SimRepo
     let mut status = sim.status();
     let mut timeline = Vec::new();
     let mut stack_arrived = false;
+    let mut waiting = false;
     let mut lines = ProgressLines::new(progress);
     let pace = Pace::new(pace);
     let interrupted = loop {
@@ -119,13 +131,20 @@ pub async fn simulate(spec: RunSpec, token: CancellationToken) -> Result<SimRepo
                 }
                 // The stack says it is there and has stopped: as far as its GPS can tell, it
                 // reached the goal (the result says how far off the truth is).
-                if matches!(stack.bus.goal.borrow().state, GoalState::Reached)
+                let arrived = matches!(stack.bus.goal.borrow().state, GoalState::Reached)
                     && s.speed == 0.0
-                    && s.wheels.is_stopped()
-                {
+                    && s.wheels.is_stopped();
+                if arrived && stop_at_goal {
                     stack_arrived = true;
                     break false;
                 }
+                if arrived && !waiting && lines.on() {
+                    println!(
+                        "goal reached at {:.1} s: waiting for the next goal (Ctrl-C ends the run)",
+                        s.time_s
+                    );
+                }
+                waiting = arrived;
             }
         }
     };
@@ -203,6 +222,7 @@ pub fn run_world_traced(
             telemetry: None,
             progress,
             pace: None,
+            stop_at_goal: true,
         },
         CancellationToken::new(),
     ))

@@ -3,6 +3,9 @@
 //! Time: `--speed 1` runs in real time on the caller's runtime. Any other speed runs on a
 //! current-thread runtime with a paused clock in a thread of its own: `--speed 0` as fast as
 //! possible (deterministic for a `--seed`), `--speed X` paced to X times real time.
+//!
+//! End: a headless run ends at the world's goal. With a dashboard the user may set the next
+//! goal, so the run goes on until Ctrl-C (or `--timeout`, a collision); see [`run_end`].
 
 use anyhow::Context;
 use scout_sim::geom::Footprint;
@@ -40,7 +43,8 @@ pub struct SimArgs {
     /// Times real time; 0 = as fast as possible on virtual time (deterministic for --seed)
     #[arg(long, default_value_t = 1.0, value_name = "X")]
     pub speed: f64,
-    /// Give up after this many seconds of simulated time [default: sim.timeout_s]
+    /// Give up after this many seconds of simulated time [default: sim.timeout_s with
+    /// --headless; none with a dashboard, where the run waits for the next goal until Ctrl-C]
     #[arg(long, value_name = "S")]
     pub timeout: Option<f64>,
     /// Inject a fault, KIND@T[+DURATION][:ARG] (repeatable). Kinds: laser-unplug,
@@ -89,6 +93,31 @@ fn parse_fault(s: &str) -> Result<Fault, String> {
         .map_err(|e: scout_sim::fault::FaultError| e.to_string())
 }
 
+/// What ends a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunEnd {
+    /// The run ends when the robot is at the world's goal.
+    pub at_goal: bool,
+    /// Simulated seconds after which the run is a timeout (`sim.timeout_s`).
+    pub timeout_s: f64,
+}
+
+/// What ends a run: a headless one ends at the goal, or after `timeout` (default the config's
+/// `sim.timeout_s`). With a dashboard the world's goal is only the first one: the robot waits
+/// there for the next, and the run ends on Ctrl-C, or after an explicit `timeout`; without one
+/// the limit is the largest `sim.timeout_s` there is (over eleven days of simulated time).
+pub fn run_end(dashboard: bool, timeout: Option<f64>, config_timeout_s: f64) -> RunEnd {
+    let no_limit = scout_types::config::spec("sim.timeout_s").map_or(config_timeout_s, |s| s.max);
+    RunEnd {
+        at_goal: !dashboard,
+        timeout_s: match (dashboard, timeout) {
+            (_, Some(t)) => t,
+            (false, None) => config_timeout_s,
+            (true, None) => no_limit.max(config_timeout_s),
+        },
+    }
+}
+
 /// The exit status of a result.
 fn exit_code(result: &SimResult) -> u8 {
     match result.outcome() {
@@ -123,12 +152,11 @@ pub async fn run(
         return Ok(ExitCode::from(EXIT_BAD_INPUT));
     }
     let mut config = config;
-    if let Some(t) = args.timeout {
-        if !(t.is_finite() && t > 0.0) {
-            eprintln!("error: --timeout {t} must be a positive number of seconds");
-            return Ok(ExitCode::from(EXIT_BAD_INPUT));
-        }
-        config.sim.timeout_s = t;
+    if let Some(t) = args.timeout
+        && !(t.is_finite() && t > 0.0)
+    {
+        eprintln!("error: --timeout {t} must be a positive number of seconds");
+        return Ok(ExitCode::from(EXIT_BAD_INPUT));
     }
     let fp = Footprint::from_config(&config.robot);
     if world.collides(&fp.at(&world.start)) {
@@ -161,6 +189,8 @@ pub async fn run(
         opts.world = world_info(&world);
         Some(opts)
     };
+    let end = run_end(telemetry.is_some(), args.timeout, config.sim.timeout_s);
+    config.sim.timeout_s = end.timeout_s;
     println!(
         "world {}: start ({:.1}, {:.1}), goal ({:.1}, {:.1}), {:.1} m away; seed {}",
         world.name,
@@ -171,6 +201,11 @@ pub async fn run(
         world.start.pos().dist(world.goal),
         args.seed
     );
+    if !end.at_goal {
+        println!(
+            "with a dashboard the run goes on after the goal: set the next one there; Ctrl-C ends it"
+        );
+    }
     let spec = RunSpec {
         world: world.clone(),
         config: config.clone(),
@@ -179,6 +214,7 @@ pub async fn run(
         telemetry,
         progress: Progress::of(true, args.trace_every),
         pace: (args.speed > 0.0).then_some(args.speed),
+        stop_at_goal: end.at_goal,
     };
     let report = if args.speed == 1.0 {
         simulate(spec, token).await?
@@ -205,4 +241,48 @@ pub async fn run(
     }
     println!("{}", serde_json::to_string(&report.result)?);
     Ok(ExitCode::from(exit_code(&report.result)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_headless_run_ends_at_the_goal_or_the_configured_timeout() {
+        assert_eq!(
+            run_end(false, None, 300.0),
+            RunEnd {
+                at_goal: true,
+                timeout_s: 300.0
+            }
+        );
+        assert_eq!(
+            run_end(false, Some(20.0), 300.0),
+            RunEnd {
+                at_goal: true,
+                timeout_s: 20.0
+            }
+        );
+    }
+
+    #[test]
+    fn a_dashboard_run_waits_for_the_next_goal_until_interrupted() {
+        let end = run_end(true, None, 300.0);
+        assert!(!end.at_goal);
+        // Far beyond the headless default, and still a value the config would accept.
+        let spec = scout_types::config::spec("sim.timeout_s").expect("sim.timeout_s has a spec");
+        assert_eq!(end.timeout_s, spec.max);
+        assert!(end.timeout_s > 24.0 * 3600.0);
+    }
+
+    #[test]
+    fn an_explicit_timeout_limits_a_dashboard_run_too() {
+        assert_eq!(
+            run_end(true, Some(60.0), 300.0),
+            RunEnd {
+                at_goal: false,
+                timeout_s: 60.0
+            }
+        );
+    }
 }
