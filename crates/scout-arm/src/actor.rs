@@ -6,6 +6,7 @@
 //! drive channel, the token and the session's one deadline, and sends what the session asks.
 
 use crate::ArmError;
+use crate::bad_frames::BadFrameLog;
 use crate::link::Link;
 use crate::session::{LinkEvent, TimerAction};
 use crate::timing::Timing;
@@ -45,12 +46,13 @@ pub struct ArmHandle {
 
 impl ArmHandle {
     /// Starts the actor on `tracker`. It connects through `connector`, handshakes, publishes
-    /// every sensor frame and the link's health, passes the board's NMEA bytes on, sends each
-    /// new drive command at once and repeats the latest at least every
-    /// `min(arm.drive_repeat_ms, 50)` ms (with each of the board's sensor frames while they
-    /// come, then at most half the TTL apart), and reconnects with capped exponential backoff
-    /// whenever the link drops. When `token` is cancelled it sends `Stop` to the board (if
-    /// connected), publishes `LinkState::Closed` and ends.
+    /// every sensor frame and the link's health, passes the board's NMEA bytes on, sends a
+    /// drive command at once when its wheel speeds change and repeats the command in force
+    /// each `arm.drive_repeat_ms` after the last drive frame (see [`crate::timing`]), and
+    /// reconnects with capped exponential backoff whenever the link drops. It sends `Stop`
+    /// before it closes a connection it can still write to (a refused or silent board,
+    /// shutdown). When `token` is cancelled it stops the board, publishes
+    /// `LinkState::Closed` and ends.
     pub fn spawn<C: Connector>(
         tracker: &TaskTracker,
         token: CancellationToken,
@@ -70,7 +72,7 @@ impl ArmHandle {
             health_tx: channels.health,
             nmea_tx: channels.nmea,
             health: LinkHealth::default(),
-            last_sensor_frame: None,
+            bad_frames: BadFrameLog::default(),
             target: target.clone(),
         };
         tracker.spawn(actor.run());
@@ -99,8 +101,8 @@ struct Actor<C> {
     nmea_tx: mpsc::Sender<NmeaChunk>,
     health: LinkHealth,
     target: String,
-    /// The board's last sensor frame on an earlier connection, handed to the next session.
-    last_sensor_frame: Option<Instant>,
+    /// Carried from one connection to the next (its rate limit holds across reconnects).
+    bad_frames: BadFrameLog,
 }
 
 /// How a connection ended.
@@ -168,16 +170,34 @@ impl<C: Connector> Actor<C> {
         };
         let write_timeout = Duration::from_millis(u64::from(t.ttl_ms).max(100));
         let mut link = Link::new(stream, self.target.clone(), t.ttl_ms, write_timeout);
+        link.session
+            .replace_bad_frame_log(std::mem::take(&mut self.bad_frames));
+        let end = self.vetted(&mut link, t, connected_before, backoff).await;
+        if let End::Failed(e) = &end
+            && writable(e)
+        {
+            self.stop_board(&mut link, e).await;
+        }
+        self.bad_frames = link.session.replace_bad_frame_log(BadFrameLog::default());
+        link.close().await;
+        end
+    }
+
+    /// The handshake, then serve a board that passed it.
+    async fn vetted(
+        &mut self,
+        link: &mut Link,
+        t: Timing,
+        connected_before: &mut bool,
+        backoff: &mut Backoff,
+    ) -> End {
         let hs = tokio::select! {
             _ = self.token.cancelled() => return End::Cancelled,
             r = link.handshake(t.connect_timeout, &mut self.health) => r,
         };
         let (board, early) = match hs {
             Ok(x) => x,
-            Err(e) => {
-                link.close().await;
-                return End::Failed(e);
-            }
+            Err(e) => return End::Failed(e),
         };
         if *connected_before {
             self.health.reconnects += 1;
@@ -187,25 +207,39 @@ impl<C: Connector> Actor<C> {
         tracing::info!(link = %self.target, "arm link: connected to {board}");
         self.health.board = Some(board.to_string());
         self.set_state(LinkState::Connected);
-        let end = self.serve(&mut link, t, early).await;
-        link.close().await;
-        end
+        self.serve(link, t, early).await
+    }
+
+    /// Sends `Stop` before a connection that ended with `why` is closed: the board may still
+    /// be obeying the last `Drive`, and this ends it now rather than one TTL later. `Stop` is
+    /// variant 1 in every protocol version (variants are only ever appended), so a board
+    /// refused for another version understands it too.
+    async fn stop_board(&mut self, link: &mut Link, why: &ArmError) {
+        match link.send(&HostToBoard::Stop).await {
+            Ok(()) => {
+                self.health.drive_frames_sent += 1;
+                tracing::info!(link = %self.target, "arm link: stop sent before closing ({})", why.kind());
+            }
+            Err(e) => {
+                tracing::warn!(link = %self.target, "arm link: could not send stop before closing: {e}");
+            }
+        }
     }
 
     /// The connected loop.
     async fn serve(&mut self, link: &mut Link, t: Timing, early: Vec<LinkEvent>) -> End {
-        self.handle(early);
+        if let Some(e) = self.handle(early) {
+            return End::Failed(e);
+        }
         self.publish();
         let mut drive_open = true;
         let latest = *self.drive_rx.borrow_and_update();
-        let first = link.session.command(&latest);
+        let first = link.session.start(Instant::now(), t, &latest);
         if let Err(e) = self.send_drive(link, &first).await {
             return End::Failed(e);
         }
-        link.session
-            .start(Instant::now(), t, latest, self.last_sensor_frame);
         let mut events = Vec::new();
-        let end = loop {
+        loop {
             let deadline = link.session.next_deadline();
             let result = tokio::select! {
                 biased;
@@ -230,24 +264,25 @@ impl<C: Connector> Actor<C> {
                             DriveCommand::stop(now, scout_types::Behaviour::SafetyStop)
                         }
                     };
-                    let msg = link.session.drive(now, cmd);
-                    self.send_drive(link, &msg).await
+                    match link.session.drive(now, &cmd) {
+                        Some(msg) => self.send_drive(link, &msg).await,
+                        None => Ok(()),
+                    }
                 }
                 _ = sleep_until(deadline) => match link.session.tick(Instant::now()) {
                     Ok(Some(TimerAction::Drive(msg))) => self.send_drive(link, &msg).await,
                     Ok(Some(TimerAction::Heartbeat(msg))) => link.send(&msg).await,
+                    Ok(Some(TimerAction::Warn(w))) => {
+                        tracing::warn!(link = %self.target, "arm link: {w}");
+                        Ok(())
+                    }
                     Ok(None) => Ok(()),
                     Err(e) => Err(e),
                 },
                 r = link.receive(&mut self.health, &mut events) => {
-                    let r = r.map(|()| self.handle(std::mem::take(&mut events)));
-                    match r {
-                        Ok(Some(e)) => Err(e),
-                        Ok(None) => match link.session.answer(Instant::now()) {
-                            Some(msg) => self.send_drive(link, &msg).await,
-                            None => Ok(()),
-                        },
-                        Err(e) => Err(e),
+                    match r.map(|()| self.handle(std::mem::take(&mut events))) {
+                        Ok(Some(e)) | Err(e) => Err(e),
+                        Ok(None) => Ok(()),
                     }
                 }
             };
@@ -255,9 +290,7 @@ impl<C: Connector> Actor<C> {
             if let Err(e) = result {
                 break End::Failed(e);
             }
-        };
-        self.last_sensor_frame = link.session.last_sensor_frame();
-        end
+        }
     }
 
     /// Sends one drive frame (a `Drive` or a `Stop`) and counts it.
@@ -326,4 +359,13 @@ impl<C: Connector> Actor<C> {
             }
         });
     }
+}
+
+/// Whether the stream may still take a `Stop` after a connection ended with `e` (not when
+/// the stream itself failed or closed).
+fn writable(e: &ArmError) -> bool {
+    !matches!(
+        e,
+        ArmError::Closed | ArmError::Io { .. } | ArmError::WriteTimeout { .. }
+    )
 }

@@ -414,7 +414,17 @@ pub async fn serve_with(
         }
         if !out.is_empty() {
             if let Err(e) = wr.write_all(&out).await {
-                break if host_gone(&e) { Ok(()) } else { Err(e) };
+                if !host_gone(&e) {
+                    break Err(e);
+                }
+                // What the host wrote before it closed still arrives (a last `Stop`), as it
+                // would over TCP or a UART.
+                while let Ok(Ok(n @ 1..)) =
+                    tokio::time::timeout(Duration::ZERO, rd.read(&mut buf)).await
+                {
+                    board.receive(&buf[..n], now_ms(), &mut out);
+                }
+                break Ok(());
             }
             out.clear();
         }

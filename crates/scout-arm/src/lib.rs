@@ -8,8 +8,11 @@
 //! - [`session`]: [`HostSession`], the host side of the protocol without I/O (bytes ->
 //!   [`LinkEvent`]s and health counts; drive commands -> messages; once connected, the one
 //!   deadline of the timers and what is due at it).
-//! - [`timing`]: the link's timers without a clock: the drive repeat (riding on the board's
-//!   sensor frames while they come), the heartbeat and the silence limit, from `[arm]`.
+//! - [`timing`]: the link's timers without a clock, from `[arm]`: the drive rule (a command
+//!   goes out when it changes and again each repeat period, nothing else), the heartbeat
+//!   and the silence limit.
+//! - [`bad_frames`]: [`BadFrameLog`], the rate limit of the warnings about bad frames from
+//!   the board (the first at once, then one summary per 10 s at most).
 //! - [`convert`]: wire units <-> SI (mm -> m, mA -> A, mV -> V, centidegrees -> degrees,
 //!   m/s -> mm/s wheel speeds).
 //! - [`serial`]: [`SerialConnector`] (tokio-serial); TCP is `scout_types::io::TcpConnector`.
@@ -22,6 +25,7 @@
 //! `docs/arm-link.md` describes it byte by byte.
 
 pub mod actor;
+pub mod bad_frames;
 pub mod convert;
 pub mod emulator;
 mod error;
@@ -32,6 +36,7 @@ pub mod session;
 pub mod timing;
 
 pub use actor::{ArmChannels, ArmHandle};
+pub use bad_frames::{BadFrameLog, BadFrameWarning};
 pub use error::ArmError;
 pub use probe::{Probe, probe};
 pub use serial::SerialConnector;

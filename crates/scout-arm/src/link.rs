@@ -3,15 +3,13 @@
 
 use crate::ArmError;
 use crate::session::{BoardIdentity, HostSession, LinkEvent};
+use crate::timing::HANDSHAKE_HEARTBEAT;
 use scout_link::{HostToBoard, MAX_FRAME_LEN, PROTOCOL_VERSION, encode};
 use scout_types::health::LinkHealth;
 use scout_types::io::BoxDuplex;
 use std::time::Duration;
 use tokio::io::{AsyncReadExt, AsyncWriteExt, ReadHalf, WriteHalf};
 use tokio::time::Instant;
-
-/// Heartbeats during the handshake, until the board answers.
-pub(crate) const HANDSHAKE_HEARTBEAT: Duration = Duration::from_millis(250);
 
 pub(crate) struct Link {
     rd: ReadHalf<BoxDuplex>,

@@ -1,15 +1,15 @@
 //! The host side of the protocol without I/O: bytes in -> events, commands -> messages, and
-//! once connected the link's timers (drive repeat, heartbeat, silence).
+//! once connected the link's timers (drive repeat, heartbeat, silence, bad-frame warnings).
 //!
 //! The actor, `probe` and the tests all drive this one core; it owns the frame accumulator,
-//! the handshake verdict, the drive sequence number, the health counters and, after
-//! [`HostSession::start`], the [`Timers`](crate::timing) with their deadline
-//! ([`HostSession::next_deadline`], [`HostSession::tick`]). Every time is an argument: the
-//! session reads no clock.
+//! the drive sequence number, the bad-frame log and, after [`HostSession::start`], the
+//! [`Timers`](crate::timing) with their deadline ([`HostSession::next_deadline`],
+//! [`HostSession::tick`]). Every time is an argument: the session reads no clock.
 
 use crate::ArmError;
+use crate::bad_frames::{BadFrameLog, BadFrameWarning};
 use crate::convert::{sensors_from_wire, wheel_to_wire};
-use crate::timing::{Due, Timers, Timing};
+use crate::timing::{Due, Timers, Timing, WireWheels};
 use scout_link::{
     BoardToHost, Drive, Fault, Feed, FirmwareVersion, FrameAccumulator, Hello, HostToBoard,
     PROTOCOL_VERSION, is_compatible,
@@ -62,28 +62,27 @@ pub enum LinkEvent {
 /// What the actor has to send or conclude when a timer is due (see [`HostSession::tick`]).
 #[derive(Debug, Clone, PartialEq)]
 pub enum TimerAction {
-    /// The latest command again (a drive frame, counted as one).
+    /// The command in force again (a drive frame, counted as one).
     Drive(HostToBoard),
     /// A heartbeat.
     Heartbeat(HostToBoard),
+    /// Bad frames to warn about (the actor logs it at WARN).
+    Warn(BadFrameWarning),
 }
 
 /// The host end of one connection.
 #[derive(Debug, Clone)]
 pub struct HostSession {
     acc: FrameAccumulator,
+    /// The seq of the last `Drive` sent; 0 on a new connection, so the first is 1.
     drive_seq: u32,
     ttl_ms: u16,
     last_sensor_seq: Option<u32>,
-    /// The board said hello in our protocol.
-    vetted: bool,
     /// When the last valid frame arrived.
     last_frame: Option<Stamp>,
-    /// When the vetted board's last sensor frame arrived (while they come, the drive repeat
-    /// rides on the answers to them).
-    last_sensor_frame: Option<Stamp>,
     /// Once connected (see [`HostSession::start`]).
     timers: Option<Timers>,
+    bad_frames: BadFrameLog,
 }
 
 impl HostSession {
@@ -94,74 +93,51 @@ impl HostSession {
             drive_seq: 0,
             ttl_ms,
             last_sensor_seq: None,
-            vetted: false,
             last_frame: None,
-            last_sensor_frame: None,
             timers: None,
+            bad_frames: BadFrameLog::default(),
         }
     }
 
-    /// Starts the timers of a connected link: the first drive frame (for `latest`, from
-    /// [`HostSession::command`]) went out at `now`. `last_sensor_frame`: the board's last
-    /// sensor frame on an earlier connection, if any; a board that streamed a moment ago
-    /// counts as talking until this connection's frames tell otherwise.
-    pub fn start(
-        &mut self,
-        now: Stamp,
-        timing: Timing,
-        latest: DriveCommand,
-        last_sensor_frame: Option<Stamp>,
-    ) {
-        self.last_sensor_frame = self.last_sensor_frame.or(last_sensor_frame);
-        self.timers = Some(Timers::start(now, timing, latest));
-    }
-
-    /// When the vetted board's last sensor frame arrived.
-    pub fn last_sensor_frame(&self) -> Option<Stamp> {
-        self.last_sensor_frame
+    /// Starts the connected phase at `now`, with `latest` (the command in force) as its
+    /// first drive frame: returns that frame, to send at once. From here on the timers run.
+    pub fn start(&mut self, now: Stamp, timing: Timing, latest: &DriveCommand) -> HostToBoard {
+        let wheels = wire_wheels(latest);
+        self.timers = Some(Timers::start(now, timing, wheels));
+        self.message(wheels)
     }
 
     /// When [`HostSession::tick`] has something to do; `None` before [`HostSession::start`].
     pub fn next_deadline(&self) -> Option<Stamp> {
-        let t = self.timers.as_ref()?;
-        Some(t.next_deadline(self.last_frame, self.last_sensor_frame))
+        let t = self.timers.as_ref()?.next_deadline(self.last_frame);
+        Some(self.bad_frames.due_at().map_or(t, |w| w.min(t)))
     }
 
-    /// The first timer due at `now`, in the order drive repeat, heartbeat, silence (one per
-    /// call: send what it asks, then wait for the next deadline again). `Err` when no valid
-    /// frame came for `arm.link_timeout_ms`.
+    /// The first timer due at `now`, in the order drive repeat, heartbeat, silence, bad-frame
+    /// warning (one per call: send or log what it asks, then wait for the next deadline
+    /// again). `Err` when no valid frame came for `arm.link_timeout_ms`.
     pub fn tick(&mut self, now: Stamp) -> Result<Option<TimerAction>, ArmError> {
         let Some(t) = self.timers.as_mut() else {
             return Ok(None);
         };
-        match t.tick(now, self.last_frame, self.last_sensor_frame) {
-            None => Ok(None),
+        match t.tick(now, self.last_frame) {
             Some(Due::Repeat) => {
-                let latest = *t.latest();
-                Ok(Some(TimerAction::Drive(self.command(&latest))))
+                let latest = t.latest();
+                Ok(Some(TimerAction::Drive(self.message(latest))))
             }
             Some(Due::Heartbeat) => Ok(Some(TimerAction::Heartbeat(self.heartbeat()))),
             Some(Due::Silent(after)) => Err(ArmError::Silent { after }),
+            None => Ok(self.bad_frames.take(now).map(TimerAction::Warn)),
         }
     }
 
-    /// A new drive command at `now`: the message to send at once; it is repeated from now on.
-    pub fn drive(&mut self, now: Stamp, cmd: DriveCommand) -> HostToBoard {
-        if let Some(t) = self.timers.as_mut() {
-            t.drive(now, cmd);
-        }
-        self.command(&cmd)
-    }
-
-    /// After a read at `now` (whatever it held): the latest command once more, unless a drive
-    /// frame went out within the last 10 ms. While the board streams, this is the repeat.
-    pub fn answer(&mut self, now: Stamp) -> Option<HostToBoard> {
-        let t = self.timers.as_mut()?;
-        if !t.answer(now) {
-            return None;
-        }
-        let latest = *t.latest();
-        Some(self.command(&latest))
+    /// A drive command at `now`: the message to send at once when its wheel speeds on the
+    /// wire differ from the command in force, else `None` (the repeat sends it in time).
+    /// Before [`HostSession::start`], always the message.
+    pub fn drive(&mut self, now: Stamp, cmd: &DriveCommand) -> Option<HostToBoard> {
+        let wheels = wire_wheels(cmd);
+        let changed = self.timers.as_mut().is_none_or(|t| t.drive(now, wheels));
+        changed.then(|| self.message(wheels))
     }
 
     /// The heartbeat that opens the handshake (answered by a `Hello`).
@@ -171,11 +147,16 @@ impl HostSession {
         }
     }
 
-    /// The message for a drive command: `Stop` for a command that stops the wheels, else a
-    /// `Drive` with the next sequence number and the session's TTL.
-    pub fn command(&mut self, cmd: &DriveCommand) -> HostToBoard {
-        let left_mm_s = wheel_to_wire(cmd.left);
-        let right_mm_s = wheel_to_wire(cmd.right);
+    /// Puts `log` in place of this session's bad-frame log and returns the old one: the
+    /// actor carries it from one connection to the next, so a reconnect does not reset the
+    /// warnings' rate limit.
+    pub fn replace_bad_frame_log(&mut self, log: BadFrameLog) -> BadFrameLog {
+        std::mem::replace(&mut self.bad_frames, log)
+    }
+
+    /// The message for wheel speeds: `Stop` when both are 0, else a `Drive` with the next
+    /// sequence number and the session's TTL.
+    fn message(&mut self, (left_mm_s, right_mm_s): WireWheels) -> HostToBoard {
         if left_mm_s == 0 && right_mm_s == 0 {
             return HostToBoard::Stop;
         }
@@ -189,7 +170,8 @@ impl HostSession {
     }
 
     /// Decodes `bytes` received at `now`, counting into `health`, and appends what they meant
-    /// to `events`. Bad frames are counted (kind = the frame error's kind) and skipped.
+    /// to `events`. Bad frames are counted in `health.bad_frames` (kind = the frame error's
+    /// kind), held for the next rate-limited warning ([`TimerAction::Warn`]) and skipped.
     pub fn receive(
         &mut self,
         mut bytes: &[u8],
@@ -197,22 +179,18 @@ impl HostSession {
         health: &mut LinkHealth,
         events: &mut Vec<LinkEvent>,
     ) {
-        if let Some(t) = self.timers.as_mut() {
-            t.saw(now);
-        }
-        // Sensor frames tell that the board is talking from its hello on, except after a hello
-        // in another protocol in the same read (the actor stops reading the batch there).
-        let mut refused = false;
         loop {
             match self.acc.feed::<BoardToHost>(bytes) {
                 Feed::Pending => return,
                 Feed::Bad { error, rest } => {
                     bytes = rest;
+                    let text = error.to_string();
+                    tracing::debug!("arm link: frame rejected: {text}");
                     health.frames_bad += 1;
-                    tracing::debug!(%error, "arm link: frame rejected");
                     health
-                        .errors
-                        .record(error.error.kind().as_str(), error.to_string());
+                        .bad_frames
+                        .record(error.error.kind().as_str(), text.clone());
+                    self.bad_frames.record(now, text);
                 }
                 Feed::Frame { msg, rest } => {
                     bytes = rest;
@@ -220,14 +198,6 @@ impl HostSession {
                     health.last_frame = Some(now);
                     self.last_frame = Some(now);
                     if let Some(e) = self.interpret(msg, now, health) {
-                        match e {
-                            LinkEvent::Hello(_) => self.vetted = true,
-                            LinkEvent::Incompatible(_) => refused = true,
-                            LinkEvent::Sensors(_) if self.vetted && !refused => {
-                                self.last_sensor_frame = Some(now);
-                            }
-                            _ => {}
-                        }
                         events.push(e);
                     }
                 }
@@ -295,6 +265,11 @@ impl HostSession {
     }
 }
 
+/// A command's wheel speeds as they go on the wire.
+fn wire_wheels(cmd: &DriveCommand) -> WireWheels {
+    (wheel_to_wire(cmd.left), wheel_to_wire(cmd.right))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -306,27 +281,40 @@ mod tests {
         encode(msg, &mut buf).unwrap().to_vec()
     }
 
+    fn moving(left: f64, right: f64) -> DriveCommand {
+        let mut cmd = DriveCommand::stop(Stamp::now(), Behaviour::Avoidance);
+        cmd.left = MetersPerSecond(left);
+        cmd.right = MetersPerSecond(right);
+        cmd
+    }
+
+    fn forward() -> DriveCommand {
+        moving(0.3, 0.3)
+    }
+
     #[test]
-    fn stop_commands_become_stop_and_drives_count_up() {
+    fn stop_commands_become_stop_and_drives_count_up_from_one() {
+        let t0 = Stamp::now();
         let mut s = HostSession::new(250);
-        let now = Stamp::now();
-        assert_eq!(
-            s.command(&DriveCommand::stop(now, Behaviour::Idle)),
-            HostToBoard::Stop
-        );
-        let mut cmd = DriveCommand::stop(now, Behaviour::Avoidance);
-        cmd.left = MetersPerSecond(0.3);
-        cmd.right = MetersPerSecond(-0.1);
+        let stop = DriveCommand::stop(t0, Behaviour::Idle);
+        assert_eq!(s.start(t0, timing(), &stop), HostToBoard::Stop);
         let d = |seq| {
-            HostToBoard::Drive(Drive {
+            Some(HostToBoard::Drive(Drive {
                 seq,
                 left_mm_s: 300,
                 right_mm_s: -100,
                 ttl_ms: 250,
-            })
+            }))
         };
-        assert_eq!(s.command(&cmd), d(1));
-        assert_eq!(s.command(&cmd), d(2));
+        assert_eq!(s.drive(t0, &moving(0.3, -0.1)), d(1));
+        // A Stop carries no seq and does not advance it.
+        assert_eq!(s.drive(t0, &stop), Some(HostToBoard::Stop));
+        assert_eq!(s.drive(t0, &moving(0.3, -0.1)), d(2));
+        assert_eq!(
+            s.tick(t0 + ms(50)).unwrap(),
+            Some(TimerAction::Drive(d(3).unwrap())),
+            "repeats count too"
+        );
     }
 
     #[test]
@@ -365,7 +353,11 @@ mod tests {
             matches!(ev[3], LinkEvent::Incompatible(id) if id.protocol == PROTOCOL_VERSION + 1)
         );
         assert_eq!((h.frames_good, h.frames_bad), (4, 1));
-        assert_eq!(h.errors.counts.get("cobs"), Some(&1));
+        assert_eq!(h.bad_frames.counts.get("cobs"), Some(&1));
+        assert!(
+            !h.errors.counts.contains_key("cobs"),
+            "bad frames are not link errors"
+        );
         assert_eq!(h.errors.counts.get("sensor-gap"), Some(&1));
         assert_eq!(h.last_frame, Some(now));
         let mut again = Vec::new();
@@ -380,7 +372,7 @@ mod tests {
         );
     }
 
-    /// Timings of the default `[arm]`: repeat 50 ms, half the TTL 125 ms, silent after 500 ms.
+    /// Timings of the default `[arm]`: repeat 50 ms, TTL 250 ms, silent after 500 ms.
     fn timing() -> Timing {
         Timing::of(&scout_types::config::ArmConfig::default())
     }
@@ -403,21 +395,12 @@ mod tests {
         })
     }
 
-    fn forward() -> DriveCommand {
-        let mut cmd = DriveCommand::stop(Stamp::now(), Behaviour::Avoidance);
-        cmd.left = MetersPerSecond(0.3);
-        cmd.right = MetersPerSecond(0.3);
-        cmd
-    }
-
     /// A session after a handshake whose hello came at `t0`, its first drive frame sent then.
     fn connected(t0: Stamp) -> HostSession {
         let mut s = HostSession::new(250);
         let mut h = LinkHealth::default();
         s.receive(&wire(&hello()), t0, &mut h, &mut Vec::new());
-        let first = forward();
-        s.command(&first);
-        s.start(t0, timing(), first, None);
+        s.start(t0, timing(), &forward());
         s
     }
 
@@ -426,20 +409,23 @@ mod tests {
     }
 
     #[test]
-    fn timing_keeps_the_watchdog_fed_whatever_the_config_says() {
+    fn timing_takes_the_repeat_from_the_config_within_the_ttl() {
         let t = timing();
-        assert_eq!(
-            (t.ttl_ms, t.repeat, t.talking_repeat),
-            (250, ms(50), ms(125))
-        );
-        assert_eq!(t.link_timeout, ms(500));
+        assert_eq!((t.ttl_ms, t.repeat, t.link_timeout), (250, ms(50), ms(500)));
         let slow = scout_types::config::ArmConfig {
-            drive_repeat_ms: 1000,
-            drive_ttl_ms: 60,
+            drive_repeat_ms: 100,
             ..Default::default()
         };
-        let t = Timing::of(&slow);
-        assert_eq!((t.repeat, t.talking_repeat), (ms(30), ms(30)));
+        assert_eq!(Timing::of(&slow).repeat, ms(100));
+        // Outside what validation allows: still below the TTL, and no panic on NaN.
+        let bad = scout_types::config::ArmConfig {
+            drive_repeat_ms: 1000,
+            drive_ttl_ms: 60,
+            connect_timeout_s: f64::NAN,
+            ..Default::default()
+        };
+        let t = Timing::of(&bad);
+        assert_eq!((t.repeat, t.connect_timeout), (ms(59), ms(2000)));
     }
 
     #[test]
@@ -447,11 +433,10 @@ mod tests {
         let mut s = HostSession::new(250);
         assert_eq!(s.next_deadline(), None);
         assert_eq!(s.tick(Stamp::now()).unwrap(), None);
-        assert_eq!(s.answer(Stamp::now()), None);
     }
 
     #[test]
-    fn a_silent_board_gets_the_repeat_on_the_repeat_period() {
+    fn a_steady_command_goes_once_per_repeat_period() {
         let t0 = Stamp::now();
         let mut s = connected(t0);
         assert_eq!(s.next_deadline(), Some(t0 + ms(50)));
@@ -463,84 +448,29 @@ mod tests {
         };
         assert_eq!((d.seq, d.left_mm_s, d.ttl_ms), (2, 300, 250));
         assert_eq!(s.next_deadline(), Some(t0 + ms(100)));
+        // Sensor frames do not send anything, nor move the repeat.
+        let mut h = LinkHealth::default();
+        s.receive(&wire(&sensors(1)), t0 + ms(60), &mut h, &mut Vec::new());
+        assert_eq!(s.next_deadline(), Some(t0 + ms(100)));
+        // The same command published again is no new command.
+        assert_eq!(s.drive(t0 + ms(70), &forward()), None);
+        assert_eq!(s.next_deadline(), Some(t0 + ms(100)));
     }
 
     #[test]
-    fn a_new_command_goes_at_once_and_restarts_the_repeat() {
+    fn a_changed_command_goes_at_once_and_restarts_the_repeat() {
         let t0 = Stamp::now();
         let mut s = connected(t0);
         let stop = DriveCommand::stop(t0, Behaviour::SafetyStop);
-        assert_eq!(s.drive(t0 + ms(30), stop), HostToBoard::Stop);
+        assert_eq!(s.drive(t0 + ms(30), &stop), Some(HostToBoard::Stop));
         assert_eq!(s.next_deadline(), Some(t0 + ms(80)));
         assert_eq!(
             s.tick(t0 + ms(80)).unwrap(),
             Some(TimerAction::Drive(HostToBoard::Stop)),
-            "the latest command is the one repeated"
+            "the command in force is the one repeated"
         );
-    }
-
-    #[test]
-    fn while_the_board_streams_the_repeat_rides_on_the_answers() {
-        let t0 = Stamp::now();
-        let mut s = connected(t0);
-        let mut h = LinkHealth::default();
-        let mut seq = 0;
-        for k in 1..=4u64 {
-            let at = t0 + ms(50 * k);
-            seq += 1;
-            s.receive(&wire(&sensors(seq)), at, &mut h, &mut Vec::new());
-            assert!(
-                matches!(s.answer(at), Some(HostToBoard::Drive(_))),
-                "frame {k} is answered"
-            );
-            // The timer waits half the TTL: it must not race the next frame.
-            assert_eq!(s.next_deadline(), Some(at + ms(125)));
-        }
-        // A read right after a drive frame is not answered twice.
-        let at = t0 + ms(205);
-        s.receive(&[], at, &mut h, &mut Vec::new());
-        assert_eq!(s.answer(at), None);
-        // The board falls silent: 1.5 repeats after its last frame it no longer counts as
-        // talking, but only an event makes the session look again.
-        let later = t0 + ms(200 + 75);
-        assert_eq!(s.tick(later).unwrap(), None);
-        assert_eq!(s.next_deadline(), Some(t0 + ms(250)));
-    }
-
-    #[test]
-    fn sensor_frames_before_the_hello_do_not_count_as_talking() {
-        let t0 = Stamp::now();
-        let mut s = HostSession::new(250);
-        let mut h = LinkHealth::default();
-        let mut bytes = wire(&sensors(1));
-        bytes.extend(wire(&hello()));
-        s.receive(&bytes, t0, &mut h, &mut Vec::new());
-        assert_eq!(s.last_sensor_frame(), None);
-        s.receive(&wire(&sensors(2)), t0 + ms(1), &mut h, &mut Vec::new());
-        assert_eq!(s.last_sensor_frame(), Some(t0 + ms(1)));
-        // After a hello in another protocol, the rest of that read does not count either.
-        let mut other = hello();
-        if let BoardToHost::Hello(ref mut x) = other {
-            x.protocol = PROTOCOL_VERSION + 1;
-        }
-        let mut bytes = wire(&other);
-        bytes.extend(wire(&sensors(3)));
-        s.receive(&bytes, t0 + ms(2), &mut h, &mut Vec::new());
-        assert_eq!(s.last_sensor_frame(), Some(t0 + ms(1)));
-    }
-
-    #[test]
-    fn a_board_that_streamed_on_the_last_connection_still_counts_as_talking() {
-        let t0 = Stamp::now();
-        let mut s = HostSession::new(250);
-        s.receive(
-            &wire(&hello()),
-            t0,
-            &mut LinkHealth::default(),
-            &mut Vec::new(),
-        );
-        s.start(t0, timing(), forward(), Some(t0 - ms(20)));
-        assert_eq!(s.next_deadline(), Some(t0 + ms(125)));
+        // A command that differs only below the wire's resolution is the same command.
+        assert_eq!(s.drive(t0 + ms(90), &moving(0.0004, -0.0004)), None);
     }
 
     #[test]
@@ -548,15 +478,12 @@ mod tests {
         let t0 = Stamp::now();
         let mut s = connected(t0);
         let mut h = LinkHealth::default();
-        // Keep the link alive and the repeat out of the way with a frame each 50 ms.
+        // Keep the link alive with a frame each 50 ms, and send the repeats as they fall due.
         for k in 1..=19u64 {
-            s.receive(
-                &wire(&sensors(k as u32)),
-                t0 + ms(50 * k),
-                &mut h,
-                &mut Vec::new(),
-            );
-            s.answer(t0 + ms(50 * k));
+            let at = t0 + ms(50 * k);
+            s.receive(&wire(&sensors(k as u32)), at, &mut h, &mut Vec::new());
+            assert!(matches!(s.tick(at).unwrap(), Some(TimerAction::Drive(_))));
+            assert_eq!(s.tick(at).unwrap(), None);
         }
         assert_eq!(s.next_deadline(), Some(t0 + ms(1000)));
         // Late by more than a beat: both missed beats go, one per call, then the schedule.
@@ -599,6 +526,58 @@ mod tests {
         assert!(s.tick(t0 + ms(500)).is_err());
     }
 
+    /// A frame of `msg` with one bit of its CRC flipped.
+    fn bad_crc(msg: &BoardToHost) -> Vec<u8> {
+        let mut f = wire(msg);
+        let n = f.len();
+        f[n - 2] ^= 0x01;
+        f
+    }
+
+    #[test]
+    fn bad_frames_are_counted_by_kind_and_warned_about_at_most_every_10_s() {
+        let t0 = Stamp::now();
+        let mut s = connected(t0);
+        let mut h = LinkHealth::default();
+        let mut warnings = Vec::new();
+        // A board sending one good and one damaged frame (CRC, then COBS) every 50 ms for 25 s.
+        for k in 1..=500u64 {
+            let at = t0 + ms(50 * k);
+            let mut bytes = wire(&sensors(k as u32));
+            bytes.extend(if k % 2 == 0 {
+                bad_crc(&sensors(0))
+            } else {
+                vec![0x05, 0x01, 0x00] // a code byte pointing past the end
+            });
+            s.receive(&bytes, at, &mut h, &mut Vec::new());
+            while s.next_deadline().is_some_and(|d| d <= at) {
+                if let Some(TimerAction::Warn(w)) = s.tick(at).unwrap() {
+                    warnings.push((at, w));
+                }
+            }
+        }
+        assert_eq!(h.frames_bad, 500);
+        assert_eq!(
+            (
+                h.bad_frames.counts.get("crc"),
+                h.bad_frames.counts.get("cobs")
+            ),
+            (Some(&250), Some(&250))
+        );
+        assert!(
+            h.bad_frames
+                .last_message
+                .as_deref()
+                .unwrap()
+                .contains("CRC mismatch"),
+            "{h:?}"
+        );
+        // The first at once, then one per 10 s with the count since the last.
+        let at: Vec<_> = warnings.iter().map(|(t, w)| (*t - t0, w.count)).collect();
+        assert_eq!(at, vec![(ms(50), 1), (ms(10_050), 200), (ms(20_050), 200)]);
+        assert!(warnings[1].1.to_string().contains("in the last 10 s"));
+    }
+
     proptest::proptest! {
         #[test]
         fn arbitrary_bytes_are_counted_never_panic(
@@ -612,9 +591,9 @@ mod tests {
             }
             let delimiters = chunks.iter().flatten().filter(|&&b| b == 0).count() as u64;
             proptest::prop_assert!(h.frames_good + h.frames_bad <= delimiters);
-            proptest::prop_assert_eq!(h.frames_bad, h.errors.counts.iter()
-                .filter(|(k, _)| ["too-long", "cobs", "too-short", "crc", "decode", "trailing-bytes"].contains(&k.as_str()))
-                .map(|(_, n)| *n).sum::<u64>());
+            proptest::prop_assert_eq!(h.frames_bad, h.bad_frames.total());
+            proptest::prop_assert!(h.bad_frames.counts.keys()
+                .all(|k| ["too-long", "cobs", "too-short", "crc", "decode", "trailing-bytes"].contains(&k.as_str())));
         }
     }
 }

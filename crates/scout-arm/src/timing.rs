@@ -5,18 +5,25 @@
 //! time goes in as an argument, and the actor waits on
 //! [`HostSession::next_deadline`](crate::HostSession::next_deadline) with
 //! [`scout_types::timer::sleep_until`].
+//!
+//! **The drive rule:** a command goes out at once when its wheel speeds on the wire differ
+//! from the command in force, and the command in force goes out again each time
+//! [`Timing::repeat`] has passed since the last drive frame. Nothing else sends one: not the
+//! board's sensor frames, not a command the arbiter publishes again unchanged. So a steady
+//! command is one frame per repeat period, whether the board talks or not, and never two
+//! alike within a period.
 
-use scout_link::DRIVE_REPEAT_MS;
+use scout_types::Stamp;
 use scout_types::config::ArmConfig;
-use scout_types::{DriveCommand, Stamp};
 use std::time::Duration;
 
-/// Heartbeats once connected (each answered by a `Hello`: detects a reflashed board).
-pub const HEARTBEAT: Duration = Duration::from_secs(1);
+/// Heartbeats during the handshake, until the board's `Hello`: a board that is up answers
+/// within a quarter of a second.
+pub const HANDSHAKE_HEARTBEAT: Duration = Duration::from_millis(250);
 
-/// A read from the board is answered with a repeat of the latest command when the last drive
-/// frame went out at least this long ago (so a command that just went is not sent twice).
-pub const REPEAT_ANSWER_AFTER: Duration = Duration::from_millis(10);
+/// Heartbeats once connected, counted from the start of the connected phase (each answered
+/// by a `Hello`: detects a reflashed board).
+pub const HEARTBEAT: Duration = Duration::from_secs(1);
 
 /// The timings of one connection, from `[arm]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -25,30 +32,29 @@ pub struct Timing {
     pub connect_timeout: Duration,
     /// How long the board obeys one drive command.
     pub ttl_ms: u16,
-    /// The drive repeat while the board is silent.
+    /// The drive repeat: the command in force goes out again this long after the last drive
+    /// frame.
     pub repeat: Duration,
-    /// The repeat's fallback while the board's sensor frames come: half the TTL, never sooner
-    /// than the repeat.
-    pub talking_repeat: Duration,
     /// No valid frame for this long: the link is lost.
     pub link_timeout: Duration,
 }
 
 impl Timing {
-    /// The timings of `[arm]`, within what keeps the board's watchdog fed.
+    /// The timings of `[arm]`. Validation keeps every value in its range and the repeat below
+    /// the TTL; the same bounds hold here for a config that skipped it, so no value can stall
+    /// or panic the link.
     pub fn of(c: &ArmConfig) -> Self {
-        let ttl_ms = c.drive_ttl_ms.clamp(1, u32::from(u16::MAX));
-        // Repeat at least every 50 ms and at least twice per TTL, whatever the config says.
-        let repeat_ms = c
-            .drive_repeat_ms
-            .min(DRIVE_REPEAT_MS)
-            .min(ttl_ms / 2)
-            .max(5);
+        let ttl_ms = c.drive_ttl_ms.clamp(2, u32::from(u16::MAX));
+        let repeat_ms = c.drive_repeat_ms.clamp(1, ttl_ms - 1);
+        let connect_s = if c.connect_timeout_s.is_finite() {
+            c.connect_timeout_s.clamp(0.01, 3600.0)
+        } else {
+            ArmConfig::default().connect_timeout_s
+        };
         Self {
-            connect_timeout: Duration::from_secs_f64(c.connect_timeout_s.clamp(0.01, 3600.0)),
+            connect_timeout: Duration::from_secs_f64(connect_s),
             ttl_ms: ttl_ms as u16,
             repeat: Duration::from_millis(u64::from(repeat_ms)),
-            talking_repeat: Duration::from_millis(u64::from((ttl_ms / 2).max(repeat_ms))),
             link_timeout: Duration::from_millis(u64::from(c.link_timeout_ms.max(10))),
         }
     }
@@ -57,7 +63,7 @@ impl Timing {
 /// What a due timer asks the actor to send, or that the link is lost.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Due {
-    /// Repeat the latest drive command.
+    /// Repeat the command in force.
     Repeat,
     /// Send a heartbeat.
     Heartbeat,
@@ -65,59 +71,46 @@ pub enum Due {
     Silent(Duration),
 }
 
+/// Wheel speeds as they go on the wire, mm/s; both 0 is a `Stop`.
+pub(crate) type WireWheels = (i16, i16);
+
 /// The state of the three timers of one connection.
-///
-/// The repeat is the fallback for a board that does not talk. While its sensor frames come
-/// (every 50 ms, as often as the repeat), each read is answered with the latest command
-/// ([`Timers::answer`]) and the repeat waits until half the TTL: a timer on the repeat period
-/// would race the next frame and win whenever it is a little late. Half the TTL between drive
-/// frames still feeds the board's watchdog twice.
 #[derive(Debug, Clone)]
 pub(crate) struct Timers {
     timing: Timing,
     /// The command in force, repeated.
-    latest: DriveCommand,
+    latest: WireWheels,
     /// When the last drive frame went out.
     last_sent: Stamp,
     next_heartbeat: Stamp,
-    /// The time of the latest event the session saw: whether the board counts as talking is
-    /// judged then, and holds until the next event.
-    now: Stamp,
+    /// When the connected phase began (the silence limit counts from here until a frame).
+    started: Stamp,
 }
 
 impl Timers {
     /// Timers for a link whose first drive frame (`latest`) went out at `now`.
-    pub(crate) fn start(now: Stamp, timing: Timing, latest: DriveCommand) -> Self {
+    pub(crate) fn start(now: Stamp, timing: Timing, latest: WireWheels) -> Self {
         Self {
             timing,
             latest,
             last_sent: now,
             next_heartbeat: now + HEARTBEAT,
-            now,
+            started: now,
         }
     }
 
-    /// The one deadline to wait for: the earliest of the three timers. `last_frame`: the last
-    /// valid frame; `last_sensor_frame`: the last sensor frame of the vetted board.
-    pub(crate) fn next_deadline(
-        &self,
-        last_frame: Option<Stamp>,
-        last_sensor_frame: Option<Stamp>,
-    ) -> Stamp {
-        self.repeat_at(last_sensor_frame)
+    /// The one deadline to wait for: the earliest of the three timers. `last_frame`: when the
+    /// last valid frame arrived.
+    pub(crate) fn next_deadline(&self, last_frame: Option<Stamp>) -> Stamp {
+        self.repeat_at()
             .min(self.next_heartbeat)
             .min(self.silent_at(last_frame))
     }
 
     /// The first due timer at `now`, in the order repeat, heartbeat, silence; one per call,
     /// and the caller sends what it asks before it calls again.
-    pub(crate) fn tick(
-        &mut self,
-        now: Stamp,
-        last_frame: Option<Stamp>,
-        last_sensor_frame: Option<Stamp>,
-    ) -> Option<Due> {
-        let due = if self.repeat_at(last_sensor_frame) <= now {
+    pub(crate) fn tick(&mut self, now: Stamp, last_frame: Option<Stamp>) -> Option<Due> {
+        if self.repeat_at() <= now {
             self.last_sent = now;
             Some(Due::Repeat)
         } else if self.next_heartbeat <= now {
@@ -128,54 +121,30 @@ impl Timers {
             Some(Due::Silent(self.timing.link_timeout))
         } else {
             None
-        };
-        self.now = now;
-        due
-    }
-
-    /// A new command at `now`: it goes out at once.
-    pub(crate) fn drive(&mut self, now: Stamp, cmd: DriveCommand) {
-        self.latest = cmd;
-        self.last_sent = now;
-        self.now = now;
-    }
-
-    /// After a read at `now`: whether to answer with a repeat (the repeat rides on this
-    /// wake-up instead of a timer wake-up of its own).
-    pub(crate) fn answer(&mut self, now: Stamp) -> bool {
-        self.now = now;
-        if now.saturating_duration_since(self.last_sent) >= REPEAT_ANSWER_AFTER {
-            self.last_sent = now;
-            true
-        } else {
-            false
         }
     }
 
+    /// A command at `now`: whether it goes out at once (its wheel speeds differ from the
+    /// command in force; the repeat then counts from now).
+    pub(crate) fn drive(&mut self, now: Stamp, wheels: WireWheels) -> bool {
+        if wheels == self.latest {
+            return false;
+        }
+        self.latest = wheels;
+        self.last_sent = now;
+        true
+    }
+
     /// The command in force.
-    pub(crate) fn latest(&self) -> &DriveCommand {
-        &self.latest
+    pub(crate) fn latest(&self) -> WireWheels {
+        self.latest
     }
 
-    /// Bytes arrived at `now`.
-    pub(crate) fn saw(&mut self, now: Stamp) {
-        self.now = now;
-    }
-
-    fn repeat_at(&self, last_sensor_frame: Option<Stamp>) -> Stamp {
-        let r = self.timing.repeat;
-        let talking =
-            last_sensor_frame.is_some_and(|f| self.now.saturating_duration_since(f) < r + r / 2);
-        self.last_sent
-            + if talking {
-                self.timing.talking_repeat
-            } else {
-                r
-            }
+    fn repeat_at(&self) -> Stamp {
+        self.last_sent + self.timing.repeat
     }
 
     fn silent_at(&self, last_frame: Option<Stamp>) -> Stamp {
-        // After the handshake there is always a last frame (the hello).
-        last_frame.unwrap_or(self.now) + self.timing.link_timeout
+        last_frame.unwrap_or(self.started) + self.timing.link_timeout
     }
 }

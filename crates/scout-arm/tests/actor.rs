@@ -1,6 +1,7 @@
 //! The link actor against a scripted board (byte-exact) and against the emulator, on paused
-//! time: handshake, refusal, sensors in SI, NMEA, drive at once and repeated, link drop and
-//! reconnect, silence, stop at shutdown, the board's watchdog, the connect timeout.
+//! time: handshake, refusal (at the handshake and mid-connection), sensors in SI, NMEA, drive
+//! at once and repeated, link drop and reconnect, silence, stop at shutdown, the board's
+//! watchdog, the connect timeout.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap
 
@@ -182,7 +183,7 @@ async fn a_scripted_session_is_byte_exact() {
 }
 
 #[tokio::test(start_paused = true)]
-async fn an_incompatible_board_is_refused_and_never_driven() {
+async fn an_incompatible_board_is_refused_stopped_and_never_driven() {
     let (connector, b) = board(EmulatorOptions {
         protocol: PROTOCOL_VERSION + 1,
         ..EmulatorOptions::default()
@@ -195,8 +196,10 @@ async fn an_incompatible_board_is_refused_and_never_driven() {
         "{msg}"
     );
     assert_eq!(h.errors.counts.get("refused"), Some(&1));
-    assert_eq!(h.drive_frames_sent, 0);
-    assert_eq!(b.wheels.borrow().cause, WheelCause::Idle);
+    // One drive frame: the Stop before closing (it means Stop in every protocol version;
+    // the bytes are checked in the scripted test below).
+    assert_eq!(h.drive_frames_sent, 1);
+    assert!(!matches!(b.wheels.borrow().cause, WheelCause::Drive { .. }));
     // Refusal waits the longest backoff before trying again, and stays refused.
     sleep(Duration::from_secs(1)).await;
     assert_eq!(s.health.borrow().state, LinkState::Refused);
@@ -255,55 +258,101 @@ async fn repeat_times(b: &mut Board, t0: Instant, n: usize) -> Vec<Duration> {
 }
 
 #[tokio::test(start_paused = true)]
-async fn a_new_command_goes_out_at_once_and_the_latest_repeats_every_50_ms() {
-    let (connector, mut b) = board(EmulatorOptions::default());
-    let mut s = start(
-        connector,
-        DriveCommand::stop(Stamp::now(), Behaviour::Idle),
-        Config::default(),
-    );
-    s.wait_state(LinkState::Connected).await;
-    sleep(Duration::from_millis(20)).await;
-    let t0 = Instant::now();
-    b.wheels.borrow_and_update();
-    s.drive.send_replace(moving(0.4, 0.2));
-    b.wheels.changed().await.unwrap();
-    assert_eq!(Instant::now() - t0, Duration::ZERO, "sent at once");
-    assert_eq!(b.wheels.borrow().left.0, 0.4);
-    let times = repeat_times(&mut b, t0, 10).await;
-    // The repeats ride on the answers to the board's sensor frames (every 50 ms): never
-    // sooner than 10 ms after the previous drive frame, never later than half the TTL (the
-    // fallback timer waits that long while the board talks, so it does not race the frames).
-    let mut last = Duration::ZERO;
-    for t in &times {
-        let gap = *t - last;
-        assert!(
-            gap >= Duration::from_millis(10) && gap <= Duration::from_millis(125),
-            "{times:?}"
+async fn a_new_command_goes_out_at_once_and_then_every_50_ms() {
+    // Sensor frames every 50 ms and every 55 ms: the repeat keeps its own period either way.
+    for period in [50, 55] {
+        let (connector, mut b) = board(EmulatorOptions {
+            sensor_period: Duration::from_millis(period),
+            ..EmulatorOptions::default()
+        });
+        let mut s = start(
+            connector,
+            DriveCommand::stop(Stamp::now(), Behaviour::Idle),
+            Config::default(),
         );
-        last = *t;
+        s.wait_state(LinkState::Connected).await;
+        sleep(Duration::from_millis(20)).await;
+        let t0 = Instant::now();
+        b.wheels.borrow_and_update();
+        s.drive.send_replace(moving(0.4, 0.2));
+        b.wheels.changed().await.unwrap();
+        assert_eq!(Instant::now() - t0, Duration::ZERO, "sent at once");
+        assert_eq!(b.wheels.borrow().left.0, 0.4);
+        let times = repeat_times(&mut b, t0, 10).await;
+        for (i, t) in times.iter().enumerate() {
+            assert_eq!(
+                *t,
+                Duration::from_millis(50 * (i as u64 + 1)),
+                "sensor period {period} ms: {times:?}"
+            );
+        }
+        s.stop().await;
     }
+}
+
+#[tokio::test(start_paused = true)]
+async fn an_incompatible_board_gets_a_stop_before_the_host_closes() {
+    let hello = frame(&BoardToHost::Hello(Hello {
+        protocol: PROTOCOL_VERSION + 1,
+        firmware: FirmwareVersion::default(),
+    }));
+    let mock = tokio_test::io::Builder::new()
+        .write(&[0x00])
+        .write(&frame(&HostToBoard::Heartbeat { protocol: 1 }))
+        .read(&hello)
+        .write(&[0x06, 0x01, 0x52, 0xd0, 0x16, 0xa0, 0x00]) // Stop, and nothing else
+        .build();
+    let (connector, plug) = ChannelConnector::new("mock");
+    plug.send(Box::new(mock) as BoxDuplex).await.unwrap();
+    let mut s = start(connector, moving(0.3, 0.3), Config::default());
+    let h = s.wait_state(LinkState::Refused).await;
+    assert_eq!(h.drive_frames_sent, 1);
     s.stop().await;
 }
 
 #[tokio::test(start_paused = true)]
-async fn a_board_a_little_slower_than_the_repeat_is_answered_not_raced() {
-    // Sensor frames every 55 ms: a repeat timer on the exact 50 ms period would fire just
-    // before each frame (a wake-up of its own, and the frame then goes unanswered). The
-    // repeats must come with the frames instead.
-    let (connector, mut b) = board(EmulatorOptions {
-        sensor_period: Duration::from_millis(55),
-        ..EmulatorOptions::default()
-    });
-    let mut s = start(connector, moving(0.4, 0.2), Config::default());
+async fn an_incompatible_hello_mid_connection_stops_the_board_and_refuses_it() {
+    let hello = |protocol| {
+        frame(&BoardToHost::Hello(Hello {
+            protocol,
+            firmware: FirmwareVersion {
+                major: 1,
+                minor: 0,
+                patch: 0,
+            },
+        }))
+    };
+    let drive = frame(&HostToBoard::Drive(Drive {
+        seq: 1,
+        left_mm_s: 300,
+        right_mm_s: 300,
+        ttl_ms: 250,
+    }));
+    let mock = tokio_test::io::Builder::new()
+        .write(&[0x00])
+        .write(&frame(&HostToBoard::Heartbeat { protocol: 1 }))
+        .read(&hello(PROTOCOL_VERSION))
+        .write(&drive)
+        .wait(Duration::from_millis(30))
+        // Reflashed while connected: the next hello speaks another protocol.
+        .read(&hello(PROTOCOL_VERSION + 1))
+        .write(&frame(&HostToBoard::Stop))
+        .build();
+    let (connector, plug) = ChannelConnector::new("mock");
+    plug.send(Box::new(mock) as BoxDuplex).await.unwrap();
+    let mut s = start(connector, moving(0.3, 0.3), Config::default());
     s.wait_state(LinkState::Connected).await;
-    sleep(Duration::from_millis(200)).await;
-    b.wheels.borrow_and_update();
-    let t0 = Instant::now();
-    let times = repeat_times(&mut b, t0, 8).await;
-    for w in times.windows(2) {
-        assert_eq!(w[1] - w[0], Duration::from_millis(55), "{times:?}");
-    }
+    let h = s.wait_state(LinkState::Refused).await;
+    assert_eq!(h.errors.counts.get("refused"), Some(&1));
+    assert!(
+        h.errors
+            .last_message
+            .as_deref()
+            .unwrap()
+            .contains("speaks protocol 2, this host speaks protocol 1"),
+        "{h:?}"
+    );
+    assert_eq!(h.drive_frames_sent, 2, "the drive, then the stop");
     s.stop().await;
 }
 
@@ -319,16 +368,13 @@ async fn a_board_without_sensor_frames_still_gets_a_repeat_every_50_ms() {
         Config::default(),
     );
     s.wait_state(LinkState::Connected).await;
-    // The emulator's one sensor frame at connect is older than 1.5 repeats by now: the
-    // board counts as silent.
     sleep(Duration::from_millis(100)).await;
     let t0 = Instant::now();
     b.wheels.borrow_and_update();
     s.drive.send_replace(moving(0.4, 0.2));
     b.wheels.changed().await.unwrap();
     assert_eq!(Instant::now() - t0, Duration::ZERO, "sent at once");
-    // Nothing to answer: the timer sends them, exactly on the 50 ms grid (the heartbeat
-    // answers keep the link alive meanwhile).
+    // The same grid as with a talking board (the heartbeat answers keep the link alive).
     let times = repeat_times(&mut b, t0, 6).await;
     for (i, t) in times.iter().enumerate() {
         assert_eq!(*t, Duration::from_millis(50 * (i as u64 + 1)), "{times:?}");
@@ -428,7 +474,9 @@ async fn garbled_bytes_are_counted_and_the_link_survives() {
     sleep(Duration::from_millis(200)).await;
     let h = s.health.borrow().clone();
     assert!(h.frames_bad > 5, "{h:?}");
-    assert!(h.errors.counts.contains_key("crc") || h.errors.counts.contains_key("cobs"));
+    assert_eq!(h.frames_bad, h.bad_frames.total(), "{h:?}");
+    assert!(h.bad_frames.counts.contains_key("crc") || h.bad_frames.counts.contains_key("cobs"));
+    assert!(h.bad_frames.last_message.is_some());
     assert_eq!(h.state, LinkState::Connected);
     assert_eq!(h.reconnects, 0, "{h:?}");
     s.stop().await;
@@ -646,4 +694,32 @@ async fn a_healthy_link_never_lets_the_watchdog_fire_and_a_stop_command_stops_at
     // 10 s at one frame per 50 ms, plus the first and the stop.
     assert!((200..=203).contains(&h.drive_frames_sent), "{h:?}");
     s.stop().await;
+}
+
+#[tokio::test(start_paused = true)]
+async fn the_actor_sends_one_drive_frame_per_period_whether_the_board_talks_or_not() {
+    for sensor_period in [Duration::from_millis(50), Duration::from_secs(3600)] {
+        let (connector, _b) = board(EmulatorOptions {
+            sensor_period,
+            ..EmulatorOptions::default()
+        });
+        let mut config = Config::default();
+        // A board without sensor frames is heard only at each heartbeat answer.
+        config.arm.link_timeout_ms = 2000;
+        let mut s = start(connector, moving(0.4, 0.4), config);
+        s.wait_state(LinkState::Connected).await;
+        // The arbiter publishes the same command again with each scan (15 Hz) for 10 s.
+        for _ in 0..150 {
+            sleep(Duration::from_micros(66_667)).await;
+            s.drive.send_replace(moving(0.4, 0.4));
+        }
+        let h = s.health.borrow().clone();
+        assert_eq!(h.state, LinkState::Connected);
+        // The first frame and one per 50 ms after it: 201 in 10 s, 20 a second.
+        assert_eq!(
+            h.drive_frames_sent, 201,
+            "sensor period {sensor_period:?}: {h:?}"
+        );
+        s.stop().await;
+    }
 }

@@ -64,7 +64,14 @@ pub struct LinkHealth {
     /// Board firmware, once the handshake is done.
     pub board: Option<String>,
     pub frames_good: u64,
+    /// Frames from the board that were rejected, all kinds together.
     pub frames_bad: u64,
+    /// The rejected frames by kind ("crc", "cobs", "too-long", "too-short", "decode",
+    /// "trailing-bytes") and the last one's error text.
+    #[serde(default)]
+    pub bad_frames: ErrorCounts,
+    /// Link errors (connect, handshake, silence, refusal), the board's own reports
+    /// ("board-fault") and sensor-frame anomalies.
     pub errors: ErrorCounts,
     pub reconnects: u64,
     pub drive_frames_sent: u64,

@@ -24,9 +24,11 @@ pub struct ArmConfig {
     pub connect_timeout_s: f64,
     /// The board stops the motors when no drive command arrives within this, ms.
     pub drive_ttl_ms: u32,
-    /// The latest drive command is repeated at least this often, ms (at most 50, at most half
-    /// the TTL) while the board is silent. While its sensor frames come, each one is answered
-    /// with the latest command instead, and the repeat waits up to half the TTL.
+    /// The drive repeat, ms: a drive command goes out when its wheel speeds change, and the
+    /// command in force again each time this long has passed since the last drive frame,
+    /// whether the board's sensor frames come or not (at 50 ms: 20 frames a second, 140
+    /// bytes/s while stopped, about 300 while driving). Must be below drive_ttl_ms; at most
+    /// half of it lets a lost frame pass without a watchdog stop.
     pub drive_repeat_ms: u32,
     pub backoff_initial_s: f64,
     pub backoff_max_s: f64,
@@ -103,7 +105,7 @@ pub(super) const SPECS: &[ParamSpec] = &[
         min: 5.0,
         max: 1000.0,
         unit: "ms",
-        doc: "repeat the latest drive command this often",
+        doc: "repeat the drive command in force this often",
         live: false,
     },
     ParamSpec {
