@@ -10,13 +10,10 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ConfigError {
-    /// The config file could not be read (missing when named with `--config`, unreadable).
-    #[error("cannot read config file {}: {source}", path.display())]
-    Read {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    /// The config file could not be read: missing when named with `--config`, unreadable,
+    /// not a file, or larger than [`MAX_FILE_BYTES`](crate::load::MAX_FILE_BYTES).
+    #[error(transparent)]
+    Read(#[from] scout_types::limited::InputError),
     /// The file is not valid TOML.
     #[error("{}:{line}:{column}: not valid TOML: {message}", path.display())]
     Syntax {
@@ -37,6 +34,16 @@ pub enum ConfigError {
         var: String,
         key: String,
         expected: String,
+    },
+    /// Unknown keys beyond the ones listed one by one: counted, with the first of them.
+    #[error(
+        "{origin}: {count} more unknown keys, not listed one by one (the first: {first}); \
+         `scout config show --commented --defaults` lists every valid key"
+    )]
+    MoreUnknown {
+        count: usize,
+        first: String,
+        origin: Origin,
     },
     /// A value that is unknown, of the wrong type, out of range or inconsistent with another.
     #[error("{origins}: {issue}")]
@@ -67,10 +74,16 @@ impl ConfigError {
     /// Sort key: file problems by line first, then environment, then command line.
     pub(crate) fn rank(&self) -> (u8, usize) {
         match self {
-            Self::Read { .. } => (0, 0),
+            Self::Read(_) => (0, 0),
             Self::Syntax { line, .. } => (1, *line),
             Self::EnvName { .. } => (3, 0),
             Self::BadSet { .. } => (4, 0),
+            // After every listed problem of its layer.
+            Self::MoreUnknown { origin, .. } => match origin {
+                Origin::File { .. } => (1, usize::MAX),
+                Origin::Env { .. } => (3, usize::MAX),
+                _ => (4, usize::MAX),
+            },
             Self::Value { origins, .. } => match origins.0.last() {
                 Some(Origin::File { line, .. }) => (1, line.unwrap_or(0)),
                 Some(Origin::Env { .. }) => (3, 0),

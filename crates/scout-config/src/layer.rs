@@ -7,7 +7,7 @@ use crate::origin::Origin;
 use figment::value::{Dict, Map, Tag, Value};
 use figment::{Metadata, Profile, Provider};
 use serde_json::Value as Json;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
 /// Prefix of the configuration environment variables.
@@ -86,10 +86,12 @@ pub(crate) fn leaves(data: &Dict) -> Vec<(String, &Value)> {
 
 /// Reads and parses a TOML file into a layer, keeping the line of every key.
 pub(crate) fn file_layer(path: &Path) -> Result<Layer, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
-        path: path.to_owned(),
-        source,
-    })?;
+    let text = scout_types::limited::read_string_limited(
+        path,
+        "config file",
+        crate::load::MAX_FILE_BYTES,
+        None,
+    )?;
     let syntax = |e: toml::de::Error| {
         let (line, column) = e.span().map(|s| line_col(&text, s.start)).unwrap_or((1, 1));
         ConfigError::Syntax {
@@ -106,8 +108,12 @@ pub(crate) fn file_layer(path: &Path) -> Result<Layer, ConfigError> {
         _ => Dict::new(),
     };
     let mut layer = Layer::new(FILE_LAYER, Some(path.to_owned()));
+    // One pass over the document and a sorted index of its newlines: looking each key up
+    // from the start instead made a file of n keys cost n² (40,000 keys took 42 s).
+    let offsets = key_offsets(spans.get_ref());
+    let lines = LineIndex::new(&text);
     for (key, _) in leaves(&data) {
-        let line = key_offset(spans.get_ref(), &key).map(|at| line_col(&text, at).0);
+        let line = offsets.get(&key).map(|&at| lines.line(at));
         layer.origins.insert(
             key,
             Origin::File {
@@ -120,19 +126,38 @@ pub(crate) fn file_layer(path: &Path) -> Result<Layer, ConfigError> {
     Ok(layer)
 }
 
-/// Byte offset of the key `a.b` in a parsed document (its last part, where it is written).
-fn key_offset(table: &toml::de::DeTable<'_>, key: &str) -> Option<usize> {
-    let mut table = table;
-    let mut offset = None;
-    for part in key.split('.') {
-        let (k, v) = table.iter().find(|(k, _)| k.get_ref().as_ref() == part)?;
-        offset = Some(k.span().start);
-        match v.get_ref() {
-            toml::de::DeValue::Table(t) => table = t,
-            _ => break,
+/// Byte offset of every key written in a parsed document, by the dotted name [`leaves`] gives
+/// it: `section` and `section.field` (where its last part is written).
+fn key_offsets(table: &toml::de::DeTable<'_>) -> HashMap<String, usize> {
+    let mut out = HashMap::new();
+    for (k, v) in table.iter() {
+        let section: &str = k.get_ref().as_ref();
+        out.insert(section.to_owned(), k.span().start);
+        if let toml::de::DeValue::Table(fields) = v.get_ref() {
+            for (f, _) in fields.iter() {
+                let field: &str = f.get_ref().as_ref();
+                out.insert(format!("{section}.{field}"), f.span().start);
+            }
         }
     }
-    offset
+    out
+}
+
+/// The 1-based line of a byte offset, by binary search over the newlines.
+struct LineIndex {
+    newlines: Vec<usize>,
+}
+
+impl LineIndex {
+    fn new(text: &str) -> Self {
+        Self {
+            newlines: text.match_indices('\n').map(|(i, _)| i).collect(),
+        }
+    }
+
+    fn line(&self, offset: usize) -> usize {
+        self.newlines.partition_point(|&n| n < offset) + 1
+    }
 }
 
 /// 1-based line and column of a byte offset.
@@ -158,9 +183,10 @@ pub(crate) fn env_layer(
         };
         if !rest.contains(ENV_SEPARATOR) {
             let flat = rest.to_ascii_lowercase();
-            if let Some(key) = scout_types::config::all_keys()
-                .into_iter()
+            if let Some(key) = crate::load::known_keys()
+                .iter()
                 .find(|k| k.replace('.', "_") == flat)
+                .cloned()
             {
                 errors.push(ConfigError::EnvName {
                     var: var.clone(),
@@ -269,6 +295,19 @@ fn insert(data: &mut Dict, key: &str, value: Value) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn line_index_agrees_with_line_col() {
+        let text = "a\nbc\n\nd";
+        let index = LineIndex::new(text);
+        for offset in 0..=text.len() {
+            assert_eq!(
+                index.line(offset),
+                line_col(text, offset).0,
+                "offset {offset}"
+            );
+        }
+    }
 
     #[test]
     fn line_col_counts_from_one() {

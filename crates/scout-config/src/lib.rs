@@ -33,5 +33,8 @@ pub mod suggest;
 pub use error::{ConfigError, ConfigErrors};
 pub use generate::{commented_toml, commented_toml_with_origins, to_toml};
 pub use layer::{ENV_PREFIX, ENV_SEPARATOR, env_var_name};
-pub use load::{DEFAULT_FILE, FileChoice, Loaded, Sources, load, load_file, variants};
+pub use load::{
+    DEFAULT_FILE, FileChoice, Loaded, MAX_FILE_BYTES, MAX_UNKNOWN_LISTED, Sources, load, load_file,
+    variants,
+};
 pub use origin::{Origin, Origins};

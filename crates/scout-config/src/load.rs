@@ -17,6 +17,11 @@ use std::path::{Path, PathBuf};
 /// it exists (a fresh machine runs on the built-in defaults).
 pub const DEFAULT_FILE: &str = "config/scout.toml";
 
+/// The largest config file read. Every parameter with a comment is about 30 kB; a file far
+/// beyond that is not a config (or never ends, like a link to `/dev/zero`), and reading it
+/// whole would take the memory of the process with it.
+pub const MAX_FILE_BYTES: u64 = 1024 * 1024;
+
 /// Which config file to read.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum FileChoice {
@@ -118,12 +123,17 @@ pub fn load(sources: &Sources) -> Result<Loaded, ConfigErrors> {
 
     // Each leaf on its own: unknown keys with a suggestion, then type and variant errors.
     let mut bad = Vec::new();
+    let mut unknown = UnknownKeys::default();
     for (key, value) in leaves(&merged) {
         let origin = origin_of(&layers, &key);
         if origin == Origin::Default {
             continue;
         }
         let issue = if !is_known(&default_tree, &key) {
+            if !unknown.listed(&key, &origin) {
+                bad.push(key);
+                continue;
+            }
             Some(ConfigIssue::UnknownKey {
                 suggestion: crate::suggest::did_you_mean(&key),
                 key: key.clone(),
@@ -139,6 +149,7 @@ pub fn load(sources: &Sources) -> Result<Loaded, ConfigErrors> {
             bad.push(key);
         }
     }
+    errors.extend(unknown.rest());
     for key in &bad {
         remove(&mut merged, key);
     }
@@ -183,6 +194,43 @@ pub fn load_file(path: &Path) -> Result<Loaded, ConfigErrors> {
         file: FileChoice::Path(path.to_owned()),
         ..Sources::defaults_only()
     })
+}
+
+/// Unknown keys listed one by one (each with its "did you mean"); the rest are counted.
+pub const MAX_UNKNOWN_LISTED: usize = 20;
+
+/// The unknown keys found: the first [`MAX_UNKNOWN_LISTED`] are listed, the others only
+/// counted, so that a file of thousands of stray keys gives a readable report and does not
+/// pay for a suggestion per key.
+#[derive(Debug, Default)]
+struct UnknownKeys {
+    listed: usize,
+    /// The first key not listed, and where it is.
+    first_unlisted: Option<(String, Origin)>,
+    unlisted: usize,
+}
+
+impl UnknownKeys {
+    /// Counts one unknown key; true if it is to be listed.
+    fn listed(&mut self, key: &str, origin: &Origin) -> bool {
+        if self.listed < MAX_UNKNOWN_LISTED {
+            self.listed += 1;
+            return true;
+        }
+        self.unlisted += 1;
+        self.first_unlisted
+            .get_or_insert_with(|| (key.to_owned(), origin.clone()));
+        false
+    }
+
+    fn rest(self) -> Option<ConfigError> {
+        let (first, origin) = self.first_unlisted?;
+        Some(ConfigError::MoreUnknown {
+            count: self.unlisted,
+            first,
+            origin,
+        })
+    }
 }
 
 fn origin_of(layers: &[Layer], key: &str) -> Origin {
@@ -366,9 +414,12 @@ fn figment_error(layers: &[Layer], e: figment::Error) -> ConfigError {
     }
 }
 
-/// Every key that the config knows, sorted (for suggestions and tests).
-pub(crate) fn known_keys() -> Vec<String> {
-    let mut keys = all_keys();
-    keys.sort();
-    keys
+/// Every key that the config knows, sorted (for suggestions and tests); computed once.
+pub(crate) fn known_keys() -> &'static [String] {
+    static KEYS: std::sync::OnceLock<Vec<String>> = std::sync::OnceLock::new();
+    KEYS.get_or_init(|| {
+        let mut keys = all_keys();
+        keys.sort();
+        keys
+    })
 }

@@ -440,3 +440,43 @@ fn every_robot_profile_passes_the_check() {
     }
     assert!(seen > 0, "no profile in {}", dir.display());
 }
+
+#[test]
+fn a_directory_is_refused_with_its_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = one_error(&sources(Some(dir.path()), &[], &[]));
+    assert_eq!(
+        e,
+        format!(
+            "config file {}: is a directory, not a file",
+            dir.path().display()
+        )
+    );
+}
+
+#[cfg(unix)]
+#[test]
+fn a_file_that_never_ends_is_refused_without_reading_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("zero.toml");
+    std::os::unix::fs::symlink("/dev/zero", &link).unwrap();
+    let e = one_error(&sources(Some(&link), &[], &[]));
+    assert!(
+        e.ends_with("zero.toml: is a character device, not a file"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_file_over_the_limit_is_refused_with_the_limit() {
+    let mut f = tempfile::Builder::new().suffix(".toml").tempfile().unwrap();
+    // Valid TOML all the way: only the size is wrong.
+    let line = "# a comment line that is repeated until the file is too large\n";
+    let n = scout_config::MAX_FILE_BYTES as usize / line.len() + 1;
+    f.write_all(line.repeat(n).as_bytes()).unwrap();
+    let e = one_error(&sources(Some(f.path()), &[], &[]));
+    assert!(
+        e.contains(&f.path().display().to_string()) && e.contains("larger than 1 MiB"),
+        "{e}"
+    );
+}
