@@ -78,7 +78,8 @@ pub struct World {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum WorldError {
-    #[error("{path}: {message}")]
+    /// The file could not be read; `message` names it, and its limit when it is too large.
+    #[error("{message}")]
     Io { path: String, message: String },
     /// Bad TOML or a bad value; `line` is 1-based.
     #[error("{path}:{line}: {message}")]

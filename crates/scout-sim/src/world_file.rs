@@ -4,6 +4,7 @@
 use crate::geo::Datum;
 use crate::geom::{Footprint, Pose, Vec2, yaw_from_heading_deg};
 use crate::world::{Obstacle, Origin, World, WorldError};
+use scout_types::config::display_number;
 use serde::Deserialize;
 use std::path::Path;
 use toml::Spanned;
@@ -40,7 +41,13 @@ impl World {
     /// Loads a world file: TOML (`.toml`) or a BARN grid (anything else made of `#`/`.` lines).
     pub fn load(path: &Path) -> Result<Self, WorldError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| WorldError::Io {
+        let text = scout_types::limited::read_string_limited(
+            path,
+            "world file",
+            MAX_WORLD_FILE_BYTES,
+            None,
+        )
+        .map_err(|e| WorldError::Io {
             path: name.clone(),
             message: e.to_string(),
         })?;
@@ -79,7 +86,10 @@ impl World {
             return Err(invalid(
                 Some(d.span()),
                 format!(
-                    "datum {datum_lat}, {datum_lon} is not a valid WGS84 position (|lat| ≤ 89)"
+                    "datum {}, {} is not a valid WGS84 position: valid is latitude -89 to \
+                     89, longitude -180 to 180",
+                    display_number(datum_lat),
+                    display_number(datum_lon)
                 ),
             ));
         }
@@ -101,7 +111,12 @@ impl World {
                 if !(-90.0..=90.0).contains(&lat) || !(-180.0..=180.0).contains(&lon) {
                     return Err(invalid(
                         Some(goal_span),
-                        format!("goal {lat}, {lon} is not a valid WGS84 position"),
+                        format!(
+                            "goal {}, {} is not a valid WGS84 position: valid is latitude \
+                             -90 to 90, longitude -180 to 180",
+                            display_number(lat),
+                            display_number(lon)
+                        ),
                     ));
                 }
                 datum.to_local(lat, lon)
@@ -120,7 +135,10 @@ impl World {
             if !(v.r > 0.0 && v.r.is_finite() && v.x.is_finite() && v.y.is_finite()) {
                 return Err(invalid(
                     Some(c.span()),
-                    format!("circle radius must be positive, got {}", v.r),
+                    format!(
+                        "circle radius must be positive, got {}",
+                        display_number(v.r)
+                    ),
                 ));
             }
             obstacles.push(Obstacle::Circle {
@@ -134,7 +152,11 @@ impl World {
             if !(v.w > 0.0 && v.h > 0.0 && v.w.is_finite() && v.h.is_finite()) {
                 return Err(invalid(
                     Some(b.span()),
-                    format!("box needs w > 0 and h > 0, got w = {}, h = {}", v.w, v.h),
+                    format!(
+                        "box needs w > 0 and h > 0, got w = {}, h = {}",
+                        display_number(v.w),
+                        display_number(v.h)
+                    ),
                 ));
             }
             let yaw = v.yaw_deg.to_radians();
@@ -200,7 +222,10 @@ impl World {
                 Some(t) => {
                     return Err(invalid(
                         Some(w.span()),
-                        format!("wall thickness must be 0 or more, got {t}"),
+                        format!(
+                            "wall thickness must be 0 or more, got {}",
+                            display_number(t)
+                        ),
                     ));
                 }
             }
@@ -209,7 +234,10 @@ impl World {
         if !(goal_radius > 0.0 && goal_radius.is_finite()) {
             return Err(invalid(
                 None,
-                format!("goal_radius must be positive, got {goal_radius}"),
+                format!(
+                    "goal_radius = {} must be positive and finite (metres)",
+                    display_number(goal_radius)
+                ),
             ));
         }
         let world = Self::new(
@@ -265,6 +293,10 @@ struct WorldFile {
     wall: Vec<Spanned<PointsSpec>>,
 }
 
+/// The largest world file read: a BARN grid is 2 kB and a hand-made field a few kB; a file
+/// beyond this is not a world (or never ends) and is refused before it fills the memory.
+pub const MAX_WORLD_FILE_BYTES: u64 = 16 * 1024 * 1024;
+
 /// Coordinates beyond this are refused, m (a world is a field, not a continent).
 const MAX_COORD_M: f64 = 1.0e5;
 
@@ -272,51 +304,66 @@ impl WorldFile {
     /// Every coordinate finite and within ±[`MAX_COORD_M`] (TOML allows `nan` and `inf`).
     fn check_numbers(&self) -> Result<(), (Option<std::ops::Range<usize>>, String)> {
         let ok = |v: f64| v.is_finite() && v.abs() <= MAX_COORD_M;
-        let bad = |span: std::ops::Range<usize>, what: &str, v: f64| {
-            Err((
-                Some(span),
-                format!("{what} {v} is not a coordinate within ±{MAX_COORD_M} m"),
-            ))
+        let check = |span: &std::ops::Range<usize>, fields: &[(&str, f64)]| match fields
+            .iter()
+            .find(|(_, v)| !ok(*v))
+        {
+            Some((name, v)) => Err((
+                Some(span.clone()),
+                format!(
+                    "{name} = {} is not a coordinate: valid is -{max} to {max} m",
+                    display_number(*v),
+                    max = display_number(MAX_COORD_M),
+                ),
+            )),
+            None => Ok(()),
         };
         if let Some(s) = &self.start {
-            for v in [s.get_ref().x, s.get_ref().y, s.get_ref().heading_deg] {
-                if !ok(v) {
-                    return bad(s.span(), "start value", v);
-                }
-            }
+            let v = s.get_ref();
+            check(
+                &s.span(),
+                &[
+                    ("start.x", v.x),
+                    ("start.y", v.y),
+                    ("start.heading_deg", v.heading_deg),
+                ],
+            )?;
         }
         let g = self.goal.get_ref();
-        for v in [g.x, g.y].into_iter().flatten() {
-            if !ok(v) {
-                return bad(self.goal.span(), "goal value", v);
-            }
-        }
+        let goal: Vec<(&str, f64)> = [("goal.x", g.x), ("goal.y", g.y)]
+            .into_iter()
+            .filter_map(|(n, v)| Some((n, v?)))
+            .collect();
+        check(&self.goal.span(), &goal)?;
         for c in &self.circle {
-            for v in [c.get_ref().x, c.get_ref().y, c.get_ref().r] {
-                if !ok(v) {
-                    return bad(c.span(), "circle value", v);
-                }
-            }
+            let v = c.get_ref();
+            check(
+                &c.span(),
+                &[("circle x", v.x), ("circle y", v.y), ("circle r", v.r)],
+            )?;
         }
         for b in &self.r#box {
             let v = b.get_ref();
-            for x in [v.x, v.y, v.w, v.h, v.yaw_deg] {
-                if !ok(x) {
-                    return bad(b.span(), "box value", x);
-                }
-            }
+            check(
+                &b.span(),
+                &[
+                    ("box x", v.x),
+                    ("box y", v.y),
+                    ("box w", v.w),
+                    ("box h", v.h),
+                    ("box yaw_deg", v.yaw_deg),
+                ],
+            )?;
         }
-        for p in self.polygon.iter().chain(&self.wall) {
-            for x in p
-                .get_ref()
-                .points
-                .iter()
-                .flatten()
-                .chain(&p.get_ref().thickness)
-            {
-                if !ok(*x) {
-                    return bad(p.span(), "point", *x);
+        for (what, list) in [("polygon point", &self.polygon), ("wall point", &self.wall)] {
+            for p in list {
+                let v = p.get_ref();
+                let mut fields: Vec<(&str, f64)> =
+                    v.points.iter().flatten().map(|&x| (what, x)).collect();
+                if let Some(t) = v.thickness {
+                    fields.push(("thickness", t));
                 }
+                check(&p.span(), &fields)?;
             }
         }
         Ok(())
@@ -448,6 +495,54 @@ polygon = [ { points = [[5.0, 5.0], [6.0, 5.0], [5.5, 7.0]] } ]
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("m.toml:1:"), "{e}");
+    }
+
+    #[test]
+    fn huge_numbers_are_shown_short_with_their_field_and_range() {
+        let text = MEADOW.replace(
+            "goal = { x = 0.0, y = 40.0 }",
+            "goal = { x = 0.0, y = 1e308 }",
+        );
+        let e = World::from_toml(&text, "m.toml").unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "m.toml:5: goal.y = 1e308 is not a coordinate: valid is -100000 to 100000 m"
+        );
+        let text = MEADOW.replace(
+            "goal = { x = 0.0, y = 40.0 }",
+            "goal = { lat = 1e308, lon = 7.0 }",
+        );
+        let e = World::from_toml(&text, "m.toml").unwrap_err().to_string();
+        assert!(
+            e.contains("goal 1e308, 7 is not a valid WGS84 position"),
+            "{e}"
+        );
+        assert!(e.len() < 160, "{e}");
+    }
+
+    #[test]
+    fn a_directory_or_endless_file_is_refused_by_name() {
+        let dir = std::env::temp_dir().join(format!("scout-world-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let e = World::load(&dir).unwrap_err().to_string();
+        assert!(
+            e.contains(&dir.display().to_string()) && e.contains("is a directory"),
+            "{e}"
+        );
+        #[cfg(unix)]
+        {
+            let link = dir.join("zero.toml");
+            let _ = std::fs::remove_file(&link);
+            std::os::unix::fs::symlink("/dev/zero", &link).unwrap();
+            let e = World::load(&link).unwrap_err().to_string();
+            assert!(e.contains("zero.toml: is a character device"), "{e}");
+        }
+        let big = dir.join("big.txt");
+        let f = std::fs::File::create(&big).unwrap();
+        f.set_len(MAX_WORLD_FILE_BYTES + 1).unwrap();
+        let e = World::load(&big).unwrap_err().to_string();
+        assert!(e.contains("big.txt: larger than 16 MiB"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
