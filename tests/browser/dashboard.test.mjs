@@ -1,8 +1,12 @@
 // Headless Chromium test of the Scout dashboard: live data arrives, the scan, the four kinds
-// of lines and the currents graph are drawn, the planner's map canvas and plan state are on
-// the page (and, with the planner running, a map and the plan's state are drawn), a goal set
-// through the form makes the robot turn toward it, and a screenshot is saved. Run through
-// ./run.sh (it starts a server).
+// of lines and the currents graph (at round ticks) are drawn, the planner's map canvas and
+// plan state are on the page (and, with the planner running, a map and the plan's state are
+// drawn), every health counter is shown, the goal form starts at the robot's position and
+// asks before a far goal, a goal set through the form makes the robot turn toward it, a
+// refused parameter shows its error at the field, Space stops the robot whatever has focus
+// (Resume included), a 390 px phone screen has no horizontal overflow and its e-stop stays
+// on screen and clickable, the status turns unknown when the connection is lost, and
+// screenshots are saved. Run through ./run.sh (it starts a server).
 import { chromium } from "playwright-core";
 import { mkdtempSync, mkdirSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
@@ -10,6 +14,9 @@ import { dirname, join } from "node:path";
 
 const url = process.env.SCOUT_URL;
 const shot = process.env.SCOUT_SCREENSHOT || "target/browser/dashboard.png";
+const phoneShot = shot.replace(/\.png$/, "") + "-phone.png";
+// The server's pid (run.sh passes it): stopping it is how the test loses the connection.
+const serverPid = Number(process.env.SCOUT_SERVER_PID || 0);
 const turnTimeoutMs = Number(process.env.SCOUT_TURN_TIMEOUT_MS || 20000);
 // The simulator reads its config from SCOUT_<SECTION>__<FIELD> too, so
 // `SCOUT_NAV__MODE=planner ./run.sh` runs the planner and checks its map and path as well.
@@ -88,6 +95,32 @@ try {
   check(d.rows > 20, `sensor value panel has ${d.rows} rows`);
   check(d.params > 5, `${d.params} live parameters listed`);
 
+  // The currents axis: ticks at 0, s, 2s, ... for a round step s (1, 2 or 5 × 10^n A).
+  const ticks = await page.evaluate(() => window.scoutDebug.graphTicks);
+  const tickStep = ticks[1] - ticks[0];
+  const mantissa = tickStep / Math.pow(10, Math.floor(Math.log10(tickStep) + 1e-9));
+  check(ticks.length >= 3 && ticks.length <= 6 && ticks[0] === 0
+    && [1, 2, 5].some((m) => Math.abs(mantissa - m) < 1e-6)
+    && ticks.every((t, i) => Math.abs(t - i * tickStep) < 1e-9),
+  `currents graph ticks are round: ${ticks.join(" / ")} A`);
+
+  // Every counter of the state's health is on the page, under its own name.
+  const health = await page.evaluate(() => {
+    const leaves = [];
+    const walk = (path, v) => {
+      if (typeof v === "number" || typeof v === "boolean") leaves.push(path);
+      else if (v && typeof v === "object" && !Array.isArray(v)) {
+        if (v.counts) leaves.push(path);
+        else for (const [k, x] of Object.entries(v)) walk(`${path}.${k}`, x);
+      }
+    };
+    for (const [k, v] of Object.entries(window.scoutDebug.last.health)) walk(k, v);
+    const missing = leaves.filter((k) => !document.querySelector(`#health [data-k="${k}"]`));
+    return { leaves: leaves.length, missing };
+  });
+  check(health.leaves > 15 && health.missing.length === 0,
+    `all ${health.leaves} health counters shown${health.missing.length ? "; missing: " + health.missing.join(", ") : ""}`);
+
   // The planner's map and the plan's state: always on the page; drawn when a planner runs.
   const m0 = await page.evaluate(() => ({
     canvas: !!document.querySelector("canvas#map"),
@@ -120,13 +153,51 @@ try {
   const b = (s.heading_deg + 90) % 360; // bearings turn clockwise: +90° is to the right
   const lat = s.gps.lat + ((15 * Math.cos(b * rad)) / R) / rad;
   const lon = s.gps.lon + ((15 * Math.sin(b * rad)) / (R * Math.cos(s.gps.lat * rad))) / rad;
+
+  // The goal form starts at the robot's position, not at an example somewhere else.
+  const pre = await page.evaluate(() => ({
+    lat: Number(document.getElementById("goal-lat").value), lon: Number(document.getElementById("goal-lon").value),
+    gps: window.scoutDebug.last.gps,
+  }));
+  check(Math.abs(pre.lat - pre.gps.lat) < 1e-5 && Math.abs(pre.lon - pre.gps.lon) < 1e-5,
+    `goal form prefilled with the robot's position (${pre.lat}, ${pre.lon}; robot ${pre.gps.lat.toFixed(6)}, ${pre.gps.lon.toFixed(6)})`);
+
+  // A goal hundreds of kilometres away is not sent without asking; Cancel sends nothing,
+  // "Send anyway" sends it.
+  const maxLeg = await page.evaluate(() => window.scoutDebug.maxLegM);
+  check(maxLeg > 0, `mission.max_leg_m read from the server: ${maxLeg} m`);
+  const farLat = pre.gps.lat - 4.1, farLon = pre.gps.lon + 4.5; // some 500 km away
+  await page.fill("#goal-lat", farLat.toFixed(6));
+  await page.fill("#goal-lon", farLon.toFixed(6));
+  const sentBefore = await page.evaluate(() => window.scoutDebug.sent.length);
+  await page.click("#goal-form button[type=submit]");
+  const asked = await page.evaluate(() => ({
+    visible: !document.getElementById("far-confirm").classList.contains("hidden"),
+    text: document.getElementById("far-text").textContent,
+  }));
+  check(asked.visible && /km from the robot/.test(asked.text), `far goal asks first: “${asked.text}”`);
+  await page.click("#far-cancel");
+  const afterCancel = await page.evaluate((n) => ({
+    sent: window.scoutDebug.sent.slice(n), hidden: document.getElementById("far-confirm").classList.contains("hidden"),
+  }), sentBefore);
+  check(afterCancel.hidden && afterCancel.sent.length === 0, `Cancel sends nothing (sent: ${JSON.stringify(afterCancel.sent)})`);
+  await page.click("#goal-form button[type=submit]");
+  const acksFar = await page.evaluate(() => window.scoutDebug.acks);
+  await page.click("#far-send");
+  await page.waitForFunction((n) => window.scoutDebug.acks > n, acksFar, { timeout: 5000 });
+  const farAck = await page.evaluate(() => window.scoutDebug.replies[window.scoutDebug.replies.length - 1]);
+  check(farAck.type === "ack" && farAck.cmd === "set_goal", `“Send anyway” sends the far goal: ${JSON.stringify(farAck)}`);
+
   await page.fill("#goal-lat", lat.toFixed(8));
   await page.fill("#goal-lon", lon.toFixed(8));
   const acksBefore = await page.evaluate(() => window.scoutDebug.acks);
+  const askedBefore = await page.evaluate(() => window.scoutDebug.farAsked);
   await page.click("#goal-form button[type=submit]");
   await page.waitForFunction((n) => window.scoutDebug.acks > n, acksBefore, { timeout: 5000 });
   const ack = await page.evaluate(() => window.scoutDebug.replies[window.scoutDebug.replies.length - 1]);
   check(ack.type === "ack" && ack.cmd === "set_goal", `goal form acknowledged: ${JSON.stringify(ack)}`);
+  const nearAsked = await page.evaluate((n) => window.scoutDebug.farAsked - n, askedBefore);
+  check(nearAsked === 0, `a goal 15 m away is sent without asking (asked ${nearAsked} time(s))`);
   // Wait until the navigator steers to the new goal (its bearing is the one we placed it at).
   await page.waitForFunction(
     (bearing) => {
@@ -166,9 +237,134 @@ try {
     check(p.lines > 0 && p.points >= 2, `planned path drawn in the scan view (${p.points} points, ${p.px} magenta px, plan ${p.state})`);
   }
 
+  // A refused parameter: the server's reason appears at the field, the refused value stays
+  // there, and both go at the next edit.
+  const row = "#params tbody tr:first-child";
+  const param = await page.evaluate((sel) => {
+    const tr = document.querySelector(sel);
+    const input = tr.querySelector("input");
+    return { key: tr.dataset.key, max: Number(input.max), value: input.value };
+  }, row);
+  const bad = String(param.max * 10 + 7);
+  await page.fill(`${row} input`, bad);
+  await page.click(`${row} button`);
+  await page.waitForSelector(`${row} .param-error`, { timeout: 5000 });
+  const fieldErr = await page.evaluate((sel) => {
+    const tr = document.querySelector(sel);
+    const input = tr.querySelector("input"), err = tr.querySelector(".param-error");
+    const a = input.getBoundingClientRect(), e = err.getBoundingClientRect();
+    return { text: err.textContent, value: input.value, gap: Math.hypot(e.left - a.left, e.top - a.bottom), shown: e.width > 0 && e.height > 0 };
+  }, row);
+  check(fieldErr.shown && fieldErr.text.includes(param.key) && fieldErr.gap < 40 && fieldErr.value === bad,
+    `parameter error shown at the field (${fieldErr.gap.toFixed(0)} px from it, value kept ${fieldErr.value}): “${fieldErr.text}”`);
+  await page.waitForTimeout(300); // a params reload after the reply must not revert it
+  const kept = await page.evaluate((sel) => document.querySelector(sel).querySelector("input").value, row);
+  check(kept === bad, `the refused value stays in the field (${kept})`);
+  await page.fill(`${row} input`, param.value);
+  const cleared = await page.evaluate((sel) => !document.querySelector(sel).querySelector(".param-error"), row);
+  check(cleared, "the field's error goes at the next edit");
+
+  // Space is the e-stop key whatever has focus: after a click on Resume, on the Resume button
+  // itself, in a parameter field and in the waypoint list. Each time: the robot is released
+  // first, the key then engages the stop and sends nothing but an e-stop.
+  const estopIs = (on) => page.waitForFunction((v) => window.scoutDebug.last.estop === v, on, { timeout: 5000 });
+  await page.click("#btn-estop");
+  await estopIs(true);
+  for (const [what, focus] of [
+    ["after clicking Resume", null],
+    ["with focus on Resume", "#btn-resume"],
+    ["in a parameter field", `${row} input`],
+    ["in the waypoint list", "#wp-list"],
+  ]) {
+    await page.click("#btn-resume");
+    await estopIs(false);
+    if (focus) await page.focus(focus);
+    const n = await page.evaluate(() => window.scoutDebug.sent.length);
+    await page.keyboard.press("Space");
+    const stopped = await estopIs(true).then(() => true, () => false);
+    const sent = await page.evaluate((k) => window.scoutDebug.sent.slice(k), n);
+    check(stopped && sent.length === 1 && sent[0] === "estop", `Space ${what} stops the robot (sent ${JSON.stringify(sent)})`);
+  }
+  const wpText = await page.evaluate(() => document.getElementById("wp-list").value);
+  check(wpText === "", `Space typed nothing into the waypoint list (${JSON.stringify(wpText)})`);
+
   mkdirSync(dirname(shot), { recursive: true });
   await page.screenshot({ path: shot, fullPage: true });
   console.log(`screenshot: ${shot}`);
+
+  // A 390 px phone: nothing wider than the screen, a compact header, and the e-stop on
+  // screen and clickable, also when scrolled to the bottom of the page.
+  await page.click("#btn-resume");
+  await estopIs(false);
+  const phone = await context.newPage();
+  phone.on("console", (m) => { if (m.type() === "error") consoleErrors.push(m.text()); });
+  phone.on("pageerror", (e) => consoleErrors.push(String(e)));
+  await phone.setViewportSize({ width: 390, height: 844 });
+  await phone.goto(url, { waitUntil: "load" });
+  await phone.waitForFunction(() => window.scoutDebug.states >= 3 && document.querySelectorAll("#params tbody tr").length > 0, null, { timeout: 15000 });
+  const layout = async () => phone.evaluate(() => {
+    const r = (id) => { const b = document.getElementById(id).getBoundingClientRect(); return { l: b.left, t: b.top, r: b.right, b: b.bottom }; };
+    const e = r("btn-estop");
+    const hit = document.elementFromPoint((e.l + e.r) / 2, (e.t + e.b) / 2);
+    return {
+      width: document.documentElement.scrollWidth, vw: window.innerWidth, vh: window.innerHeight,
+      header: document.querySelector("header").getBoundingClientRect().height,
+      estop: e, resume: r("btn-resume"), hit: hit && hit.id,
+    };
+  });
+  const inView = (b, p) => b.l >= 0 && b.t >= 0 && b.r <= p.vw && b.b <= p.vh;
+  const top = await layout();
+  console.log("phone:", JSON.stringify(top));
+  check(top.width <= top.vw, `phone: page ${top.width} px wide on a ${top.vw} px screen`);
+  check(top.header <= top.vh / 6, `phone: header ${top.header.toFixed(0)} px of ${top.vh}`);
+  check(inView(top.estop, top) && inView(top.resume, top) && top.hit === "btn-estop",
+    "phone: EMERGENCY STOP and Resume fully on screen, the e-stop not covered");
+  await phone.evaluate(() => window.scrollTo(0, document.documentElement.scrollHeight));
+  await phone.waitForTimeout(200);
+  const bottom = await layout();
+  check(inView(bottom.estop, bottom) && bottom.hit === "btn-estop", "phone: the e-stop stays on screen at the bottom of the page");
+  await phone.click("#btn-estop", { timeout: 3000 });
+  const phoneStopped = await phone.waitForFunction(() => window.scoutDebug.last.estop === true, null, { timeout: 5000 }).then(() => true, () => false);
+  check(phoneStopped, "phone: a tap on the e-stop stops the robot");
+  await phone.evaluate(() => window.scrollTo(0, 0));
+  await phone.screenshot({ path: phoneShot });
+  console.log(`screenshot: ${phoneShot}`);
+  await phone.close();
+
+  // The connection is lost: first the socket closes (the status turns unknown at once and
+  // comes back with fresh state), then the server stops answering without closing anything,
+  // as over a radio link that drops (unknown after a short silence).
+  const statusIds = ["st-link", "st-laser", "st-fix"];
+  const unknown = () => page.evaluate((ids) => ids.map((id) => {
+    const el = document.getElementById(id);
+    return { id, text: el.textContent, cls: el.className, colour: getComputedStyle(el).color };
+  }), statusIds);
+  const allUnknown = (u) => u.every((x) => x.text === "?" && x.cls === "unknown" && x.colour === "rgb(148, 163, 184)");
+  const closed = await page.evaluate((ids) => new Promise((resolve) => {
+    ws.addEventListener("close", () => setTimeout(() => resolve(ids.map((id) => document.getElementById(id).textContent)), 0));
+    ws.close();
+  }), statusIds);
+  const u0 = await unknown();
+  check(closed.every((t) => t === "?") && allUnknown(u0), `socket closed: ${u0.map((x) => `${x.id} ${x.text} (${x.colour})`).join(", ")}`);
+  const back = await page.waitForFunction((ids) => ids.every((id) => document.getElementById(id).textContent !== "?"), statusIds, { timeout: 10000 })
+    .then(() => true, () => false);
+  check(back, "the status comes back with fresh state after the reconnect");
+  if (serverPid) {
+    process.kill(serverPid, "SIGSTOP");
+    try {
+      const silent = await page.waitForFunction((ids) => ids.every((id) => document.getElementById(id).textContent === "?"), statusIds, { timeout: 6000 })
+        .then(() => true, () => false);
+      const u1 = await unknown();
+      check(silent && allUnknown(u1), `server silent: ${u1.map((x) => `${x.id} ${x.text}`).join(", ")}`);
+    } finally {
+      process.kill(serverPid, "SIGCONT");
+    }
+    const again = await page.waitForFunction((ids) => ids.every((id) => document.getElementById(id).textContent !== "?"), statusIds, { timeout: 10000 })
+      .then(() => true, () => false);
+    check(again, "the status comes back when the server answers again");
+  } else {
+    console.log("skip: the silent-server case needs SCOUT_SERVER_PID (run.sh sets it)");
+  }
   const errors = consoleErrors.filter((e) => !/favicon/.test(e));
   check(errors.length === 0, `no console errors${errors.length ? ": " + errors.join(" | ") : ""}`);
 } catch (e) {

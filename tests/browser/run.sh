@@ -69,6 +69,8 @@ if [ -z "${SCOUT_URL:-}" ]; then
     sleep 0.2
   done
   export SCOUT_URL="http://127.0.0.1:$port/"
+  # The test pauses the server (SIGSTOP, then SIGCONT) to see the page notice a silent link.
+  export SCOUT_SERVER_PID="$server_pid"
 fi
 
 cd "$here"

@@ -10,7 +10,8 @@ const dbg = (window.scoutDebug = {
   states: 0, scanDraws: 0, scanPoints: 0, scanEchoes: 0, graphDraws: 0, graphSamples: 0, trackDraws: 0,
   maps: 0, mapDraws: 0, mapCells: 0, pathPoints: 0, planState: null,
   lines: { red: 0, blue: 0, yellow: 0, green: 0, magenta: 0 }, acks: 0, errors: 0, replies: [],
-  connected: false, last: null,
+  connected: false, last: null, stale: true, sent: [], estopKeys: 0, graphTicks: [], farAsked: 0,
+  maxLegM: null,
 });
 
 let ws = null;
@@ -22,6 +23,11 @@ let track = [];      // [lat, lon, trusted]
 let world = null;
 let map = null;      // {width, height, cell_m, origin, image: a canvas of the cells}
 const rateWindow = [];
+// No state for this long and the status shown may no longer be true: it turns to unknown.
+const STALE_MS = 2000;
+let lastStateAt = -Infinity;
+// The config's default of mission.max_leg_m, until /api/params says what the robot uses.
+let maxLegM = 1000;
 
 function authHeaders(extra) {
   const h = Object.assign({}, extra || {});
@@ -49,6 +55,7 @@ function connect() {
   ws.onclose = () => {
     dbg.connected = false;
     setConn(false);
+    markUnknown("connection to the robot lost");
     setTimeout(connect, retryMs);
     retryMs = Math.min(retryMs * 2, 5000);
   };
@@ -68,6 +75,8 @@ function setConn(on) {
 }
 
 function send(cmd) {
+  dbg.sent.push(cmd.cmd);
+  if (dbg.sent.length > 100) dbg.sent.shift();
   if (ws && ws.readyState === WebSocket.OPEN) {
     ws.send(JSON.stringify(cmd));
     return;
@@ -95,8 +104,38 @@ function onReply(msg) {
   const ul = $("replies");
   ul.prepend(li);
   while (ul.children.length > 30) ul.lastChild.remove();
-  if (msg.cmd === "set_param") loadParams();
+  if (msg.cmd === "set_param") {
+    const key = paramIds.get(msg.id);
+    paramIds.delete(msg.id);
+    if (key) setParamError(key, msg.type === "ack" ? null : msg.message);
+    loadParams();
+  }
 }
+
+// ---------------------------------------------------------------------------------------
+// unknown status: what the robot said last is shown only while it keeps saying it
+
+// The status fields turn grey "?" when the connection is lost or no state came for
+// STALE_MS (a radio link that drops says nothing for a long time before the socket closes).
+function markUnknown(why) {
+  dbg.stale = true;
+  for (const id of ["st-behaviour", "st-fix", "st-link", "st-laser", "plan-state"]) {
+    const el = $(id);
+    el.textContent = "?";
+    el.className = "unknown";
+    el.title = why;
+  }
+  $("st-reason").textContent = "";
+  if (dbg.connected) {
+    const c = $("conn");
+    c.textContent = "no data";
+    c.className = "pill off";
+  }
+}
+
+setInterval(() => {
+  if (!dbg.stale && performance.now() - lastStateAt > STALE_MS) markUnknown(`no state from the robot for ${STALE_MS / 1000} s`);
+}, 250);
 
 // ---------------------------------------------------------------------------------------
 // state
@@ -106,6 +145,12 @@ function onState(s) {
   dbg.states++;
   dbg.last = s;
   const now = performance.now();
+  lastStateAt = now;
+  if (dbg.stale) {
+    dbg.stale = false;
+    for (const id of ["st-behaviour", "st-fix", "st-link", "st-laser", "plan-state"]) $(id).title = "";
+    if (dbg.connected) setConn(true);
+  }
   rateWindow.push(now);
   while (rateWindow.length && now - rateWindow[0] > 2000) rateWindow.shift();
   if (s.currents_a) {
@@ -121,6 +166,8 @@ function onState(s) {
   if (s.config_rev !== configRev && configRev !== -1) loadParams();
   updateStatus(s);
   updateValues(s);
+  updateHealth(s.health || {});
+  prefillGoal(s);
 }
 
 // The planner's map, about once a second: the cells become an image once, here, and every
@@ -262,13 +309,54 @@ function updateValues(s) {
   const sc = s.scan;
   setRow("Laser", "beams", sc ? `${sc.ranges_m.length} from ${sc.angle_min_deg.toFixed(0)}° by ${sc.angle_step_deg.toFixed(2)}°` : "–");
   setRow("Laser", "scan age", fmt(sc && sc.age_s, 3, "s"));
-  const h = s.health || {};
-  setRow("Health", "laser scans / gaps", h.laser ? `${h.laser.scans} / ${h.laser.counter_gaps}` : "–");
-  setRow("Health", "link frames good / bad", h.link ? `${h.link.frames_good} / ${h.link.frames_bad}` : "–");
-  setRow("Health", "GPS sentences / errors", h.gps ? `${h.gps.sentences} / ${totalErrors(h.gps.errors)}` : "–");
-  const tl = h.telemetry;
-  setRow("Health", "clients / refused cmds", tl ? `${tl.clients} / ${totalErrors(tl.commands_refused)}` : "–");
-  setRow("Health", "dropped states", tl ? String(tl.dropped_states) : "–");
+}
+
+// Every counter the state's `health` carries, one line per source, built from the message
+// itself so that a counter added to the server shows up without a change here. Error tallies
+// (`{counts, last_message}`) show their total and kinds; strings are the header's business.
+const healthEls = new Map();
+const ALARM = /err|bad|refus|drop|gap|reject|restart|fail|timeout|limit/;
+function healthItems(prefix, v, out) {
+  if (typeof v === "number") out.push([prefix, String(v)]);
+  else if (typeof v === "boolean") out.push([prefix, v ? "yes" : "no"]);
+  else if (v && typeof v === "object" && !Array.isArray(v)) {
+    if (v.counts && typeof v.counts === "object") {
+      const kinds = Object.entries(v.counts).map(([k, n]) => `${k} ${n}`).join(", ");
+      out.push([prefix, String(totalErrors(v)) + (kinds ? ` (${kinds})` : ""), v.last_message || ""]);
+    } else {
+      for (const [k, x] of Object.entries(v)) healthItems(prefix + "." + k, x, out);
+    }
+  }
+  return out;
+}
+
+function updateHealth(h) {
+  const box = $("health");
+  for (const [source, v] of Object.entries(h)) {
+    let line = healthEls.get(source);
+    if (!line) {
+      line = document.createElement("div");
+      const b = document.createElement("b");
+      b.textContent = source;
+      line.appendChild(b);
+      box.appendChild(line);
+      healthEls.set(source, line);
+    }
+    for (const [path, text, title] of healthItems(source, v, [])) {
+      let el = healthEls.get(path);
+      if (!el) {
+        el = document.createElement("span");
+        el.dataset.k = path;
+        if (line.children.length > 1) line.appendChild(document.createTextNode(" · "));
+        line.appendChild(el);
+        healthEls.set(path, el);
+      }
+      const name = path.slice(source.length + 1).replace(/[._]/g, " ");
+      el.textContent = `${name} ${text}`;
+      el.title = title || "";
+      el.classList.toggle("nz", ALARM.test(name) && parseFloat(text) > 0);
+    }
+  }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -453,21 +541,21 @@ function drawRobot(ctx, cx, cy, scale) {
 function drawGraph() {
   const c = $("graph");
   const ctx = c.getContext("2d");
-  const W = c.width, H = c.height, L = 40, R = 8, T = 8, B = 20;
+  const W = c.width, H = c.height, L = 40, R = 8, T = 16, B = 20;
   ctx.clearRect(0, 0, W, H);
   const now = performance.now();
-  let maxA = 1;
-  for (const p of currents) maxA = Math.max(maxA, p.e, p.m);
-  maxA = Math.ceil(maxA * 1.15);
+  let peak = 1;
+  for (const p of currents) peak = Math.max(peak, p.e, p.m);
+  // Ticks at a round step (1, 2 or 5 × 10^n A), four or five of them, the top one above the peak.
+  const step = niceStep(peak / 4);
+  const maxA = Math.ceil((peak * 1.05) / step) * step;
+  const digits = Math.max(0, -Math.floor(Math.log10(step) + 1e-9));
+  const ticks = [];
+  for (let i = 0; i * step <= maxA + step / 1000; i++) ticks.push(+(i * step).toFixed(digits));
+  dbg.graphTicks = ticks;
   ctx.font = "11px system-ui, sans-serif";
   ctx.fillStyle = "#64748b";
-  const steps = 4;
-  for (let i = 0; i <= steps; i++) {
-    const v = (maxA * i) / steps;
-    const y = H - B - ((H - T - B) * i) / steps;
-    line(ctx, L, y, W - R, y, "#e5e9ef", 1);
-    ctx.fillText(`${v.toFixed(v < 10 ? 1 : 0)} A`, 2, y + 4);
-  }
+  for (const v of ticks) line(ctx, L, H - B - ((H - T - B) * v) / maxA, W - R, H - B - ((H - T - B) * v) / maxA, "#e5e9ef", 1);
   for (let s = 0; s <= 30; s += 10) {
     const x = W - R - ((W - L - R) * s) / 30;
     ctx.fillText(s ? `-${s} s` : "now", x - 14, H - 5);
@@ -482,6 +570,9 @@ function drawGraph() {
     currents.forEach((p, i) => (i ? ctx.lineTo(X(p.t), Y(p[key])) : ctx.moveTo(X(p.t), Y(p[key]))));
     ctx.stroke();
   }
+  // The axis labels last, each just above its grid line, so no curve is drawn over them.
+  ctx.fillStyle = "#64748b";
+  for (const v of ticks) ctx.fillText(`${v.toFixed(digits)} A`, 2, Y(v) - 3);
   if (currents.length >= 2) dbg.graphDraws++;
 }
 
@@ -536,11 +627,12 @@ function drawMap() {
   dbg.mapDraws++;
 }
 
+// Great-circle distance, m (haversine: right for a goal in the next field and in another country).
 function distM(lat1, lon1, lat2, lon2) {
   const R = 6371008.8, rad = Math.PI / 180;
-  const x = (lon2 - lon1) * rad * Math.cos(((lat1 + lat2) / 2) * rad);
-  const y = (lat2 - lat1) * rad;
-  return R * Math.hypot(x, y);
+  const a = Math.sin(((lat2 - lat1) * rad) / 2) ** 2
+    + Math.cos(lat1 * rad) * Math.cos(lat2 * rad) * Math.sin(((lon2 - lon1) * rad) / 2) ** 2;
+  return 2 * R * Math.asin(Math.min(1, Math.sqrt(a)));
 }
 
 function drawTrack() {
@@ -634,40 +726,84 @@ function frame() {
 // ---------------------------------------------------------------------------------------
 // parameters, goal, e-stop
 
+// Which parameter a set_param reply is about, by the command's id.
+const paramIds = new Map();
+let paramSeq = 0;
+
+function paramRow(key) {
+  return [...$("params").tBodies[0].rows].find((tr) => tr.dataset.key === key) || null;
+}
+
+// A refused value stays in its field with the reason beside it until the field is edited
+// again, so the user sees what was wrong where it was typed (not only in the replies list).
+function setParamError(key, message) {
+  const tr = paramRow(key);
+  if (!tr) return;
+  const cell = tr.children[1];
+  let el = cell.querySelector(".param-error");
+  if (!message) {
+    if (el) el.remove();
+    delete tr.dataset.error;
+    tr.classList.remove("bad");
+    return;
+  }
+  if (!el) {
+    el = document.createElement("span");
+    el.className = "param-error";
+    el.setAttribute("role", "alert");
+    cell.appendChild(el);
+  }
+  el.textContent = message;
+  tr.dataset.error = "1";
+  tr.classList.add("bad");
+}
+
 async function loadParams() {
   let data;
   try { data = await api("/api/params"); } catch (e) { return; }
   configRev = data.config_rev;
   const tbody = $("params").tBodies[0];
   for (const p of data.params) {
-    let tr = tbody.querySelector(`tr[data-key="${p.key}"]`);
+    if (p.key === "mission.max_leg_m" && Number.isFinite(p.value)) maxLegM = dbg.maxLegM = p.value;
+    let tr = paramRow(p.key);
     if (!tr) {
       tr = document.createElement("tr");
       tr.dataset.key = p.key;
       tr.innerHTML = `<td class="key"></td><td><input type="number" step="any"></td><td class="range"></td><td><button type="button">Set</button></td>`;
+      const range = `${p.min} … ${p.max}${p.unit ? " " + p.unit : ""}`;
       tr.children[0].textContent = p.key;
       const doc = document.createElement("span");
       doc.textContent = p.doc;
-      tr.children[0].appendChild(doc);
+      const inline = document.createElement("span");
+      inline.className = "range-inline";
+      inline.textContent = range;
+      tr.children[0].append(doc, inline);
       const input = tr.querySelector("input");
       input.min = p.min; input.max = p.max;
-      tr.children[2].textContent = `${p.min} … ${p.max}${p.unit ? " " + p.unit : ""}`;
+      input.setAttribute("aria-label", p.key);
+      tr.children[2].textContent = range;
       const submit = () => {
         const v = Number(input.value);
-        if (input.value === "" || !Number.isFinite(v)) { tr.classList.add("bad"); return; }
-        tr.classList.remove("bad");
-        send({ cmd: "set_param", key: p.key, value: v });
+        if (input.value.trim() === "" || !Number.isFinite(v)) {
+          setParamError(p.key, `not a number: valid is ${range}`);
+          return;
+        }
+        const id = `param-${++paramSeq}`;
+        paramIds.set(id, p.key);
+        if (paramIds.size > 50) paramIds.delete(paramIds.keys().next().value);
+        send({ cmd: "set_param", key: p.key, value: v, id });
       };
       tr.querySelector("button").onclick = submit;
       input.addEventListener("keydown", (e) => { if (e.key === "Enter") submit(); });
       input.addEventListener("input", () => {
+        setParamError(p.key, null);
         const v = Number(input.value);
         tr.classList.toggle("bad", !(v >= p.min && v <= p.max));
       });
       tbody.appendChild(tr);
     }
     const input = tr.querySelector("input");
-    if (document.activeElement !== input) input.value = p.value;
+    if (document.activeElement !== input && !tr.dataset.error) input.value = p.value;
   }
 }
 
@@ -679,9 +815,76 @@ async function loadTrack() {
   } catch (e) { /* the track fills from live fixes anyway */ }
 }
 
+// ---------------------------------------------------------------------------------------
+// goals: start from where the robot is; ask before sending one far away
+
+let goalTouched = false;
+for (const id of ["goal-lat", "goal-lon"]) $(id).addEventListener("input", () => { goalTouched = true; });
+
+// The goal fields hold the robot's position until the user edits them, so a goal is typed
+// as a change of the robot's own coordinates, not of an example somewhere else.
+function prefillGoal(s) {
+  if (!s.gps) return;
+  const lat = s.gps.lat.toFixed(7), lon = s.gps.lon.toFixed(7);
+  $("goal-lat").placeholder = lat;
+  $("goal-lon").placeholder = lon;
+  $("wp-list").placeholder = `${lat},${lon}\n${lat},${lon}`;
+  const focused = document.activeElement;
+  if (!goalTouched && focused !== $("goal-lat") && focused !== $("goal-lon")) {
+    $("goal-lat").value = lat;
+    $("goal-lon").value = lon;
+  }
+}
+
+function fmtDist(m) {
+  return m >= 10000 ? `${(m / 1000).toFixed(0)} km` : m >= 1000 ? `${(m / 1000).toFixed(1)} km` : `${m.toFixed(0)} m`;
+}
+
+let pendingGoal = null;
+
+// Sends `cmd`, whose points are `points`, or first asks on the page when one of them is
+// farther than mission.max_leg_m from the robot (or the robot has no position to measure
+// from). Asked inline, not with confirm(): a modal dialog would block the page, its e-stop
+// button and key included, until it is answered.
+function sendGoal(cmd, points) {
+  const g = state && state.gps;
+  let why = null;
+  if (points.length && !g) {
+    why = "The robot has no GPS position, so how far this goal is cannot be checked.";
+  } else if (g) {
+    let far = null;
+    points.forEach(([lat, lon], i) => {
+      const d = distM(g.lat, g.lon, lat, lon);
+      if (d > maxLegM && (!far || d > far.d)) far = { d, i };
+    });
+    if (far) {
+      const what = points.length > 1 ? `Waypoint ${far.i + 1} is` : "This goal is";
+      why = `${what} ${fmtDist(far.d)} from the robot, farther than mission.max_leg_m (${fmtDist(maxLegM)}).`;
+    }
+  }
+  if (!why) { hideFarConfirm(); send(cmd); return; }
+  pendingGoal = cmd;
+  dbg.farAsked++;
+  $("far-text").textContent = why + " Send it anyway?";
+  $("far-confirm").classList.remove("hidden");
+}
+
+function hideFarConfirm() {
+  pendingGoal = null;
+  $("far-confirm").classList.add("hidden");
+}
+
+$("far-send").addEventListener("click", () => {
+  const cmd = pendingGoal;
+  hideFarConfirm();
+  if (cmd) send(cmd);
+});
+$("far-cancel").addEventListener("click", hideFarConfirm);
+
 $("goal-form").addEventListener("submit", (e) => {
   e.preventDefault();
-  send({ cmd: "set_goal", lat: Number($("goal-lat").value), lon: Number($("goal-lon").value) });
+  const lat = Number($("goal-lat").value), lon = Number($("goal-lon").value);
+  sendGoal({ cmd: "set_goal", lat, lon }, [[lat, lon]]);
 });
 
 $("wp-form").addEventListener("submit", (e) => {
@@ -696,19 +899,32 @@ $("wp-form").addEventListener("submit", (e) => {
     }
     points.push(parts);
   }
-  send({ cmd: "set_waypoints", points });
+  sendGoal({ cmd: "set_waypoints", points }, points);
 });
 
-$("wp-clear").addEventListener("click", () => send({ cmd: "set_waypoints", points: [] }));
+$("wp-clear").addEventListener("click", () => { hideFarConfirm(); send({ cmd: "set_waypoints", points: [] }); });
 $("btn-estop").addEventListener("click", () => send({ cmd: "estop" }));
-$("btn-resume").addEventListener("click", () => send({ cmd: "resume" }));
-// Space bar = emergency stop, unless typing in a field.
-document.addEventListener("keydown", (e) => {
-  if (e.code === "Space" && !["INPUT", "TEXTAREA", "BUTTON"].includes(document.activeElement.tagName)) {
-    e.preventDefault();
-    send({ cmd: "estop" });
-  }
-});
+// Focus leaves Resume once it is clicked: a key pressed next must not release anything.
+$("btn-resume").addEventListener("click", (e) => { e.currentTarget.blur(); send({ cmd: "resume" }); });
+
+// Space and Esc stop the robot whatever has focus. Taken on the way down (capture phase, on
+// the window, before any button or field sees the key), its default action prevented (a
+// focused button would be clicked on the key's release, a field would type) and the focus
+// dropped, so the release cannot activate what had it either.
+const ESTOP_KEYS = ["Space", "Escape"];
+window.addEventListener("keydown", (e) => {
+  if (!ESTOP_KEYS.includes(e.code)) return;
+  e.preventDefault();
+  e.stopPropagation();
+  const focused = document.activeElement;
+  if (focused && focused !== document.body && typeof focused.blur === "function") focused.blur();
+  if (e.repeat) return;
+  dbg.estopKeys++;
+  send({ cmd: "estop" });
+}, true);
+window.addEventListener("keyup", (e) => {
+  if (ESTOP_KEYS.includes(e.code)) { e.preventDefault(); e.stopPropagation(); }
+}, true);
 
 connect();
 requestAnimationFrame(frame);
