@@ -6,6 +6,7 @@ use crate::auth::{effective_token, is_loopback};
 use crate::command::{Commander, HealthBook, LogEvent, LogLevel};
 use crate::fox::{self, Directions, Params, Topics, unix_nanos};
 use crate::record::Recorder;
+use crate::serve::{ServeLimits, serve};
 use crate::web::{AppState, WebLimits, router};
 use crate::{TelemetryError, TelemetryOptions};
 use foxglove::{Context, WebSocketServerHandle};
@@ -85,7 +86,7 @@ impl TelemetryHandle {
 
         let (events_tx, events_rx) = mpsc::channel(256);
         let health = Arc::new(HealthBook::new(health_tx));
-        let commander = Commander::new(controls, health, Some(events_tx));
+        let commander = Commander::new(controls, health.clone(), Some(events_tx));
         let app = AppState::new(
             bus.clone(),
             commander.clone(),
@@ -94,6 +95,7 @@ impl TelemetryHandle {
                 max_clients: opts.max_clients,
                 send_timeout: opts.send_timeout,
                 max_command_bytes: opts.max_command_bytes,
+                request_timeout: opts.request_timeout,
             },
             opts.world.clone(),
             tracker.clone(),
@@ -118,15 +120,18 @@ impl TelemetryHandle {
             tracing::info!("dashboard: {}", handle.dashboard_url());
         }
 
-        let serve_token = token.clone();
-        let app_router = router(app.clone());
-        tracker.spawn(async move {
-            let server = axum::serve(listener, app_router)
-                .with_graceful_shutdown(serve_token.cancelled_owned());
-            if let Err(e) = server.await {
-                tracing::error!("dashboard server ended: {e}");
-            }
-        });
+        tracker.spawn(serve(
+            listener,
+            router(app.clone()),
+            ServeLimits {
+                max_connections: opts.max_connections,
+                max_connections_per_ip: opts.max_connections_per_ip,
+                header_timeout: opts.header_timeout,
+            },
+            health.clone(),
+            token.clone(),
+            tracker.clone(),
+        ));
 
         let (fox_tx, fox_rx) = watch::channel(if opts.foxglove.is_some() {
             FoxgloveStatus::Starting
@@ -497,6 +502,8 @@ impl Task {
                 last_frame = Some(now);
                 if self.app.has_clients() {
                     self.app.publish_state(now);
+                } else {
+                    self.app.skip_state();
                 }
                 if directions_dirty {
                     directions_dirty = false;

@@ -12,8 +12,12 @@
 //!   go through it, so a value the config file would refuse is refused from either.
 //! - [`auth`]: the bearer token (`Authorization: Bearer …` or `?token=…`), generated at start
 //!   for a non-loopback bind without one.
-//! - [`web`]: the axum [`router`] (embedded page, `/ws`, `/api/*`) and the per-client
-//!   WebSocket tasks (latest-state queue of one, bounded reply queue, send timeout).
+//! - [`web`]: the axum [`router`] (embedded page, `/ws`, `/api/*`, request timeout) and the
+//!   per-client WebSocket tasks (latest-state queue of one, bounded reply queue, a queue of
+//!   its own for e-stop replies, send timeout).
+//! - [`serve`]: the accept loop and hyper's HTTP/1 connections (header timeout, bounded read
+//!   buffer); [`admit`]: the book of open connections that caps them in total and per
+//!   client; [`throttle`]: warnings about floods, at most one per period.
 //! - [`fox`]: the Foxglove adapter: topics (the map as a `Grid` and the path in a scene, in
 //!   the `odom` frame), the `/set_goal` service and the parameters.
 //! - [`record`]: MCAP recording on the same foxglove `Context`, with rotation by size.
@@ -26,6 +30,7 @@
 //! its own state messages.
 
 pub mod actor;
+pub mod admit;
 pub mod auth;
 pub mod command;
 mod error;
@@ -33,7 +38,9 @@ pub mod fox;
 pub mod map;
 pub mod options;
 pub mod record;
+pub mod serve;
 pub mod state;
+pub mod throttle;
 pub mod web;
 
 pub use actor::TelemetryHandle;

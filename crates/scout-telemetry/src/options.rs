@@ -56,8 +56,16 @@ pub struct TelemetryOptions {
     pub max_clients: usize,
     /// A client that cannot take one message within this time is disconnected.
     pub send_timeout: Duration,
-    /// Largest command message accepted, bytes.
+    /// Largest command message accepted, bytes (HTTP body and WebSocket message).
     pub max_command_bytes: usize,
+    /// Open dashboard connections at most, HTTP and WebSocket; more are closed at once.
+    pub max_connections: u32,
+    /// Open dashboard connections at most from one client (IPv4 address or IPv6 /64).
+    pub max_connections_per_ip: u32,
+    /// Time to send a request header; idle keep-alive connections are closed after it too.
+    pub header_timeout: Duration,
+    /// Time a request may take, body included; it is answered 408 after it.
+    pub request_timeout: Duration,
     pub world: Option<WorldInfo>,
 }
 
@@ -92,6 +100,10 @@ impl TelemetryOptions {
             max_file_bytes: mb_to_bytes(config.record.max_file_mb),
             rate_hz: t.rate_hz,
             max_clients: usize::try_from(t.max_clients).unwrap_or(usize::MAX),
+            max_connections: t.max_connections,
+            max_connections_per_ip: t.max_connections_per_ip,
+            header_timeout: seconds(t.header_timeout_s, 5.0),
+            request_timeout: seconds(t.request_timeout_s, 10.0),
             ..Self::local()
         })
     }
@@ -108,6 +120,10 @@ impl TelemetryOptions {
             max_clients: 64,
             send_timeout: Duration::from_secs(2),
             max_command_bytes: 64 * 1024,
+            max_connections: 512,
+            max_connections_per_ip: 32,
+            header_timeout: Duration::from_secs(5),
+            request_timeout: Duration::from_secs(10),
             world: None,
         }
     }
@@ -121,6 +137,15 @@ impl TelemetryOptions {
         };
         Duration::from_secs_f64(1.0 / hz)
     }
+}
+
+/// A validated config's seconds as a `Duration`; `fallback` for a value no check let through
+/// (not finite, not positive), so building the options can never panic.
+fn seconds(s: f64, fallback: f64) -> Duration {
+    Duration::try_from_secs_f64(s)
+        .ok()
+        .filter(|d| !d.is_zero())
+        .unwrap_or(Duration::from_secs_f64(fallback))
 }
 
 fn mb_to_bytes(mb: f64) -> u64 {
@@ -150,7 +175,24 @@ mod tests {
         assert_eq!(o.record, Some(RecordTarget::Dir("recordings".into())));
         assert_eq!(o.max_file_bytes, 256 * 1024 * 1024);
         assert_eq!(o.max_clients, 64);
+        assert_eq!((o.max_connections, o.max_connections_per_ip), (512, 32));
+        assert_eq!(o.header_timeout, Duration::from_secs(5));
+        assert_eq!(o.request_timeout, Duration::from_secs(10));
         assert!((o.state_period().as_secs_f64() - 1.0 / 15.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn timeouts_never_panic_on_values_no_check_let_through() {
+        let mut c = Config::default();
+        for bad in [f64::NAN, f64::INFINITY, -1.0, 0.0, 1e300] {
+            c.telemetry.header_timeout_s = bad;
+            c.telemetry.request_timeout_s = bad;
+            let o = TelemetryOptions::from_config(&c).unwrap();
+            assert!(!o.header_timeout.is_zero() && !o.request_timeout.is_zero());
+        }
+        c.telemetry.header_timeout_s = 0.75;
+        let o = TelemetryOptions::from_config(&c).unwrap();
+        assert_eq!(o.header_timeout, Duration::from_millis(750));
     }
 
     #[test]

@@ -5,7 +5,9 @@
 //! a slow client skips states, counted by the `seq` gap in `dropped_states`), a bounded queue
 //! for its command replies, and a send timeout after which a stalled client is dropped.
 //! Commands are read and applied by a separate reader, so a client whose writer is stuck can
-//! still press the e-stop. Publishing never waits for any client. The planner's map has a
+//! still press the e-stop. A reply that finds the queue full is dropped and counted, except
+//! the reply to an e-stop or resume: those have a queue of their own, sent first, and the
+//! reader waits for room in it rather than lose one. Publishing never waits for any client. The planner's map has a
 //! `watch` of its own ([`AppState::publish_map`]): it is large and comes about once a second,
 //! so it never rides in a state frame, and a client skips maps as it skips states.
 
@@ -14,8 +16,10 @@ use crate::command::{CommandError, Commander};
 use crate::map::MapMessage;
 use crate::options::WorldInfo;
 use crate::state::{BusSnapshot, StateMessage, Track};
+use crate::throttle::{LogThrottle, held_note};
 use axum::Router;
 use axum::body::Body;
+use axum::error_handling::HandleErrorLayer;
 use axum::extract::ws::{Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
 use axum::extract::{DefaultBodyLimit, Request, State};
 use axum::http::{HeaderValue, StatusCode, header};
@@ -29,7 +33,8 @@ use scout_types::config::specs;
 use serde_json::{Value, json};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, LazyLock, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc::error::TrySendError;
 use tokio::sync::{mpsc, watch};
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
@@ -48,6 +53,18 @@ static PAGE: LazyLock<String> = LazyLock::new(|| {
 
 /// Command replies waiting for one client's writer.
 const REPLY_QUEUE: usize = 32;
+
+/// E-stop and resume replies waiting for one client's writer. Only a client that sends more
+/// of them than it reads replies ever fills it, and then its own reader waits.
+const URGENT_QUEUE: usize = 8;
+
+/// A WebSocket's read buffer. Commands are small; tungstenite's default (128 KiB) would be
+/// held by every client for its whole connection.
+const WS_READ_BUFFER: usize = 8 * 1024;
+
+/// A WebSocket's write buffer before it writes through. Every message is flushed at once, so
+/// a large buffer (the default is 128 KiB) would only hold memory.
+const WS_WRITE_BUFFER: usize = 8 * 1024;
 
 /// One serialised state message.
 #[derive(Debug, Clone)]
@@ -78,6 +95,8 @@ struct Shared {
     max_clients: usize,
     send_timeout: Duration,
     max_command_bytes: usize,
+    request_timeout: Duration,
+    timeout_log: Mutex<LogThrottle>,
     shutdown: CancellationToken,
     tracker: TaskTracker,
 }
@@ -88,6 +107,8 @@ pub struct WebLimits {
     pub max_clients: usize,
     pub send_timeout: Duration,
     pub max_command_bytes: usize,
+    /// A request that takes longer, body included, is answered 408.
+    pub request_timeout: Duration,
 }
 
 impl AppState {
@@ -121,6 +142,8 @@ impl AppState {
                 max_clients: limits.max_clients.max(1),
                 send_timeout: limits.send_timeout,
                 max_command_bytes: limits.max_command_bytes.max(256),
+                request_timeout: limits.request_timeout,
+                timeout_log: Mutex::new(LogThrottle::new(Duration::from_secs(10))),
                 shutdown,
                 tracker,
             }),
@@ -133,6 +156,17 @@ impl AppState {
 
     pub fn bus(&self) -> &Bus {
         &self.inner.bus
+    }
+
+    /// Counts a state that nobody is waiting for without building it, so `seq` (also in
+    /// `GET /api/state`) goes on counting the states produced. Returns its `seq`.
+    pub fn skip_state(&self) -> u64 {
+        self.inner.seq.fetch_add(1, Ordering::Relaxed) + 1
+    }
+
+    /// The `seq` of the latest state produced.
+    pub fn seq(&self) -> u64 {
+        self.inner.seq.load(Ordering::Relaxed)
     }
 
     /// Builds the state from the bus now, serialises it once, and hands it to every client
@@ -229,9 +263,11 @@ impl Drop for ClientSlot {
     }
 }
 
-/// The dashboard's routes, every one behind the token check.
+/// The dashboard's routes, every one behind the token check and the request timeout.
 pub fn router(state: AppState) -> Router {
     let limit = state.inner.max_command_bytes;
+    let timeout = state.inner.request_timeout;
+    let on_timeout = state.clone();
     Router::new()
         .route("/", get(index))
         .route("/favicon.svg", get(favicon))
@@ -243,7 +279,41 @@ pub fn router(state: AppState) -> Router {
         .route("/api/command", post(api_command))
         .layer(DefaultBodyLimit::max(limit))
         .layer(middleware::from_fn_with_state(state.clone(), require_token))
+        .layer(
+            tower::ServiceBuilder::new()
+                .layer(HandleErrorLayer::new(move |_: tower::BoxError| {
+                    let app = on_timeout.clone();
+                    async move { app.request_timed_out() }
+                }))
+                .timeout(timeout),
+        )
         .with_state(state)
+}
+
+impl AppState {
+    /// The answer to a request that took longer than `telemetry.request_timeout_s` (a body
+    /// sent slowly, say); counted, and logged at most once per 10 s.
+    fn request_timed_out(&self) -> Response {
+        let s = &self.inner;
+        let secs = s.request_timeout.as_secs_f64();
+        s.commander.health().update(|h| h.timed_out += 1);
+        let held = s
+            .timeout_log
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .allow(Instant::now());
+        if let Some(held) = held {
+            tracing::warn!(
+                "dashboard: a request took longer than {secs} s (telemetry.request_timeout_s){}",
+                held_note(held)
+            );
+        }
+        (
+            StatusCode::REQUEST_TIMEOUT,
+            format!("408: the request took longer than {secs} s (telemetry.request_timeout_s)\n"),
+        )
+            .into_response()
+    }
 }
 
 async fn require_token(State(app): State<AppState>, req: Request, next: Next) -> Response {
@@ -376,6 +446,8 @@ async fn ws_upgrade(State(app): State<AppState>, ws: WebSocketUpgrade) -> Respon
     let tracker = app.inner.tracker.clone();
     ws.max_message_size(limit)
         .max_frame_size(limit)
+        .read_buffer_size(WS_READ_BUFFER)
+        .write_buffer_size(WS_WRITE_BUFFER)
         .on_upgrade(move |socket| tracker.track_future(client(app, socket, slot)))
 }
 
@@ -385,6 +457,7 @@ async fn client(app: AppState, socket: WebSocket, slot: ClientSlot) {
     let timeout = app.inner.send_timeout;
     let (mut sink, mut stream) = socket.split();
     let (reply_tx, mut reply_rx) = mpsc::channel::<Utf8Bytes>(REPLY_QUEUE);
+    let (urgent_tx, mut urgent_rx) = mpsc::channel::<Utf8Bytes>(URGENT_QUEUE);
     let mut state_rx = app.inner.state_tx.subscribe();
     state_rx.mark_changed();
     // A new client gets the last map at once rather than up to a second later.
@@ -401,6 +474,10 @@ async fn client(app: AppState, socket: WebSocket, slot: ClientSlot) {
                     let _ = tokio::time::timeout(timeout, sink.send(Message::Close(None))).await;
                     return "shutdown";
                 }
+                reply = urgent_rx.recv() => match reply {
+                    Some(r) => r,
+                    None => return "reader ended",
+                },
                 reply = reply_rx.recv() => match reply {
                     Some(r) => r,
                     None => return "reader ended",
@@ -425,13 +502,19 @@ async fn client(app: AppState, socket: WebSocket, slot: ClientSlot) {
                     if frame.seq == 0 {
                         continue;
                     }
-                    if let Some(last) = last_seq {
-                        let missed = frame.seq.saturating_sub(last).saturating_sub(1);
-                        if missed > 0 {
-                            health.update(|h| h.dropped_states += missed);
+                    last_seq = Some(match last_seq {
+                        Some(last) => {
+                            let missed = frame.seq.saturating_sub(last).saturating_sub(1);
+                            if missed > 0 {
+                                health.update(|h| h.dropped_states += missed);
+                            }
+                            frame.seq
                         }
-                    }
-                    last_seq = Some(frame.seq);
+                        // States produced while nobody was connected were counted but never
+                        // built, so the first frame may be older than the count: skips are
+                        // counted from the count, not from that frame.
+                        None => frame.seq.max(app.seq()),
+                    });
                     frame.json
                 }
             };
@@ -469,12 +552,21 @@ async fn client(app: AppState, socket: WebSocket, slot: ClientSlot) {
                     return "receive failed";
                 }
             };
-            if reply_tx
-                .try_send(Utf8Bytes::from(reply.to_string()))
-                .is_err()
-            {
-                // The writer is stuck; the command was applied, only its reply is lost.
-                health.update(|h| h.dropped_states += 1);
+            let text = Utf8Bytes::from(reply.to_string());
+            if matches!(reply["cmd"].as_str(), Some("estop" | "resume")) {
+                // Never lost: the user must see that the robot stopped (or did not). The
+                // command is applied already; only this client's next commands wait.
+                if urgent_tx.send(text).await.is_err() {
+                    return "writer ended";
+                }
+            } else if let Err(TrySendError::Full(text)) = reply_tx.try_send(text) {
+                // Reader and writer share this task: one yield lets the writer drain the
+                // queue if its socket takes data, so only a client that does not read
+                // loses replies. The command was applied; only its reply is lost.
+                tokio::task::yield_now().await;
+                if reply_tx.try_send(text).is_err() {
+                    health.update(|h| h.dropped_replies += 1);
+                }
             }
         }
         "disconnected"

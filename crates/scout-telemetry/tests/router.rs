@@ -40,6 +40,7 @@ fn fixture(token: Option<&str>) -> Fixture {
             max_clients: 4,
             send_timeout: Duration::from_secs(1),
             max_command_bytes: 4096,
+            request_timeout: Duration::from_secs(5),
         },
         None,
         TaskTracker::new(),

@@ -473,6 +473,8 @@ fn publish_once(s: &Stack, i: u16) -> Duration {
 async fn many_clients_and_a_stalled_one_never_delay_publishing() {
     let mut opts = TelemetryOptions::local();
     opts.send_timeout = Duration::from_millis(300);
+    // All 51 come from this one machine, beyond one client's default share.
+    opts.max_connections_per_ip = 64;
     let s = Stack::start(opts);
     s.senders.sensors.send_replace(Some(common::sensors(1)));
 
@@ -580,5 +582,96 @@ async fn a_command_too_large_is_refused_and_counted() {
         Some(&1),
         "{h:?}"
     );
+    s.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn after_a_burst_the_estop_is_acknowledged_and_every_dropped_reply_is_counted() {
+    let s = Stack::start(TelemetryOptions::local());
+    let mut ws = connect(&s.ws_url("")).await;
+    const BURST: u64 = 1000;
+    for i in 0..BURST {
+        let goal = json!({"cmd": "set_goal", "lat": 48.0, "lon": 11.0, "id": i});
+        ws.feed(Message::text(goal.to_string())).await.unwrap();
+    }
+    ws.send(Message::text(r#"{"cmd":"estop","id":"stop"}"#))
+        .await
+        .unwrap();
+    let mut acks = 0u64;
+    let mut estop_acked = false;
+    let settled = tokio::time::timeout(Duration::from_secs(10), async {
+        loop {
+            let dropped = s.handle.app().commander().health().get().dropped_replies;
+            if estop_acked && acks + dropped == BURST {
+                return dropped;
+            }
+            match tokio::time::timeout(Duration::from_millis(100), ws.next()).await {
+                Ok(Some(Ok(Message::Text(t)))) => {
+                    let v: Value = serde_json::from_str(t.as_str()).unwrap();
+                    match (v["type"].as_str(), v["cmd"].as_str()) {
+                        (Some("ack"), Some("estop")) => {
+                            assert_eq!(v["id"], "stop");
+                            estop_acked = true;
+                        }
+                        (Some("ack"), Some("set_goal")) => acks += 1,
+                        (Some("state" | "map"), _) => {}
+                        other => panic!("unexpected reply {other:?}: {v}"),
+                    }
+                }
+                Ok(other) => panic!("socket ended: {other:?}"),
+                Err(_) => {}
+            }
+        }
+    })
+    .await;
+    let h = s.handle.app().commander().health().get();
+    let dropped = settled.unwrap_or_else(|_| {
+        panic!(
+            "estop acked {estop_acked}, {acks} acks + {} dropped of {BURST}",
+            h.dropped_replies
+        )
+    });
+    assert!(s.bus.estop.borrow().engaged);
+    assert_eq!(h.commands_ok, BURST + 1, "{h:?}");
+    println!("burst of {BURST}: {acks} acks delivered, {dropped} dropped and counted");
+    s.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn api_state_seq_counts_states_even_with_no_websocket_client() {
+    let mut opts = TelemetryOptions::local();
+    opts.rate_hz = 20.0;
+    let s = Stack::start(opts);
+    let url = format!("http://{}/api/state", s.handle.http_addr());
+    let seq = || async {
+        let mut conn = TcpStream::connect(s.handle.http_addr()).await.unwrap();
+        use tokio::io::{AsyncReadExt, AsyncWriteExt};
+        conn.write_all(b"GET /api/state HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")
+            .await
+            .unwrap();
+        let mut resp = String::new();
+        conn.read_to_string(&mut resp).await.unwrap();
+        let body = resp
+            .split("\r\n\r\n")
+            .nth(1)
+            .unwrap_or_else(|| panic!("{url}: {resp}"));
+        let v: Value = serde_json::from_str(body).unwrap();
+        v["seq"].as_u64().unwrap()
+    };
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let a = seq().await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let b = seq().await;
+    assert!(a > 0 && b > a, "seq {a} then {b}");
+    // A client that connects now counts no skips for the states nobody was sent.
+    let mut ws = connect(&s.ws_url("")).await;
+    let first = next_of(&mut ws, "state").await["seq"].as_u64().unwrap();
+    let mut last = first;
+    for _ in 0..3 {
+        last = next_of(&mut ws, "state").await["seq"].as_u64().unwrap();
+    }
+    assert!(first >= b && last > first, "seq {first} .. {last}");
+    let h = s.handle.app().commander().health().get();
+    assert_eq!(h.dropped_states, 0, "{h:?}");
     s.stop().await;
 }

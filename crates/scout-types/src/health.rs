@@ -99,4 +99,14 @@ pub struct TelemetryHealth {
     pub commands_refused: ErrorCounts,
     /// State messages dropped because a client was slow.
     pub dropped_states: u64,
+    /// Command replies dropped because a client's writer was stuck (the commands were
+    /// applied). E-stop and resume replies are never dropped.
+    pub dropped_replies: u64,
+    /// Dashboard connections open now, HTTP and WebSocket.
+    pub connections: u32,
+    /// Connections closed at once by kind: `max_connections` (the server is full),
+    /// `max_connections_per_ip` (that address has its share).
+    pub connections_refused: ErrorCounts,
+    /// Connections closed because a header or a request took too long.
+    pub timed_out: u64,
 }

@@ -20,6 +20,16 @@ pub struct TelemetryConfig {
     pub rate_hz: f64,
     /// Most dashboard clients at once.
     pub max_clients: u32,
+    /// Most open connections to the dashboard, HTTP and WebSocket together; one more is closed
+    /// at once and counted.
+    pub max_connections: u32,
+    /// Most open dashboard connections from one client: an IPv4 address, or an IPv6 /64.
+    pub max_connections_per_ip: u32,
+    /// Time a client has to send a request's header, which is also how long an idle
+    /// keep-alive connection stays open, s.
+    pub header_timeout_s: f64,
+    /// Time a request may take, body included, before it is answered 408, s.
+    pub request_timeout_s: f64,
 }
 
 impl Default for TelemetryConfig {
@@ -32,6 +42,10 @@ impl Default for TelemetryConfig {
             foxglove_allow_remote: false,
             rate_hz: 15.0,
             max_clients: 64,
+            max_connections: 512,
+            max_connections_per_ip: 32,
+            header_timeout_s: 5.0,
+            request_timeout_s: 10.0,
         }
     }
 }
@@ -46,6 +60,26 @@ impl TelemetryConfig {
                 issues.push(ConfigIssue::Invalid {
                     key: key.into(),
                     message: format!("{addr:?} is not an address like 127.0.0.1:8080"),
+                });
+            }
+        }
+        // Every WebSocket client holds a connection, so more clients than connections could
+        // never all connect.
+        for (key, value) in [
+            ("telemetry.max_clients", self.max_clients),
+            (
+                "telemetry.max_connections_per_ip",
+                self.max_connections_per_ip,
+            ),
+        ] {
+            if value > self.max_connections {
+                issues.push(ConfigIssue::Inconsistent {
+                    keys: format!("{key}, telemetry.max_connections"),
+                    message: format!(
+                        "{} ({value}) must be at most max_connections ({})",
+                        key.trim_start_matches("telemetry."),
+                        self.max_connections
+                    ),
                 });
             }
         }
@@ -92,6 +126,38 @@ pub(super) const SPECS: &[ParamSpec] = &[
         live: false,
     },
     ParamSpec {
+        key: "telemetry.max_connections",
+        min: 1.0,
+        max: 65_536.0,
+        unit: "",
+        doc: "most open dashboard connections, HTTP and WebSocket",
+        live: false,
+    },
+    ParamSpec {
+        key: "telemetry.max_connections_per_ip",
+        min: 1.0,
+        max: 65_536.0,
+        unit: "",
+        doc: "most open dashboard connections from one IP address",
+        live: false,
+    },
+    ParamSpec {
+        key: "telemetry.header_timeout_s",
+        min: 0.5,
+        max: 300.0,
+        unit: "s",
+        doc: "time to send a request header; idle keep-alive connections close after it",
+        live: false,
+    },
+    ParamSpec {
+        key: "telemetry.request_timeout_s",
+        min: 0.5,
+        max: 600.0,
+        unit: "s",
+        doc: "time a request may take, body included",
+        live: false,
+    },
+    ParamSpec {
         key: "record.max_file_mb",
         min: 1.0,
         max: 100_000.0,
@@ -100,3 +166,38 @@ pub(super) const SPECS: &[ParamSpec] = &[
         live: false,
     },
 ];
+
+#[cfg(test)]
+mod tests {
+    use crate::config::{Config, ConfigIssue};
+
+    #[test]
+    fn more_clients_than_connections_is_refused_by_name() {
+        let mut c = Config::default();
+        assert!(c.check().is_empty());
+        c.telemetry.max_connections = 16;
+        let issues = c.check();
+        let keys: Vec<_> = issues
+            .iter()
+            .filter_map(|i| match i {
+                ConfigIssue::Inconsistent { keys, .. } => Some(keys.as_str()),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(
+            keys,
+            [
+                "telemetry.max_clients, telemetry.max_connections",
+                "telemetry.max_connections_per_ip, telemetry.max_connections"
+            ],
+            "{issues:?}"
+        );
+        assert!(
+            issues[0]
+                .to_string()
+                .contains("max_clients (64) must be at most max_connections (16)"),
+            "{}",
+            issues[0]
+        );
+    }
+}
