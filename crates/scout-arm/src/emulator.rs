@@ -554,6 +554,26 @@ mod tests {
     }
 
     #[test]
+    fn a_drive_with_ttl_0_stops_at_once_without_a_fault_and_sets_last_seq() {
+        let mut b = BoardEmulator::new(&EmulatorOptions::default());
+        let mut out = Vec::new();
+        b.receive(&host(&drive(4, 250)), 0, &mut out);
+        b.receive(&host(&drive(5, 0)), 10, &mut out);
+        assert!(b.wheels().is_stopped());
+        assert_eq!(b.watchdog_deadline_ms(10), None);
+        assert!(!b.check_watchdog(1000, &mut out));
+        assert!(out.is_empty(), "nothing ran out: no WatchdogStop");
+        // A later watchdog stop names the Drive whose time ran out: the last one received.
+        b.receive(&host(&HostToBoard::Stop), 20, &mut out);
+        b.receive(&host(&drive(8, 100)), 60, &mut out);
+        assert!(b.check_watchdog(160, &mut out));
+        assert_eq!(
+            frames(&out),
+            vec![BoardToHost::Fault(Fault::WatchdogStop { last_seq: 8 })]
+        );
+    }
+
+    #[test]
     fn reports_bad_host_frames() {
         let mut b = BoardEmulator::new(&EmulatorOptions::default());
         let mut out = Vec::new();

@@ -98,7 +98,8 @@ impl FrameErrorKind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Fault {
     /// The watchdog stopped the motors: no drive command arrived within its TTL.
-    /// `last_seq` is the sequence number of the last `Drive` received.
+    /// `last_seq` is the sequence number of the `Drive` whose time ran out (the last one
+    /// received).
     WatchdogStop { last_seq: u32 },
     /// The board rejected a frame from the host.
     BadHostFrame { reason: FrameErrorKind },

@@ -5,7 +5,8 @@
 //! `Drive` arrives by then, it stops the motors and reports
 //! [`Fault::WatchdogStop`](crate::Fault). A `Stop`, a lost link or a board reset all leave
 //! the watchdog expired, i.e. motors stopped. The host therefore repeats the latest command
-//! well within the TTL (every 50 ms against 250 ms: four lost frames in a row are tolerated).
+//! well within the TTL (every 50 ms against 250 ms: three lost frames in a row are tolerated).
+//! A `Drive` whose `ttl_ms` is 0 stops at once, like `Stop`, without a watchdog fault.
 //!
 //! Time is a plain millisecond counter that wraps (a Cortex-M `SysTick` count, or the host's
 //! milliseconds since start): all arithmetic is wrapping, correct as long as the watchdog is
