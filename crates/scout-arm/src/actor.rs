@@ -113,11 +113,8 @@ enum End {
 
 impl<C: Connector> Actor<C> {
     async fn run(mut self) {
-        let arm = self.config.borrow().arm.clone();
-        let mut backoff = Backoff::new(
-            Duration::from_secs_f64(arm.backoff_initial_s.max(0.001)),
-            Duration::from_secs_f64(arm.backoff_max_s.max(arm.backoff_initial_s).max(0.001)),
-        );
+        let first = Timing::of(&self.config.borrow().arm);
+        let mut backoff = Backoff::new(first.backoff_initial, first.backoff_max);
         let mut connected_before = false;
         loop {
             let timing = Timing::of(&self.config.borrow().arm);
@@ -134,9 +131,7 @@ impl<C: Connector> Actor<C> {
                         tracing::error!(link = %self.target, "{e}");
                         self.set_state(LinkState::Refused);
                         // Reflashing takes minutes; do not hammer the board.
-                        backoff
-                            .next_delay()
-                            .max(Duration::from_secs_f64(arm.backoff_max_s.max(0.001)))
+                        backoff.next_delay().max(first.backoff_max)
                     } else {
                         tracing::warn!(link = %self.target, "arm link: {e}");
                         self.set_state(LinkState::Backoff);

@@ -417,15 +417,24 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(Timing::of(&slow).repeat, ms(100));
-        // Outside what validation allows: still below the TTL, and no panic on NaN.
+        // Outside what validation allows: still below the TTL, and no panic on NaN or
+        // infinity.
         let bad = scout_types::config::ArmConfig {
             drive_repeat_ms: 1000,
             drive_ttl_ms: 60,
             connect_timeout_s: f64::NAN,
+            backoff_initial_s: 60.0,
+            backoff_max_s: f64::INFINITY,
             ..Default::default()
         };
         let t = Timing::of(&bad);
         assert_eq!((t.repeat, t.connect_timeout), (ms(59), ms(2000)));
+        assert_eq!((t.backoff_initial, t.backoff_max), (ms(60_000), ms(60_000)));
+        let t = Timing::of(&scout_types::config::ArmConfig {
+            backoff_initial_s: f64::NEG_INFINITY,
+            ..Default::default()
+        });
+        assert_eq!((t.backoff_initial, t.backoff_max), (ms(200), ms(5000)));
     }
 
     #[test]

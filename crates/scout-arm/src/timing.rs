@@ -37,6 +37,9 @@ pub struct Timing {
     pub repeat: Duration,
     /// No valid frame for this long: the link is lost.
     pub link_timeout: Duration,
+    /// The first reconnect delay, doubling up to `backoff_max`.
+    pub backoff_initial: Duration,
+    pub backoff_max: Duration,
 }
 
 impl Timing {
@@ -46,18 +49,23 @@ impl Timing {
     pub fn of(c: &ArmConfig) -> Self {
         let ttl_ms = c.drive_ttl_ms.clamp(2, u32::from(u16::MAX));
         let repeat_ms = c.drive_repeat_ms.clamp(1, ttl_ms - 1);
-        let connect_s = if c.connect_timeout_s.is_finite() {
-            c.connect_timeout_s.clamp(0.01, 3600.0)
-        } else {
-            ArmConfig::default().connect_timeout_s
-        };
+        let d = ArmConfig::default();
+        let backoff_initial = seconds(c.backoff_initial_s, d.backoff_initial_s);
         Self {
-            connect_timeout: Duration::from_secs_f64(connect_s),
+            connect_timeout: seconds(c.connect_timeout_s, d.connect_timeout_s),
             ttl_ms: ttl_ms as u16,
             repeat: Duration::from_millis(u64::from(repeat_ms)),
             link_timeout: Duration::from_millis(u64::from(c.link_timeout_ms.max(10))),
+            backoff_initial,
+            backoff_max: seconds(c.backoff_max_s, d.backoff_max_s).max(backoff_initial),
         }
     }
+}
+
+/// `s` seconds within 1 ms and 1 h, or `default` when `s` is not a number or infinite.
+fn seconds(s: f64, default: f64) -> Duration {
+    let s = if s.is_finite() { s } else { default };
+    Duration::from_secs_f64(s.clamp(0.001, 3600.0))
 }
 
 /// What a due timer asks the actor to send, or that the link is lost.
