@@ -315,7 +315,7 @@ function updateValues(s) {
 // itself so that a counter added to the server shows up without a change here. Error tallies
 // (`{counts, last_message}`) show their total and kinds; strings are the header's business.
 const healthEls = new Map();
-const ALARM = /err|bad|refus|drop|gap|reject|restart|fail|timeout|limit/;
+const ALARM = /err|bad|refus|drop|gap|reject|restart|fail|timeout|timed|limit/;
 function healthItems(prefix, v, out) {
   if (typeof v === "number") out.push([prefix, String(v)]);
   else if (typeof v === "boolean") out.push([prefix, v ? "yes" : "no"]);
