@@ -310,12 +310,16 @@ try {
       width: document.documentElement.scrollWidth, vw: window.innerWidth, vh: window.innerHeight,
       header: document.querySelector("header").getBoundingClientRect().height,
       estop: e, resume: r("btn-resume"), hit: hit && hit.id,
+      // Cards that scroll sideways inside themselves hide what is wider than the screen too.
+      wideCards: [...document.querySelectorAll(".card")].filter((c) => c.scrollWidth > c.clientWidth + 1)
+        .map((c) => `${c.querySelector("h2").textContent.trim().split(/\s+/)[0]} ${c.scrollWidth}/${c.clientWidth}`),
     };
   });
   const inView = (b, p) => b.l >= 0 && b.t >= 0 && b.r <= p.vw && b.b <= p.vh;
   const top = await layout();
   console.log("phone:", JSON.stringify(top));
   check(top.width <= top.vw, `phone: page ${top.width} px wide on a ${top.vw} px screen`);
+  check(top.wideCards.length === 0, `phone: no card wider than its box${top.wideCards.length ? ": " + top.wideCards.join(", ") : ""}`);
   check(top.header <= top.vh / 6, `phone: header ${top.header.toFixed(0)} px of ${top.vh}`);
   check(inView(top.estop, top) && inView(top.resume, top) && top.hit === "btn-estop",
     "phone: EMERGENCY STOP and Resume fully on screen, the e-stop not covered");
