@@ -1,6 +1,13 @@
 //! Who may open a dashboard connection: at most `max_connections` at once, HTTP and WebSocket
-//! together, and at most `max_connections_per_ip` from one client. A plain book of counts with
-//! no I/O: the server asks it on every accept and tells it when a connection ends.
+//! together, and at most `max_connections_per_ip` from one client. A plain book with no I/O:
+//! the server asks it on every accept, tells it when a request begins and ends, and when a
+//! connection closes.
+//!
+//! When the server is full, a new connection takes the place of the one that has waited
+//! longest without a request in progress (a half-sent header, a keep-alive connection gone
+//! idle), and is refused only when every connection is busy. So connections that are held
+//! open without being used cannot lock out a client that sends a request, such as an e-stop.
+//! A WebSocket, once upgraded, is busy for good.
 //!
 //! A client is its IPv4 address, or the /64 prefix of its IPv6 address: one host on an IPv6
 //! network can pick any address of its /64, so counting single addresses would not hold it.
@@ -9,10 +16,13 @@ use std::collections::HashMap;
 use std::fmt;
 use std::net::{IpAddr, Ipv6Addr};
 
+/// One admitted connection.
+pub type ConnId = u64;
+
 /// Why a connection was closed at once.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Refusal {
-    /// The server has all the connections it may have.
+    /// The server has all the connections it may have, and every one is busy.
     ServerFull { max: u32 },
     /// This client has its share.
     ClientFull { client: IpAddr, max: u32 },
@@ -33,8 +43,8 @@ impl fmt::Display for Refusal {
         match self {
             Self::ServerFull { max } => write!(
                 f,
-                "the dashboard has {max} connections open, the most allowed \
-                 (telemetry.max_connections)"
+                "the dashboard has {max} connections open, each with a request in progress, \
+                 the most allowed (telemetry.max_connections)"
             ),
             Self::ClientFull { client, max } => write!(
                 f,
@@ -43,6 +53,13 @@ impl fmt::Display for Refusal {
             ),
         }
     }
+}
+
+/// A new connection's place: its id, and the connection it displaced, which must be closed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Admitted {
+    pub id: ConnId,
+    pub displaced: Option<ConnId>,
 }
 
 /// The client a peer address counts as.
@@ -56,14 +73,25 @@ pub fn client_of(ip: IpAddr) -> IpAddr {
     }
 }
 
+#[derive(Debug, Clone)]
+struct Entry {
+    client: IpAddr,
+    /// When the connection last had no request in progress (an order, not a time); `None`
+    /// while it is busy.
+    idle_since: Option<u64>,
+}
+
 /// The open connections, in total and by client.
 #[derive(Debug, Clone)]
 pub struct Admission {
     max_total: u32,
     max_per_client: u32,
-    total: u32,
+    next_id: ConnId,
+    /// Orders events, so "waited longest" needs no clock.
+    tick: u64,
+    entries: HashMap<ConnId, Entry>,
     /// Only clients with open connections: an entry goes when its last connection does, so
-    /// the map holds at most `max_total` entries.
+    /// both maps hold at most `max_total` entries.
     by_client: HashMap<IpAddr, u32>,
 }
 
@@ -74,46 +102,84 @@ impl Admission {
         Self {
             max_total: max_total.max(1),
             max_per_client: max_per_client.max(1),
-            total: 0,
+            next_id: 0,
+            tick: 0,
+            entries: HashMap::new(),
             by_client: HashMap::new(),
         }
     }
 
-    /// Counts a new connection from `peer`, or says why it must be closed.
-    pub fn admit(&mut self, peer: IpAddr) -> Result<(), Refusal> {
+    fn tick(&mut self) -> u64 {
+        self.tick += 1;
+        self.tick
+    }
+
+    /// Counts a new connection from `peer` (idle until its first request), or says why it
+    /// must be closed. When full, it takes the place of the connection idle longest.
+    pub fn admit(&mut self, peer: IpAddr) -> Result<Admitted, Refusal> {
         let client = client_of(peer);
-        let of_client = self.by_client.get(&client).copied().unwrap_or(0);
-        if of_client >= self.max_per_client {
+        if self.open_from(peer) >= self.max_per_client {
             return Err(Refusal::ClientFull {
                 client,
                 max: self.max_per_client,
             });
         }
-        if self.total >= self.max_total {
-            return Err(Refusal::ServerFull {
-                max: self.max_total,
-            });
-        }
-        self.total += 1;
-        self.by_client.insert(client, of_client + 1);
-        Ok(())
+        let displaced = if self.open() >= self.max_total {
+            let oldest = self
+                .entries
+                .iter()
+                .filter_map(|(id, e)| e.idle_since.map(|t| (t, *id)))
+                .min()
+                .map(|(_, id)| id);
+            let Some(victim) = oldest else {
+                return Err(Refusal::ServerFull {
+                    max: self.max_total,
+                });
+            };
+            self.release(victim);
+            Some(victim)
+        } else {
+            None
+        };
+        let id = self.next_id;
+        self.next_id += 1;
+        let idle_since = Some(self.tick());
+        self.entries.insert(id, Entry { client, idle_since });
+        *self.by_client.entry(client).or_insert(0) += 1;
+        Ok(Admitted { id, displaced })
     }
 
-    /// Forgets one connection of `peer` (admitted before).
-    pub fn release(&mut self, peer: IpAddr) {
-        let client = client_of(peer);
-        if let Some(n) = self.by_client.get_mut(&client) {
+    /// Connection `id` has a request in progress (or became a WebSocket): it keeps its place.
+    pub fn busy(&mut self, id: ConnId) {
+        if let Some(e) = self.entries.get_mut(&id) {
+            e.idle_since = None;
+        }
+    }
+
+    /// Connection `id` answered its request and waits for the next.
+    pub fn idle(&mut self, id: ConnId) {
+        let t = self.tick();
+        if let Some(e) = self.entries.get_mut(&id) {
+            e.idle_since = Some(t);
+        }
+    }
+
+    /// Forgets connection `id` (closed, or displaced already: then nothing changes).
+    pub fn release(&mut self, id: ConnId) {
+        let Some(e) = self.entries.remove(&id) else {
+            return;
+        };
+        if let Some(n) = self.by_client.get_mut(&e.client) {
             *n -= 1;
             if *n == 0 {
-                self.by_client.remove(&client);
+                self.by_client.remove(&e.client);
             }
-            self.total = self.total.saturating_sub(1);
         }
     }
 
     /// Connections open now.
     pub fn open(&self) -> u32 {
-        self.total
+        u32::try_from(self.entries.len()).unwrap_or(u32::MAX)
     }
 
     /// Connections open now from `peer`'s client.
@@ -136,37 +202,62 @@ mod tests {
     }
 
     #[test]
-    fn a_client_gets_its_share_and_the_server_its_total() {
-        let mut book = Admission::new(5, 3);
-        for _ in 0..3 {
-            book.admit(ip("10.0.0.1")).unwrap();
-        }
+    fn a_client_gets_its_share() {
+        let mut book = Admission::new(100, 3);
+        let ids: Vec<_> = (0..3)
+            .map(|_| book.admit(ip("10.0.0.1")).unwrap().id)
+            .collect();
         let e = book.admit(ip("10.0.0.1")).unwrap_err();
         assert_eq!(e.kind(), "max_connections_per_ip");
         assert!(e.to_string().contains("10.0.0.1 has 3"), "{e}");
         book.admit(ip("10.0.0.2")).unwrap();
-        book.admit(ip("10.0.0.3")).unwrap();
-        let e = book.admit(ip("10.0.0.4")).unwrap_err();
-        assert_eq!(e, Refusal::ServerFull { max: 5 });
-        assert!(e.to_string().contains("telemetry.max_connections"), "{e}");
-        assert_eq!((book.open(), book.clients()), (5, 3));
-        book.release(ip("10.0.0.1"));
+        book.release(ids[1]);
         assert_eq!(book.open_from(ip("10.0.0.1")), 2);
-        book.admit(ip("10.0.0.4")).unwrap();
+        assert_eq!(book.admit(ip("10.0.0.1")).unwrap().displaced, None);
+    }
+
+    #[test]
+    fn when_full_the_connection_idle_longest_makes_room() {
+        let mut book = Admission::new(3, 10);
+        let a = book.admit(ip("10.0.0.1")).unwrap().id;
+        let b = book.admit(ip("10.0.0.2")).unwrap().id;
+        let c = book.admit(ip("10.0.0.3")).unwrap().id;
+        book.busy(a);
+        // b waited longest without a request.
+        let d = book.admit(ip("10.0.0.4")).unwrap();
+        assert_eq!(d.displaced, Some(b));
+        assert_eq!((book.open(), book.open_from(ip("10.0.0.2"))), (3, 0));
+        // a answered and went idle after c: c goes next.
+        book.idle(a);
+        assert_eq!(book.admit(ip("10.0.0.5")).unwrap().displaced, Some(c));
+        // The displaced connection's own release later changes nothing.
+        book.release(b);
+        assert_eq!(book.open(), 3);
+    }
+
+    #[test]
+    fn when_every_connection_is_busy_the_next_is_refused() {
+        let mut book = Admission::new(2, 10);
+        for peer in ["10.0.0.1", "10.0.0.2"] {
+            let id = book.admit(ip(peer)).unwrap().id;
+            book.busy(id);
+        }
+        let e = book.admit(ip("10.0.0.3")).unwrap_err();
+        assert_eq!(e, Refusal::ServerFull { max: 2 });
+        assert!(e.to_string().contains("telemetry.max_connections"), "{e}");
     }
 
     #[test]
     fn released_clients_leave_no_entry() {
         let mut book = Admission::new(100, 100);
-        for i in 0..50u8 {
-            book.admit(IpAddr::from([10, 0, 0, i])).unwrap();
-        }
-        for i in 0..50u8 {
-            book.release(IpAddr::from([10, 0, 0, i]));
+        let ids: Vec<_> = (0..50u8)
+            .map(|i| book.admit(IpAddr::from([10, 0, 0, i])).unwrap().id)
+            .collect();
+        for id in ids {
+            book.release(id);
         }
         assert_eq!((book.open(), book.clients()), (0, 0));
-        // A release without an admission changes nothing.
-        book.release(ip("10.9.9.9"));
+        book.release(12345);
         assert_eq!(book.open(), 0);
     }
 
@@ -190,6 +281,6 @@ mod tests {
     fn zero_limits_still_admit_one() {
         let mut book = Admission::new(0, 0);
         book.admit(ip("127.0.0.1")).unwrap();
-        assert!(book.admit(ip("127.0.0.2")).is_err());
+        assert!(book.admit(ip("127.0.0.1")).is_err());
     }
 }

@@ -120,7 +120,7 @@ impl TelemetryOptions {
             max_clients: 64,
             send_timeout: Duration::from_secs(2),
             max_command_bytes: 64 * 1024,
-            max_connections: 512,
+            max_connections: 128,
             max_connections_per_ip: 32,
             header_timeout: Duration::from_secs(5),
             request_timeout: Duration::from_secs(10),
@@ -175,7 +175,7 @@ mod tests {
         assert_eq!(o.record, Some(RecordTarget::Dir("recordings".into())));
         assert_eq!(o.max_file_bytes, 256 * 1024 * 1024);
         assert_eq!(o.max_clients, 64);
-        assert_eq!((o.max_connections, o.max_connections_per_ip), (512, 32));
+        assert_eq!((o.max_connections, o.max_connections_per_ip), (128, 32));
         assert_eq!(o.header_timeout, Duration::from_secs(5));
         assert_eq!(o.request_timeout, Duration::from_secs(10));
         assert!((o.state_period().as_secs_f64() - 1.0 / 15.0).abs() < 1e-9);

@@ -5,14 +5,17 @@
 //! WebSocket (the place rides inside the socket that hyper hands to the upgrade), so the cap
 //! covers everything a client can hold open. A refused connection is accepted and closed at
 //! once: left in the kernel's queue it would hold a socket anyway, and could not be counted.
+//! A displaced one (see [`crate::admit`]) is closed by its task, told through a token.
 
-use crate::admit::{Admission, Refusal};
+use crate::admit::{Admission, ConnId, Refusal};
 use crate::command::HealthBook;
 use crate::throttle::{LogThrottle, held_note};
 use axum::Router;
+use axum::http::StatusCode;
 use hyper::server::conn::http1;
 use hyper_util::rt::{TokioIo, TokioTimer};
-use hyper_util::service::TowerToHyperService;
+use std::collections::HashMap;
+use std::convert::Infallible;
 use std::io;
 use std::net::{IpAddr, SocketAddr};
 use std::pin::Pin;
@@ -24,6 +27,7 @@ use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
 use tokio::net::{TcpListener, TcpStream};
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
+use tower::ServiceExt;
 
 /// The limits of the accept loop and of each HTTP connection.
 #[derive(Debug, Clone)]
@@ -53,10 +57,17 @@ const LOG_PERIOD: Duration = Duration::from_secs(10);
 
 #[derive(Debug)]
 struct Gate {
-    book: Mutex<Admission>,
+    book: Mutex<Book>,
     health: Arc<HealthBook>,
     refused_log: Mutex<LogThrottle>,
     trouble_log: Mutex<LogThrottle>,
+}
+
+#[derive(Debug)]
+struct Book {
+    admission: Admission,
+    /// Cancelled to close a connection that was displaced.
+    closers: HashMap<ConnId, CancellationToken>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -64,17 +75,44 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 }
 
 impl Gate {
-    fn admit(self: &Arc<Self>, peer: IpAddr) -> Result<Place, Refusal> {
-        let open = {
+    fn admit(self: &Arc<Self>, peer: IpAddr) -> Result<(Place, CancellationToken), Refusal> {
+        let close = CancellationToken::new();
+        let (admitted, open) = {
             let mut book = lock(&self.book);
-            book.admit(peer)?;
-            book.open()
+            let admitted = book.admission.admit(peer)?;
+            if let Some(closer) = admitted.displaced.and_then(|d| book.closers.remove(&d)) {
+                closer.cancel();
+            }
+            book.closers.insert(admitted.id, close.clone());
+            (admitted, book.admission.open())
         };
-        self.health.update(|h| h.connections = open);
-        Ok(Place {
+        let displaced = u64::from(admitted.displaced.is_some());
+        self.health.update(|h| {
+            h.connections = open;
+            h.displaced += displaced;
+        });
+        if displaced > 0
+            && let Some(held) = lock(&self.refused_log).allow(Instant::now())
+        {
+            tracing::warn!(
+                "dashboard: full (telemetry.max_connections); closed the connection idle \
+                 longest to admit one from {peer}{}",
+                held_note(held)
+            );
+        }
+        let place = Place {
             gate: self.clone(),
-            peer,
-        })
+            id: admitted.id,
+        };
+        Ok((place, close))
+    }
+
+    fn busy(&self, id: ConnId) {
+        lock(&self.book).admission.busy(id);
+    }
+
+    fn idle(&self, id: ConnId) {
+        lock(&self.book).admission.idle(id);
     }
 
     fn refused(&self, peer: SocketAddr, why: &Refusal) {
@@ -99,15 +137,16 @@ impl Gate {
 #[derive(Debug)]
 struct Place {
     gate: Arc<Gate>,
-    peer: IpAddr,
+    id: ConnId,
 }
 
 impl Drop for Place {
     fn drop(&mut self) {
         let open = {
             let mut book = lock(&self.gate.book);
-            book.release(self.peer);
-            book.open()
+            book.admission.release(self.id);
+            book.closers.remove(&self.id);
+            book.admission.open()
         };
         self.gate.health.update(|h| h.connections = open);
     }
@@ -184,10 +223,10 @@ pub async fn serve(
     tracker: TaskTracker,
 ) {
     let gate = Arc::new(Gate {
-        book: Mutex::new(Admission::new(
-            limits.max_connections,
-            limits.max_connections_per_ip,
-        )),
+        book: Mutex::new(Book {
+            admission: Admission::new(limits.max_connections, limits.max_connections_per_ip),
+            closers: HashMap::new(),
+        }),
         health,
         refused_log: Mutex::new(LogThrottle::new(LOG_PERIOD)),
         trouble_log: Mutex::new(LogThrottle::new(LOG_PERIOD)),
@@ -211,7 +250,7 @@ pub async fn serve(
                 continue;
             }
         };
-        let place = match gate.admit(peer.ip()) {
+        let (place, close) = match gate.admit(peer.ip()) {
             Ok(p) => p,
             Err(why) => {
                 gate.refused(peer, &why);
@@ -221,15 +260,28 @@ pub async fn serve(
         };
         // Replies are small and written at once; Nagle's delay would only add latency.
         let _ = stream.set_nodelay(true);
+        let id = place.id;
         let unanswered = Arc::new(AtomicBool::new(false));
         let io = TokioIo::new(Admitted {
             stream,
             _place: place,
             unanswered: unanswered.clone(),
         });
-        let conn = http
-            .serve_connection(io, TowerToHyperService::new(router.clone()))
-            .with_upgrades();
+        let (svc_gate, svc_router) = (gate.clone(), router.clone());
+        let service = hyper::service::service_fn(move |req| {
+            svc_gate.busy(id);
+            let gate = svc_gate.clone();
+            let router = svc_router.clone();
+            async move {
+                let resp = router.oneshot(req.map(axum::body::Body::new)).await?;
+                // A WebSocket stays busy: it is never displaced.
+                if resp.status() != StatusCode::SWITCHING_PROTOCOLS {
+                    gate.idle(id);
+                }
+                Ok::<_, Infallible>(resp)
+            }
+        });
+        let conn = http.serve_connection(io, service).with_upgrades();
         let gate = gate.clone();
         let shutdown = shutdown.clone();
         let header_timeout = limits.header_timeout;
@@ -237,6 +289,8 @@ pub async fn serve(
             tokio::pin!(conn);
             let result = tokio::select! {
                 r = conn.as_mut() => r,
+                // Displaced by a newer connection: close at once.
+                _ = close.cancelled() => return,
                 _ = shutdown.cancelled() => {
                     conn.as_mut().graceful_shutdown();
                     tokio::time::timeout(SHUTDOWN_GRACE, conn.as_mut())

@@ -165,14 +165,15 @@ async fn a_header_larger_than_the_read_buffer_is_refused_with_431() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_cap_refuses_connection_n_plus_1_and_admits_again_after_one_closes() {
+async fn the_cap_refuses_connection_n_plus_1_when_all_are_busy_and_admits_again_after_one_closes() {
     let mut opts = TelemetryOptions::local();
     opts.max_connections = 3;
     opts.max_connections_per_ip = 10;
     let s = Stack::start(opts);
-    let mut held = Vec::new();
+    // WebSockets are busy for good: they are never displaced.
+    let mut sockets = Vec::new();
     for _ in 0..3 {
-        held.push(TcpStream::connect(s.handle.http_addr()).await.unwrap());
+        sockets.push(connect_async(s.ws_url("")).await.unwrap().0);
     }
     until_open(&s, 3).await;
     let mut fourth = TcpStream::connect(s.handle.http_addr()).await.unwrap();
@@ -189,14 +190,39 @@ async fn the_cap_refuses_connection_n_plus_1_and_admits_again_after_one_closes()
             .is_some_and(|m| m.contains("telemetry.max_connections")),
         "{h:?}"
     );
-    // The held ones are served as usual.
-    let (status, _) = request(&mut held[0], "GET", "/api/state", "").await;
-    assert_eq!(status, 200);
+    assert_eq!(h.displaced, 0);
+    let mut ws = sockets.pop().unwrap();
+    ws.close(None).await.unwrap();
+    while let Some(Ok(_)) = ws.next().await {}
     until_open(&s, 2).await;
     let mut again = TcpStream::connect(s.handle.http_addr()).await.unwrap();
     let (status, body) = request(&mut again, "GET", "/api/state", "").await;
     assert_eq!(status, 200, "{body}");
     assert!(body.contains("\"type\":\"state\""), "{body}");
+    s.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn when_full_a_new_connection_displaces_the_one_idle_longest() {
+    let mut opts = TelemetryOptions::local();
+    opts.max_connections = 3;
+    opts.max_connections_per_ip = 10;
+    let s = Stack::start(opts);
+    let mut idle = Vec::new();
+    for i in 0..3 {
+        idle.push(TcpStream::connect(s.handle.http_addr()).await.unwrap());
+        until_open(&s, i + 1).await;
+    }
+    let mut mine = TcpStream::connect(s.handle.http_addr()).await.unwrap();
+    let (status, body) = request(&mut mine, "POST", "/api/command", r#"{"cmd":"estop"}"#).await;
+    assert_eq!(status, 200, "{body}");
+    assert!(s.bus.estop.borrow().engaged);
+    // The oldest went, the other two are still open.
+    assert!(closed_within(&mut idle[0], Duration::from_secs(2)).await);
+    assert!(!closed_within(&mut idle[1], Duration::from_millis(200)).await);
+    let h = health(&s);
+    assert_eq!(h.displaced, 1, "{h:?}");
+    assert!(h.connections_refused.counts.is_empty(), "{h:?}");
     s.stop().await;
 }
 
@@ -231,24 +257,6 @@ async fn one_client_gets_its_share_and_others_still_get_in() {
     assert_eq!(status, 200, "{body}");
     assert!(body.contains("\"ack\""), "{body}");
     assert!(s.bus.estop.borrow().engaged);
-    s.stop().await;
-}
-
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_websocket_holds_its_connection_place_until_it_closes() {
-    let mut opts = TelemetryOptions::local();
-    opts.max_connections = 2;
-    opts.max_connections_per_ip = 2;
-    let s = Stack::start(opts);
-    let (mut ws, _) = connect_async(s.ws_url("")).await.unwrap();
-    let _plain = TcpStream::connect(s.handle.http_addr()).await.unwrap();
-    until_open(&s, 2).await;
-    let mut third = TcpStream::connect(s.handle.http_addr()).await.unwrap();
-    assert!(closed_within(&mut third, Duration::from_secs(2)).await);
-    ws.close(None).await.unwrap();
-    while let Some(Ok(_)) = ws.next().await {}
-    until_open(&s, 1).await;
-    assert!(connect_async(s.ws_url("")).await.is_ok());
     s.stop().await;
 }
 

@@ -104,9 +104,12 @@ pub struct TelemetryHealth {
     pub dropped_replies: u64,
     /// Dashboard connections open now, HTTP and WebSocket.
     pub connections: u32,
-    /// Connections closed at once by kind: `max_connections` (the server is full),
-    /// `max_connections_per_ip` (that address has its share).
+    /// Connections closed at once by kind: `max_connections` (the server is full and every
+    /// connection busy), `max_connections_per_ip` (that client has its share).
     pub connections_refused: ErrorCounts,
+    /// Connections without a request in progress, closed to make room for a new one when
+    /// the server was full.
+    pub displaced: u64,
     /// Connections closed because a header or a request took too long.
     pub timed_out: u64,
 }

@@ -42,7 +42,7 @@ impl Default for TelemetryConfig {
             foxglove_allow_remote: false,
             rate_hz: 15.0,
             max_clients: 64,
-            max_connections: 512,
+            max_connections: 128,
             max_connections_per_ip: 32,
             header_timeout_s: 5.0,
             request_timeout_s: 10.0,
