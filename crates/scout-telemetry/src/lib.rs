@@ -17,7 +17,8 @@
 //!   its own for e-stop replies, send timeout).
 //! - [`serve`]: the accept loop and hyper's HTTP/1 connections (header timeout, bounded read
 //!   buffer); [`admit`]: the book of open connections that caps them in total and per
-//!   client; [`throttle`]: warnings about floods, at most one per period.
+//!   client, a new one displacing the connection idle longest when full; [`throttle`]:
+//!   warnings about floods, at most one per period.
 //! - [`fox`]: the Foxglove adapter: topics (the map as a `Grid` and the path in a scene, in
 //!   the `odom` frame), the `/set_goal` service and the parameters.
 //! - [`record`]: MCAP recording on the same foxglove `Context`, with rotation by size.
