@@ -220,15 +220,36 @@ pub fn telegram_json(
     (m, None)
 }
 
-/// Decodes capture files and writes one JSON object per telegram (in file order), then a
-/// summary object. A file that cannot be read is reported and counted, and the others are
-/// still decoded. Fails only if `out` cannot be written.
+/// The default largest capture file decoded, MiB: an hour of a TiM781S streaming at 15 Hz on
+/// CoLa B is about 180 MB. A file is read whole, so this bounds the memory a file can take.
+pub const DEFAULT_MAX_CAPTURE_MIB: u64 = 256;
+
+/// Decodes capture files of at most [`DEFAULT_MAX_CAPTURE_MIB`] each; see
+/// [`decode_files_limited`].
 pub fn decode_files(paths: &[PathBuf], out: &mut dyn Write) -> io::Result<DecodeSummary> {
+    decode_files_limited(paths, DEFAULT_MAX_CAPTURE_MIB * 1024 * 1024, out)
+}
+
+/// Decodes capture files and writes one JSON object per telegram (in file order), then a
+/// summary object. A file that cannot be read, is not a file or holds more than `max_bytes`
+/// is reported and counted, and the others are still decoded. Fails only if `out` cannot
+/// be written.
+pub fn decode_files_limited(
+    paths: &[PathBuf],
+    max_bytes: u64,
+    out: &mut dyn Write,
+) -> io::Result<DecodeSummary> {
     let mut summary = DecodeSummary::default();
     for path in paths {
         summary.files += 1;
         let name = path.display().to_string();
-        let bytes = match std::fs::read(path) {
+        let read = scout_types::limited::read_limited(
+            path,
+            "capture file",
+            max_bytes,
+            Some("raise the limit with `scout tim decode --max-mib N`"),
+        );
+        let bytes = match read {
             Ok(b) => b,
             Err(e) => {
                 summary.unreadable += 1;
@@ -300,12 +321,7 @@ pub fn decode_files(paths: &[PathBuf], out: &mut dyn Write) -> io::Result<Decode
                 }
             }
             CaptureFormat::Raw => {
-                let line_of = |offset: u64| {
-                    1 + bytes[..(offset as usize).min(bytes.len())]
-                        .iter()
-                        .filter(|&&b| b == b'\n')
-                        .count()
-                };
+                let mut lines = LineCursor::new(&bytes);
                 let mut framer = Framer::auto();
                 framer.push(&bytes);
                 while let Some(r) = framer.next_frame() {
@@ -333,7 +349,7 @@ pub fn decode_files(paths: &[PathBuf], out: &mut dyn Write) -> io::Result<Decode
                         sfa,
                         Place::Offset {
                             offset,
-                            line: line_of(offset),
+                            line: lines.line_of(offset),
                         },
                     )?;
                 }
@@ -345,7 +361,7 @@ pub fn decode_files(paths: &[PathBuf], out: &mut dyn Write) -> io::Result<Decode
                         None,
                         Place::Offset {
                             offset,
-                            line: line_of(offset),
+                            line: lines.line_of(offset),
                         },
                     )?;
                 }
@@ -354,6 +370,39 @@ pub fn decode_files(paths: &[PathBuf], out: &mut dyn Write) -> io::Result<Decode
     }
     writeln!(out, "{}", summary.to_json())?;
     Ok(summary)
+}
+
+/// The line of byte offsets met in increasing order (frames come in file order), counting
+/// each newline once. Counting from the start of the file for every frame made decoding
+/// quadratic: 13.8 MB took 22.5 s.
+struct LineCursor<'a> {
+    bytes: &'a [u8],
+    /// Offset up to which newlines have been counted, and the line there (1-based).
+    pos: usize,
+    line: usize,
+}
+
+impl<'a> LineCursor<'a> {
+    fn new(bytes: &'a [u8]) -> Self {
+        Self {
+            bytes,
+            pos: 0,
+            line: 1,
+        }
+    }
+
+    fn line_of(&mut self, offset: u64) -> usize {
+        let offset = usize::try_from(offset).map_or(self.bytes.len(), |o| o.min(self.bytes.len()));
+        if offset < self.pos {
+            // Not expected (offsets only grow), but then count again from the start.
+            self.pos = 0;
+            self.line = 1;
+        }
+        let span = &self.bytes[self.pos..offset];
+        self.line += span.iter().filter(|&&b| b == b'\n').count();
+        self.pos = offset;
+        self.line
+    }
 }
 
 fn incomplete(bytes: &[u8], pending: usize) -> String {

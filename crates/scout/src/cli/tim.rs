@@ -2,7 +2,7 @@
 //! `scout_laser::cli`; this module only parses arguments.
 
 use anyhow::Context as _;
-use scout_laser::cli::{decode_files, probe_report, stream_scans};
+use scout_laser::cli::{decode_files_limited, probe_report, stream_scans};
 use scout_laser::{Dialect, UsbConnector};
 use scout_types::config::{ColaDialect, Config, LaserTransport, ScanMode};
 use scout_types::io::TcpConnector;
@@ -17,11 +17,15 @@ use tokio_util::sync::CancellationToken;
 pub enum TimCmd {
     /// Decode captured telegrams: `.colab.hex` (one hex frame per line), `.colaa.txt` (one
     /// CoLa A telegram per line, without STX/ETX) or raw wire bytes. Prints one JSON object
-    /// per telegram and a summary; exits 0 unless a file cannot be read.
+    /// per telegram and a summary; exits 0 unless a file cannot be read (or is larger than
+    /// --max-mib).
     Decode {
         /// Capture files.
         #[arg(required = true, value_name = "FILE")]
         files: Vec<PathBuf>,
+        /// Largest capture file decoded, MiB (a file is read whole into memory).
+        #[arg(long, value_name = "N", default_value_t = scout_laser::cli::DEFAULT_MAX_CAPTURE_MIB)]
+        max_mib: u64,
     },
     /// Identify a connected scanner (model, firmware, serial, state) and say whether Scout
     /// can drive with it. Without --usb/--tcp, uses the `[laser]` config.
@@ -90,11 +94,12 @@ pub async fn run(
     token: CancellationToken,
 ) -> anyhow::Result<ExitCode> {
     match cmd {
-        TimCmd::Decode { files } => {
+        TimCmd::Decode { files, max_mib } => {
             let stdout = std::io::stdout();
             let mut out = std::io::BufWriter::new(stdout.lock());
-            let summary =
-                decode_files(&files, &mut out).context("writing the decoded telegrams")?;
+            let max_bytes = max_mib.saturating_mul(1024 * 1024);
+            let summary = decode_files_limited(&files, max_bytes, &mut out)
+                .context("writing the decoded telegrams")?;
             out.flush()?;
             Ok(if summary.unreadable == 0 {
                 ExitCode::SUCCESS
