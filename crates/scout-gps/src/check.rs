@@ -79,34 +79,84 @@ impl fmt::Display for NmeaSummary {
     }
 }
 
-/// Replays one log file through the ingestion of the GPS actor.
+/// The longest line read from a log, bytes. A sentence is at most 82; receivers that mix in
+/// binary messages (UBX) break "lines" often, as their bytes hold newlines. A line longer
+/// than this is not a log (or a file that never ends, like `/dev/zero`): it ends the replay
+/// with an error instead of being read whole.
+pub const MAX_LOG_LINE: u64 = 1024 * 1024;
+
+/// Replays one log file through the ingestion of the GPS actor, streaming: the file is never
+/// held whole. A directory or device is refused by name.
 pub fn check_file(path: &Path, config: &Config) -> Result<NmeaSummary, GpsError> {
-    let bytes = std::fs::read(path).map_err(|source| GpsError::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
-    Ok(check_bytes(
-        &path.display().to_string(),
-        &bytes,
-        &config.gps,
-    ))
+    let file = scout_types::limited::open_file(path, "NMEA log")?;
+    check_reader(&path.display().to_string(), file, &config.gps)
 }
 
 /// Replays a log held in memory.
 pub fn check_bytes(name: &str, bytes: &[u8], params: &GpsParams) -> NmeaSummary {
     let mut ing = GpsIngest::new(params);
     let mut tally = Tally::default();
+    let stamp = Stamp::now();
+    let mut lines = LineCount::default();
+    // Fed whole, not in chunks: a line of a log in memory is as long as it is.
+    lines.add(bytes);
+    ing.feed(bytes, stamp, |e| tally.event(e));
+    summary(name, ing, tally, &lines, stamp)
+}
+
+/// Replays a log read from `input` in chunks; `name` names it in messages. Fails on a read
+/// error or a line longer than [`MAX_LOG_LINE`].
+pub fn check_reader(
+    name: &str,
+    mut input: impl std::io::Read,
+    params: &GpsParams,
+) -> Result<NmeaSummary, GpsError> {
+    let mut ing = GpsIngest::new(params);
+    let mut tally = Tally::default();
     // One stamp for the whole replay: acceptance runs on the receiver's UTC time, not on
     // arrival time, so a log replays the same at any speed.
     let stamp = Stamp::now();
-    ing.feed(bytes, stamp, |e| tally.event(e));
+    let mut lines = LineCount::default();
+    let mut buf = vec![0u8; 64 * 1024];
+    loop {
+        let n = match input.read(&mut buf) {
+            Ok(0) => break,
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(source) => {
+                return Err(GpsError::Io {
+                    path: name.to_owned(),
+                    source,
+                });
+            }
+        };
+        let chunk = &buf[..n];
+        if let Some(line) = lines.add(chunk).filter(|_| lines.longest > MAX_LOG_LINE) {
+            return Err(GpsError::Input(
+                scout_types::limited::InputError::LineTooLong {
+                    name: name.to_owned(),
+                    line,
+                    limit: MAX_LOG_LINE,
+                },
+            ));
+        }
+        ing.feed(chunk, stamp, |e| tally.event(e));
+    }
+    Ok(summary(name, ing, tally, &lines, stamp))
+}
+
+fn summary(
+    name: &str,
+    mut ing: GpsIngest,
+    mut tally: Tally,
+    lines: &LineCount,
+    stamp: Stamp,
+) -> NmeaSummary {
     ing.end_of_input(stamp, |e| tally.event(e));
     let health = ing.health();
-    let newlines = bytes.iter().filter(|&&b| b == b'\n').count() as u64;
-    let lines = newlines + u64::from(bytes.last().is_some_and(|&b| b != b'\n'));
     NmeaSummary {
         file: name.to_owned(),
-        lines,
+        lines: lines.lines(),
         sentences: health.sentences,
         errors: health.errors.counts.clone(),
         ignored: ing.ignored(),
@@ -116,6 +166,44 @@ pub fn check_bytes(name: &str, bytes: &[u8], params: &GpsParams) -> NmeaSummary 
         first_trusted: tally.first_trusted.map(hms),
         last_trusted: tally.last_trusted.map(hms),
         rejected: health.rejected.counts.clone(),
+    }
+}
+
+/// Lines of a stream read in chunks, and the longest seen so far.
+#[derive(Debug, Default)]
+struct LineCount {
+    newlines: u64,
+    /// Bytes since the last newline.
+    open: u64,
+    longest: u64,
+}
+
+impl LineCount {
+    /// Counts a chunk; returns the 1-based number of the line that is now the longest, if the
+    /// longest grew.
+    fn add(&mut self, chunk: &[u8]) -> Option<u64> {
+        let before = self.longest;
+        let mut at = self.newlines + 1;
+        for part in chunk.split_inclusive(|&b| b == b'\n') {
+            let ends = part.last() == Some(&b'\n');
+            let len = self.open + part.len() as u64 - u64::from(ends);
+            if len > self.longest {
+                self.longest = len;
+                at = self.newlines + 1;
+            }
+            if ends {
+                self.newlines += 1;
+                self.open = 0;
+            } else {
+                self.open = len;
+            }
+        }
+        (self.longest > before).then_some(at)
+    }
+
+    /// `\n`-terminated lines, plus a last unterminated one.
+    fn lines(&self) -> u64 {
+        self.newlines + u64::from(self.open > 0)
     }
 }
 
@@ -200,6 +288,59 @@ pub fn parse_point(s: &str) -> Result<GeoPoint, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const LOG: &str = "$GPGGA,120000.00,5100.0000,N,00700.0000,E,1,08,0.9,100.0,M,47.0,M,,*4C\n\
+                       junk line\n\
+                       $GPGGA,120001.00,5100.0000,N,00700.0000,E,1,08,0.9,100.0,M,47.0,M,,*4D";
+
+    /// Hands out `n` bytes per read, as a slow pipe would.
+    struct Trickle<'a>(&'a [u8], usize);
+
+    impl std::io::Read for Trickle<'_> {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            let n = self.1.min(self.0.len()).min(buf.len());
+            buf[..n].copy_from_slice(&self.0[..n]);
+            self.0 = &self.0[n..];
+            Ok(n)
+        }
+    }
+
+    #[test]
+    fn streaming_in_small_reads_gives_the_summary_of_the_whole() {
+        let whole = check_bytes("x.log", LOG.as_bytes(), &GpsParams::default());
+        assert_eq!(whole.lines, 3);
+        for step in [1, 7, 64] {
+            let streamed = check_reader(
+                "x.log",
+                Trickle(LOG.as_bytes(), step),
+                &GpsParams::default(),
+            )
+            .unwrap();
+            assert_eq!(streamed, whole, "reads of {step} bytes");
+        }
+    }
+
+    #[test]
+    fn a_line_that_never_ends_is_refused_after_the_limit() {
+        let endless = std::io::Read::take(std::io::repeat(b'x'), 64 * MAX_LOG_LINE);
+        let e = check_reader("zero.log", endless, &GpsParams::default()).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "zero.log:1: a line longer than 1 MiB without a newline; is this a text file of lines?"
+        );
+    }
+
+    #[test]
+    fn a_directory_is_refused_by_name() {
+        let dir = std::env::temp_dir();
+        let e = check_file(&dir, &Config::default())
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            format!("NMEA log {}: is a directory, not a file", dir.display())
+        );
+    }
 
     #[test]
     fn goal_report_conventions() {

@@ -36,6 +36,9 @@ pub enum GpsError {
         #[source]
         source: std::io::Error,
     },
+    /// A log that is not a file (a directory, a device), or has a line too long to be one.
+    #[error(transparent)]
+    Input(#[from] scout_types::limited::InputError),
     /// The receiver's serial port could not be opened.
     #[error("cannot open GPS serial port {path} at {baud} baud: {source}")]
     Serial {
@@ -54,7 +57,7 @@ impl GpsError {
             Self::Frame(e) => e.kind.name(),
             Self::Parse { .. } => "parse",
             Self::OutOfRange { .. } => "out_of_range",
-            Self::Io { .. } => "io",
+            Self::Io { .. } | Self::Input(_) => "io",
             Self::Serial { .. } => "serial",
         }
     }

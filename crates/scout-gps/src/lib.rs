@@ -38,7 +38,9 @@ pub mod session;
 pub use acceptance::{FixAcceptance, Rejection};
 pub use actor::{GpsChannels, GpsHandle, serial_source};
 pub use assembler::{Epoch, EpochFlags, FixAssembler};
-pub use check::{GoalReport, NmeaSummary, check_bytes, check_file, goal};
+pub use check::{
+    GoalReport, MAX_LOG_LINE, NmeaSummary, check_bytes, check_file, check_reader, goal,
+};
 pub use error::GpsError;
 pub use framer::{FrameError, FrameErrorKind, Framed, NmeaFramer};
 pub use ingest::{GpsIngest, IngestEvent};

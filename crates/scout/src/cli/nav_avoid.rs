@@ -3,10 +3,14 @@
 //! `scout_fuzzy::avoid_cli`; this is the shell.
 
 use scout_types::config::Config;
+use scout_types::limited::{LineLimited, open_file};
 use std::io::{BufReader, BufWriter};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use tokio_util::sync::CancellationToken;
+
+/// The longest line read, bytes. A scan of 811 beams written in mm is under 5 kB.
+const MAX_LINE: u64 = 1024 * 1024;
 
 /// Evaluate scans with the fuzzy navigator and virtual street.
 ///
@@ -14,7 +18,8 @@ use tokio_util::sync::CancellationToken;
 /// optionally in `[...]`; beam i lies at −135° + i·270°/(N−1) in the robot frame; 0 = no
 /// echo. Each line is evaluated on its own. Prints one JSON object per line:
 /// `{"gamma_deg":…,"speed_mps":…,"rotate":"left"|"right"|null,"dto_m":…|null}`, or
-/// `{"line":N,"error":"…"}` for a line that is not a scan. Blank lines are skipped.
+/// `{"line":N,"error":"…"}` for a line that is not a scan. Blank lines are skipped. A line
+/// longer than 1 MiB (no newline: not a scan file) ends the run with an error.
 /// Parameters: `[fuzzy]`, `[speed]` and `laser.max_range_m` of the config (`--set`).
 #[derive(Debug, Clone, clap::Args)]
 pub struct AvoidArgs {
@@ -36,13 +41,15 @@ pub async fn run(
         let stdout = std::io::stdout();
         let out = BufWriter::new(stdout.lock());
         let cancelled = || stop.is_cancelled();
+        // Read line by line with a bound on each line, so that a file that never ends
+        // (`/dev/zero` on standard input) is refused instead of filling the memory.
         let summary = if file.as_os_str() == "-" {
-            let stdin = std::io::stdin();
-            scout_fuzzy::avoid_cli::avoid_stream(stdin.lock(), out, &config, cancelled)?
+            let input = LineLimited::new(std::io::stdin().lock(), "standard input", MAX_LINE);
+            scout_fuzzy::avoid_cli::avoid_stream(BufReader::new(input), out, &config, cancelled)?
         } else {
-            let f = std::fs::File::open(&file)
-                .map_err(|e| anyhow::anyhow!("cannot open {}: {e}", file.display()))?;
-            scout_fuzzy::avoid_cli::avoid_stream(BufReader::new(f), out, &config, cancelled)?
+            let f = open_file(&file, "scan file")?;
+            let input = LineLimited::new(f, file.display().to_string(), MAX_LINE);
+            scout_fuzzy::avoid_cli::avoid_stream(BufReader::new(input), out, &config, cancelled)?
         };
         Ok(summary)
     });

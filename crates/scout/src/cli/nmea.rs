@@ -18,7 +18,8 @@ pub enum NmeaCmd {
     /// epochs with a valid position from a good-checksum sentence, each time counted once
     /// wherever it recurs); trusted fixes (also passing the acceptance
     /// rules and hysteresis of `[gps]`); the highest fix rate (most fixes in one UTC second);
-    /// the first and last trusted fix. A last line without a newline is read. Acceptance runs
+    /// the first and last trusted fix. A last line without a newline is read; a line longer
+    /// than 1 MiB (not a log, or a file that never ends) fails that file. Acceptance runs
     /// on the receiver's UTC time, so a log replays as it was recorded. With --json, one object per file and line:
     /// {"file","lines","sentences","errors":{kind:n},"ignored","fixes","trusted",
     /// "max_rate_hz","first_trusted","last_trusted","rejected":{reason:n}}.
