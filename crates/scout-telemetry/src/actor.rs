@@ -5,6 +5,7 @@
 use crate::auth::{effective_token, is_loopback};
 use crate::command::{Commander, HealthBook, LogEvent, LogLevel};
 use crate::fox::{self, Directions, Params, Topics, unix_nanos};
+use crate::front::{self, FrontLimits};
 use crate::record::Recorder;
 use crate::serve::{ServeLimits, serve};
 use crate::web::{AppState, WebLimits, router};
@@ -152,6 +153,12 @@ impl TelemetryHandle {
             nmea_rx,
             period: opts.state_period(),
             foxglove: opts.foxglove.clone(),
+            front: FrontLimits {
+                max_clients: opts.foxglove_max_clients,
+                handshake_timeout: opts.header_timeout,
+            },
+            health,
+            tracker: tracker.clone(),
         };
         tracker.spawn(task.run(token));
         Ok(TelemetryHandle {
@@ -272,16 +279,35 @@ struct Task {
     nmea_rx: broadcast::Receiver<Arc<str>>,
     period: Duration,
     foxglove: Option<crate::FoxgloveOptions>,
+    front: FrontLimits,
+    health: Arc<HealthBook>,
+    tracker: TaskTracker,
 }
 
 impl Task {
-    async fn start_foxglove(&self) -> Option<WebSocketServerHandle> {
+    /// Starts the Foxglove server on a private loopback port, behind the front on
+    /// `opts.bind` ([`front`]), which ends on `token`.
+    async fn start_foxglove(&self, token: &CancellationToken) -> Option<WebSocketServerHandle> {
         let opts = self.foxglove.as_ref()?;
+        let failed = |e: &dyn std::fmt::Display| {
+            let msg = format!("foxglove server on {} failed: {e}", opts.bind);
+            tracing::error!("{msg}");
+            self.fox_tx.send_replace(FoxgloveStatus::Failed(msg));
+            None
+        };
+        let listener = match tokio::net::TcpListener::bind(opts.bind).await {
+            Ok(l) => l,
+            Err(e) => return failed(&e),
+        };
+        let addr = match listener.local_addr() {
+            Ok(a) => a,
+            Err(e) => return failed(&e),
+        };
         let server = self
             .ctx
             .websocket_server()
             .name("scout")
-            .bind(opts.bind.ip().to_string(), opts.bind.port())
+            .bind("127.0.0.1", 0)
             .services(fox::services(&self.commander))
             .parameter_handler(Arc::new(Params {
                 commander: self.commander.clone(),
@@ -291,22 +317,25 @@ impl Task {
             .await;
         match server {
             Ok(h) => {
-                let addr = SocketAddr::new(opts.bind.ip(), h.port());
+                let backend = SocketAddr::from(([127, 0, 0, 1], h.port()));
+                self.tracker.spawn(front::run(
+                    listener,
+                    backend,
+                    self.front.clone(),
+                    self.health.clone(),
+                    token.clone(),
+                    self.tracker.clone(),
+                ));
                 tracing::info!("foxglove server on ws://{addr} (subprotocol foxglove.sdk.v1)");
                 self.fox_tx.send_replace(FoxgloveStatus::Listening(addr));
                 Some(h)
             }
-            Err(e) => {
-                let msg = format!("foxglove server on {} failed: {e}", opts.bind);
-                tracing::error!("{msg}");
-                self.fox_tx.send_replace(FoxgloveStatus::Failed(msg));
-                None
-            }
+            Err(e) => failed(&e),
         }
     }
 
     async fn run(mut self, token: CancellationToken) {
-        let fox = self.start_foxglove().await;
+        let fox = self.start_foxglove(&token).await;
         let mut bus = self.bus.clone();
         let mut tick_at = tokio::time::Instant::now() + self.period;
         let mut slow = tokio::time::interval(Duration::from_secs(1));

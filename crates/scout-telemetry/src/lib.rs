@@ -21,6 +21,8 @@
 //!   warnings about floods, at most one per period.
 //! - [`fox`]: the Foxglove adapter: topics (the map as a `Grid` and the path in a scene, in
 //!   the `odom` frame), the `/set_goal` service and the parameters.
+//! - [`front`]: the TCP front of the Foxglove server, which caps its connections and closes
+//!   unfinished handshakes (the `foxglove` crate does neither).
 //! - [`record`]: MCAP recording on the same foxglove `Context`, with rotation by size.
 //! - [`actor`]: [`TelemetryHandle::spawn`], the one task that reads the bus, publishes state
 //!   at `telemetry.rate_hz`, logs to Foxglove/MCAP, and shuts everything down on cancellation.
@@ -36,6 +38,7 @@ pub mod auth;
 pub mod command;
 mod error;
 pub mod fox;
+pub mod front;
 pub mod map;
 pub mod options;
 pub mod record;

@@ -66,6 +66,8 @@ pub struct TelemetryOptions {
     pub header_timeout: Duration,
     /// Time a request may take, body included; it is answered 408 after it.
     pub request_timeout: Duration,
+    /// Foxglove connections at most; more are closed at once.
+    pub foxglove_max_clients: usize,
     pub world: Option<WorldInfo>,
 }
 
@@ -104,6 +106,7 @@ impl TelemetryOptions {
             max_connections_per_ip: t.max_connections_per_ip,
             header_timeout: seconds(t.header_timeout_s, 5.0),
             request_timeout: seconds(t.request_timeout_s, 10.0),
+            foxglove_max_clients: usize::try_from(t.foxglove_max_clients).unwrap_or(usize::MAX),
             ..Self::local()
         })
     }
@@ -124,6 +127,7 @@ impl TelemetryOptions {
             max_connections_per_ip: 32,
             header_timeout: Duration::from_secs(5),
             request_timeout: Duration::from_secs(10),
+            foxglove_max_clients: 8,
             world: None,
         }
     }
@@ -178,6 +182,7 @@ mod tests {
         assert_eq!((o.max_connections, o.max_connections_per_ip), (128, 32));
         assert_eq!(o.header_timeout, Duration::from_secs(5));
         assert_eq!(o.request_timeout, Duration::from_secs(10));
+        assert_eq!(o.foxglove_max_clients, 8);
         assert!((o.state_period().as_secs_f64() - 1.0 / 15.0).abs() < 1e-9);
     }
 

@@ -269,3 +269,75 @@ async fn the_map_is_a_grid_and_the_path_a_scene_in_odom() {
     );
     s.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn foxglove_connections_are_capped_and_places_come_back() {
+    let mut opts = with_foxglove();
+    opts.foxglove_max_clients = 2;
+    let s = Stack::start(opts);
+    let a = fox_connect(&s).await;
+    let _b = fox_connect(&s).await;
+    let addr = s.handle.foxglove_addr().await.unwrap();
+    let mut req = format!("ws://{addr}").into_client_request().unwrap();
+    req.headers_mut()
+        .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+    assert!(
+        connect_async(req.clone()).await.is_err(),
+        "a third is refused"
+    );
+    let h = s.handle.app().commander().health().get();
+    assert_eq!(
+        h.connections_refused.counts.get("foxglove_max_clients"),
+        Some(&1),
+        "{h:?}"
+    );
+    assert!(
+        h.connections_refused
+            .last_message
+            .as_deref()
+            .is_some_and(|m| m.contains("telemetry.foxglove_max_clients")),
+        "{h:?}"
+    );
+    drop(a);
+    let mut ok = false;
+    for _ in 0..100 {
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        if connect_async(req.clone()).await.is_ok() {
+            ok = true;
+            break;
+        }
+    }
+    assert!(ok, "a place frees up when a Foxglove client leaves");
+    s.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_unfinished_foxglove_handshake_is_closed_and_counted() {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let mut opts = with_foxglove();
+    opts.header_timeout = Duration::from_millis(300);
+    let s = Stack::start(opts);
+    let addr = s.handle.foxglove_addr().await.unwrap();
+    let mut half = TcpStream::connect(addr).await.unwrap();
+    half.write_all(b"GET / HTTP/1.1\r\nHost: 127.0")
+        .await
+        .unwrap();
+    let mut buf = [0u8; 64];
+    let n = tokio::time::timeout(Duration::from_secs(3), half.read(&mut buf))
+        .await
+        .expect("closed within 3 s")
+        .unwrap_or(0);
+    assert_eq!(n, 0, "closed without an answer");
+    let mut timed_out = 0;
+    for _ in 0..50 {
+        timed_out = s.handle.app().commander().health().get().timed_out;
+        if timed_out > 0 {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    assert_eq!(timed_out, 1);
+    // A real client still gets in.
+    let _ws = fox_connect(&s).await;
+    s.stop().await;
+}

@@ -16,6 +16,8 @@ pub struct TelemetryConfig {
     pub foxglove_bind: String,
     /// Allow a non-loopback Foxglove bind (the protocol has no authentication).
     pub foxglove_allow_remote: bool,
+    /// Most Foxglove connections at once; one more is closed at once and counted.
+    pub foxglove_max_clients: u32,
     /// State messages per second to each dashboard client, Hz.
     pub rate_hz: f64,
     /// Most dashboard clients at once.
@@ -40,6 +42,7 @@ impl Default for TelemetryConfig {
             foxglove: true,
             foxglove_bind: "127.0.0.1:8765".into(),
             foxglove_allow_remote: false,
+            foxglove_max_clients: 8,
             rate_hz: 15.0,
             max_clients: 64,
             max_connections: 128,
@@ -109,6 +112,14 @@ impl Default for RecordConfig {
 }
 
 pub(super) const SPECS: &[ParamSpec] = &[
+    ParamSpec {
+        key: "telemetry.foxglove_max_clients",
+        min: 1.0,
+        max: 256.0,
+        unit: "",
+        doc: "most Foxglove connections at once",
+        live: false,
+    },
     ParamSpec {
         key: "telemetry.rate_hz",
         min: 0.5,
