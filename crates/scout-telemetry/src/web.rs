@@ -54,6 +54,9 @@ static PAGE: LazyLock<String> = LazyLock::new(|| {
 /// Command replies waiting for one client's writer.
 const REPLY_QUEUE: usize = 32;
 
+/// Why a client's task ended when the client did not take a message within the send timeout.
+const STALLED: &str = "send timed out (client stalled)";
+
 /// E-stop and resume replies waiting for one client's writer. Only a client that sends more
 /// of them than it reads replies ever fills it, and then its own reader waits.
 const URGENT_QUEUE: usize = 8;
@@ -291,11 +294,9 @@ pub fn router(state: AppState) -> Router {
 }
 
 impl AppState {
-    /// The answer to a request that took longer than `telemetry.request_timeout_s` (a body
-    /// sent slowly, say); counted, and logged at most once per 10 s.
-    fn request_timed_out(&self) -> Response {
+    /// Counts a timed-out client or request, and logs `what` at most once per 10 s.
+    fn timed_out(&self, what: &str) {
         let s = &self.inner;
-        let secs = s.request_timeout.as_secs_f64();
         s.commander.health().update(|h| h.timed_out += 1);
         let held = s
             .timeout_log
@@ -303,11 +304,24 @@ impl AppState {
             .unwrap_or_else(|e| e.into_inner())
             .allow(Instant::now());
         if let Some(held) = held {
-            tracing::warn!(
-                "dashboard: a request took longer than {secs} s (telemetry.request_timeout_s){}",
-                held_note(held)
-            );
+            tracing::warn!("dashboard: {what}{}", held_note(held));
         }
+    }
+
+    fn client_stalled(&self) {
+        self.timed_out(&format!(
+            "dropped a WebSocket client that took no message within {} s",
+            self.inner.send_timeout.as_secs_f64()
+        ));
+    }
+
+    /// The answer to a request that took longer than `telemetry.request_timeout_s` (a body
+    /// sent slowly, say); counted, and logged at most once per 10 s.
+    fn request_timed_out(&self) -> Response {
+        let secs = self.inner.request_timeout.as_secs_f64();
+        self.timed_out(&format!(
+            "a request took longer than {secs} s (telemetry.request_timeout_s)"
+        ));
         (
             StatusCode::REQUEST_TIMEOUT,
             format!("408: the request took longer than {secs} s (telemetry.request_timeout_s)\n"),
@@ -521,7 +535,7 @@ async fn client(app: AppState, socket: WebSocket, slot: ClientSlot) {
             match tokio::time::timeout(timeout, sink.send(Message::Text(msg))).await {
                 Ok(Ok(())) => {}
                 Ok(Err(_)) => return "send failed",
-                Err(_) => return "send timed out (client stalled)",
+                Err(_) => return STALLED,
             }
         }
     };
@@ -576,5 +590,9 @@ async fn client(app: AppState, socket: WebSocket, slot: ClientSlot) {
         w = writer => w,
         r = reader => r,
     };
-    tracing::debug!("dashboard client ended: {why}");
+    if why == STALLED {
+        app.client_stalled();
+    } else {
+        tracing::debug!("dashboard client ended: {why}");
+    }
 }

@@ -547,6 +547,7 @@ async fn many_clients_and_a_stalled_one_never_delay_publishing() {
     );
     let h = s.handle.app().commander().health().get();
     assert!(h.dropped_states > 0, "slow clients skip states: {h:?}");
+    assert_eq!(h.timed_out, 1, "the stalled client is counted: {h:?}");
     drop(stalled);
     s.stop().await;
     for r in readers {

@@ -110,6 +110,7 @@ pub struct TelemetryHealth {
     /// Connections without a request in progress, closed to make room for a new one when
     /// the server was full.
     pub displaced: u64,
-    /// Connections closed because a header or a request took too long.
+    /// Clients dropped for taking too long: a request header or a request (dashboard), a
+    /// WebSocket client that took no message within the send timeout, a Foxglove handshake.
     pub timed_out: u64,
 }
