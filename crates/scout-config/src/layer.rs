@@ -3,9 +3,10 @@
 //! dotted key, exactly where it got the value (file line, variable name, argument).
 
 use crate::error::ConfigError;
-use crate::origin::Origin;
+use crate::origin::{Origin, Origins};
 use figment::value::{Dict, Map, Tag, Value};
 use figment::{Metadata, Profile, Provider};
+use scout_types::config::ConfigIssue;
 use serde_json::Value as Json;
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -41,11 +42,25 @@ impl Layer {
     }
 
     pub(crate) fn origin(&self, key: &str) -> Option<&Origin> {
-        self.origins.get(key).or_else(|| {
-            // A key inside a table given whole (`fuzzy = { k_a = 1 }` on the command line).
-            let (section, _) = key.split_once('.')?;
-            self.origins.get(section)
-        })
+        self.origins
+            .get(key)
+            .or_else(|| {
+                // A key inside a table given whole (`fuzzy = { k_a = 1 }` on the command line).
+                let (section, _) = key.split_once('.')?;
+                self.origins.get(section)
+            })
+            .or_else(|| {
+                // A value made a table by what was set inside it (`[fuzzy.k_a]` in a file):
+                // the first of those.
+                let prefix = format!("{key}.");
+                let (k, o) = self.origins.range(prefix.clone()..).next()?;
+                k.starts_with(&prefix).then_some(o)
+            })
+    }
+
+    /// Every key this layer sets and its origin.
+    pub(crate) fn origins(&self) -> impl Iterator<Item = (&str, &Origin)> {
+        self.origins.iter().map(|(k, o)| (k.as_str(), o))
     }
 }
 
@@ -201,11 +216,35 @@ pub(crate) fn env_layer(
             .map(str::to_ascii_lowercase)
             .collect::<Vec<_>>()
             .join(".");
+        if let Some(message) = too_deep(&key, env_var_name) {
+            errors.push(ConfigError::Value {
+                issue: ConfigIssue::Invalid { key, message },
+                origins: Origins(vec![Origin::Env { var: var.clone() }]),
+            });
+            continue;
+        }
         let value = parse_value(raw, &key, defaults);
         insert(&mut layer.data, &key, value);
         layer.origins.insert(key, Origin::Env { var: var.clone() });
     }
     layer
+}
+
+/// Why `key` cannot be a key, if it has more than two parts (`fuzzy.k_a.x`): no value of the
+/// config is a table inside a section. `spell` writes a key the way the layer names it (an
+/// environment variable, or the dotted key for `--set`).
+fn too_deep(key: &str, spell: impl Fn(&str) -> String) -> Option<String> {
+    let mut parts = key.splitn(3, '.');
+    let (section, field, _) = (parts.next()?, parts.next()?, parts.next()?);
+    let parent = format!("{section}.{field}");
+    let hint = if crate::load::known_keys().contains(&parent) {
+        format!("{parent} is a single value, set it as {}", spell(&parent))
+    } else {
+        format!("e.g. {}", spell("fuzzy.k_a"))
+    };
+    Some(format!(
+        "not a key: a key has two parts, section and field ({hint})"
+    ))
 }
 
 /// The environment variable that sets `key` (`fuzzy.k_a` -> `SCOUT_FUZZY__K_A`).
@@ -241,6 +280,13 @@ pub(crate) fn set_layer(sets: &[String], defaults: &Json, errors: &mut Vec<Confi
             });
             continue;
         }
+        if let Some(message) = too_deep(key, str::to_owned) {
+            errors.push(ConfigError::BadSet {
+                arg: arg.clone(),
+                message: format!("{key}: {message}"),
+            });
+            continue;
+        }
         let value = parse_value(raw, key, defaults);
         insert(&mut layer.data, key, value);
         // A later --set of a table replaces what was set inside it before.
@@ -268,6 +314,19 @@ fn parse_value(raw: &str, key: &str, defaults: &Json) -> Value {
         Ok(toml::Value::String(s)) => Value::from(s),
         Ok(_) if string_key => Value::from(raw.to_owned()),
         Ok(v) => Value::serialize(&v).unwrap_or_else(|_| Value::from(raw.to_owned())),
+        // A whole number too large for TOML's 64 bits is a number, not text (so that the
+        // message says it is out of range, not that it is a string).
+        Err(_)
+            if !string_key
+                && raw
+                    .trim_start_matches(['-', '+'])
+                    .bytes()
+                    .all(|b| b.is_ascii_digit())
+                && raw.len() > 1 =>
+        {
+            raw.parse::<f64>()
+                .map_or_else(|_| Value::from(raw.to_owned()), Value::from)
+        }
         Err(_) => Value::from(raw.to_owned()),
     }
 }

@@ -82,6 +82,21 @@ impl Loaded {
         origin_of(&self.layers, key)
     }
 
+    /// Every key set by the file, the environment or `--set`, with where its value came
+    /// from (the layer that won), in key order.
+    pub fn overrides(&self) -> Vec<(String, Origin)> {
+        let mut keys: Vec<&str> = self
+            .layers
+            .iter()
+            .flat_map(|l| l.origins().map(|(k, _)| k))
+            .collect();
+        keys.sort_unstable();
+        keys.dedup();
+        keys.into_iter()
+            .map(|k| (k.to_owned(), self.origin(k)))
+            .collect()
+    }
+
     /// The merged figment (for its metadata).
     pub fn figment(&self) -> &Figment {
         &self.figment
@@ -287,11 +302,18 @@ fn type_issue(defaults: &Config, key: &str, value: &Value) -> Option<ConfigIssue
             format!("{got:?} is not one of {}{hint}", quoted_list(expected))
         }
         Kind::InvalidType(actual, expected) | Kind::InvalidValue(actual, expected) => {
-            format!(
-                "{shown} is {}, expected {}",
-                describe_actual(actual),
-                describe_expected(key, expected)
-            )
+            let what = describe_expected(key, expected);
+            match actual {
+                // A whole number the key's type cannot hold (1e308 or 5000000000 for a u32):
+                // its size is the problem, not its kind.
+                Actual::Unsigned(_) | Actual::Signed(_) if is_integer(expected) => {
+                    format!("{shown} is out of range: expected {what}")
+                }
+                Actual::Float(f) if f.is_finite() && f.fract() == 0.0 && is_integer(expected) => {
+                    format!("{shown} is out of range: expected {what}")
+                }
+                _ => format!("{shown} is {}, expected {what}", describe_actual(actual)),
+            }
         }
         other => format!("{shown}: {other}"),
     };
@@ -324,11 +346,15 @@ fn describe_actual(actual: &Actual) -> String {
     }
 }
 
-fn describe_expected(key: &str, expected: &str) -> String {
-    let integer = matches!(
+fn is_integer(expected: &str) -> bool {
+    matches!(
         expected,
         "u8" | "u16" | "u32" | "u64" | "usize" | "i8" | "i16" | "i32" | "i64" | "isize"
-    );
+    )
+}
+
+fn describe_expected(key: &str, expected: &str) -> String {
+    let integer = is_integer(expected);
     if let Some(s) = spec(key) {
         let unit = if s.unit.is_empty() {
             String::new()
@@ -363,8 +389,22 @@ fn quoted_list(items: &[&str]) -> String {
         .join(", ")
 }
 
-/// A value as the user wrote it (TOML-ish).
+/// A value as the user wrote it, in TOML: `"text"`, `1e308`, `[1, 2]`, `{ x = 1 }` (a long
+/// table or array is cut short).
 fn render(value: &Value) -> String {
+    let full = render_full(value);
+    if full.chars().count() <= 60 {
+        return full;
+    }
+    let cut: String = full.chars().take(50).collect();
+    match value {
+        Value::Dict(_, d) => format!("{cut}… (a table of {} keys)", d.len()),
+        Value::Array(_, a) => format!("{cut}… (an array of {})", a.len()),
+        _ => format!("{cut}…"),
+    }
+}
+
+fn render_full(value: &Value) -> String {
     match value {
         Value::String(_, s) => format!("{s:?}"),
         Value::Char(_, c) => format!("{:?}", c.to_string()),
@@ -375,8 +415,18 @@ fn render(value: &Value) -> String {
             .or_else(|| value.to_f64().map(display_number))
             .unwrap_or_else(|| "a number".into()),
         Value::Empty(..) => "nothing".into(),
-        Value::Dict(..) => "a table".into(),
-        Value::Array(_, a) => format!("[{}]", a.iter().map(render).collect::<Vec<_>>().join(", ")),
+        Value::Dict(_, d) if d.is_empty() => "{}".into(),
+        Value::Dict(_, d) => format!(
+            "{{ {} }}",
+            d.iter()
+                .map(|(k, v)| format!("{k} = {}", render_full(v)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+        Value::Array(_, a) => format!(
+            "[{}]",
+            a.iter().map(render_full).collect::<Vec<_>>().join(", ")
+        ),
     }
 }
 

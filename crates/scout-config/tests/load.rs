@@ -289,9 +289,100 @@ fn wrong_type_names_the_value_and_what_is_valid() {
 fn a_table_where_a_value_belongs() {
     let f = file("[fuzzy.k_a]\nx = 1\n");
     let e = one_error(&sources(Some(f.path()), &[], &[]));
+    assert_eq!(
+        e,
+        format!(
+            "{}:1: fuzzy.k_a: {{ x = 1 }} is a table, expected a number from 0 to 4 1/rad²",
+            f.path().display()
+        )
+    );
+    let e = one_error(&sources(None, &[], &["fuzzy.k_a={ a = 1, b = \"x\" }"]));
     assert!(
-        e.contains("fuzzy.k_a: a table is a table, expected a number"),
+        e.ends_with(
+            "fuzzy.k_a: { a = 1, b = \"x\" } is a table, expected a number from 0 to 4 1/rad²"
+        ),
         "{e}"
+    );
+}
+
+#[test]
+fn a_key_below_a_value_names_its_variable_or_argument() {
+    let e = one_error(&sources(None, &[("SCOUT_FUZZY__K_A__X", "1")], &[]));
+    assert_eq!(
+        e,
+        "environment variable SCOUT_FUZZY__K_A__X: fuzzy.k_a.x: not a key: a key has two \
+         parts, section and field (fuzzy.k_a is a single value, set it as SCOUT_FUZZY__K_A)"
+    );
+    let e = one_error(&sources(None, &[], &["fuzzy.k_a.x=1"]));
+    assert_eq!(
+        e,
+        "--set fuzzy.k_a.x=1: fuzzy.k_a.x: not a key: a key has two parts, section and field \
+         (fuzzy.k_a is a single value, set it as fuzzy.k_a)"
+    );
+    let e = one_error(&sources(None, &[("SCOUT_NOPE__A__B", "1")], &[]));
+    assert!(e.contains("(e.g. SCOUT_FUZZY__K_A)"), "{e}");
+}
+
+#[test]
+fn a_whole_number_too_large_for_its_key_is_out_of_range_not_a_fraction_or_text() {
+    for (set, shown) in [
+        ("arm.serial_baud=1e308", "1e308"),
+        ("arm.serial_baud=9999999999", "9999999999"),
+        ("arm.serial_baud=99999999999999999999", "1e20"),
+    ] {
+        let e = one_error(&sources(None, &[], &[set]));
+        assert_eq!(
+            e,
+            format!(
+                "--set {set}: arm.serial_baud: {shown} is out of range: expected a whole \
+                 number from 1200 to 4000000 baud"
+            )
+        );
+    }
+    let e = one_error(&sources(None, &[], &["arm.serial_baud=1.5"]));
+    assert!(
+        e.ends_with(
+            "1.5 is a fractional number, expected a whole number from 1200 to 4000000 baud"
+        ),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_long_value_is_cut_short_in_the_message() {
+    let list: Vec<String> = (0..500).map(|i| i.to_string()).collect();
+    let set = format!("fuzzy.k_a=[{}]", list.join(","));
+    let e = one_error(&sources(None, &[], &[&set]));
+    let shown = e.rsplit_once(": ").unwrap().1;
+    assert!(
+        shown.starts_with("[0, 1, 2") && shown.contains("… (an array of 500) is an array"),
+        "{e}"
+    );
+    assert!(shown.len() < 150, "{e}");
+}
+
+#[test]
+fn overrides_name_each_key_and_its_source() {
+    let f = file("[fuzzy]\nk_a = 1\n");
+    let l = ok(&sources(
+        Some(f.path()),
+        &[("SCOUT_FUZZY__K_B", "0.5")],
+        &["speed.v_max_mps=1", "fuzzy.k_a=2"],
+    ));
+    let o = l.overrides();
+    let keys: Vec<&str> = o.iter().map(|(k, _)| k.as_str()).collect();
+    assert_eq!(keys, ["fuzzy.k_a", "fuzzy.k_b", "speed.v_max_mps"]);
+    assert_eq!(
+        o[0].1,
+        Origin::Set {
+            arg: "fuzzy.k_a=2".into()
+        }
+    );
+    assert_eq!(
+        o[1].1,
+        Origin::Env {
+            var: "SCOUT_FUZZY__K_B".into()
+        }
     );
 }
 

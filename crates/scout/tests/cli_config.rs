@@ -241,3 +241,105 @@ fn check_refuses_a_non_finite_number_from_any_layer_and_exits_2() {
         "{err}"
     );
 }
+
+#[test]
+fn check_says_which_keys_the_environment_and_set_changed() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = scout(&["config", "check"], &[], dir.path());
+    assert_eq!(text(&out.stdout).trim(), "ok: built-in defaults");
+    let out = scout(
+        &["--set", "fuzzy.k_a=0.5", "config", "check"],
+        &[("SCOUT_SPEED__V_MAX_MPS", "1")],
+        dir.path(),
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert_eq!(
+        text(&out.stdout).trim(),
+        "ok: built-in defaults, with fuzzy.k_a from --set fuzzy.k_a=0.5, speed.v_max_mps from \
+         environment variable SCOUT_SPEED__V_MAX_MPS"
+    );
+}
+
+#[test]
+fn check_names_the_variable_of_a_key_below_a_value() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = scout(
+        &["config", "check"],
+        &[("SCOUT_FUZZY__K_A__X", "1")],
+        dir.path(),
+    );
+    assert_eq!(out.status.code(), Some(2));
+    let err = text(&out.stderr);
+    assert!(
+        err.starts_with("error: environment variable SCOUT_FUZZY__K_A__X: fuzzy.k_a.x: not a key")
+            && !err.contains("built-in default"),
+        "{err}"
+    );
+}
+
+#[test]
+fn check_names_a_directory_or_endless_file_and_exits_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = scout(&["config", "check", "."], &[], dir.path());
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).starts_with("error: config file .: is a directory, not a file"),
+        "{}",
+        text(&out.stderr)
+    );
+    #[cfg(unix)]
+    {
+        std::os::unix::fs::symlink("/dev/zero", dir.path().join("zero.toml")).unwrap();
+        let out = scout(&["config", "check", "zero.toml"], &[], dir.path());
+        assert_eq!(out.status.code(), Some(2));
+        assert!(
+            text(&out.stderr).contains("zero.toml: is a character device, not a file"),
+            "{}",
+            text(&out.stderr)
+        );
+    }
+}
+
+#[test]
+fn nav_avoid_and_nmea_check_name_what_they_cannot_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = scout(&["nav", "avoid", "."], &[], dir.path());
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        text(&out.stderr).contains("scan file .: is a directory, not a file"),
+        "{}",
+        text(&out.stderr)
+    );
+    let out = scout(&["nmea", "check", "."], &[], dir.path());
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        text(&out.stderr).contains("NMEA log .: is a directory, not a file"),
+        "{}",
+        text(&out.stderr)
+    );
+    // A scan "line" that never ends, on standard input: refused after its limit.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_scout"))
+        .args(["nav", "avoid", "-"])
+        .env("RUST_LOG", "warn")
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let chunk = vec![b'1'; 64 * 1024];
+    // Writing fails (broken pipe) once scout has given up.
+    for _ in 0..64 {
+        if stdin.write_all(&chunk).is_err() {
+            break;
+        }
+    }
+    drop(stdin);
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        text(&out.stderr).contains("standard input:1: a line longer than 1 MiB"),
+        "{}",
+        text(&out.stderr)
+    );
+}

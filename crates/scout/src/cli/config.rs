@@ -1,7 +1,7 @@
 //! `scout config check [FILE]` and `scout config show`: validate a configuration, or print the
 //! effective one (all layers merged) as TOML.
 
-use scout_config::{FileChoice, Sources};
+use scout_config::{FileChoice, Origin, Sources};
 use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -31,6 +31,33 @@ pub enum ConfigCmd {
     },
 }
 
+/// Overridden keys listed one by one in the `ok` line; more are counted.
+const MAX_LISTED: usize = 10;
+
+/// What `config check` found valid: the file (or the built-in defaults), and every key set
+/// by the environment or `--set` with its source, so that "ok" never hides an override.
+fn checked_sources(loaded: &scout_config::Loaded) -> String {
+    let base = loaded
+        .file
+        .as_ref()
+        .map_or("built-in defaults".to_owned(), |p| p.display().to_string());
+    let over: Vec<String> = loaded
+        .overrides()
+        .into_iter()
+        .filter(|(_, o)| !matches!(o, Origin::File { .. } | Origin::Default))
+        .map(|(k, o)| format!("{k} from {o}"))
+        .collect();
+    match over.len() {
+        0 => base,
+        n if n <= MAX_LISTED => format!("{base}, with {}", over.join(", ")),
+        n => format!(
+            "{base}, with {} and {} more keys from the environment or --set",
+            over[..MAX_LISTED].join(", "),
+            n - MAX_LISTED
+        ),
+    }
+}
+
 /// Runs a `config` subcommand. `file` and `sets` are the global `--config` and `--set`.
 pub fn run(cmd: ConfigCmd, file: Option<PathBuf>, sets: Vec<String>) -> ExitCode {
     match cmd {
@@ -38,11 +65,7 @@ pub fn run(cmd: ConfigCmd, file: Option<PathBuf>, sets: Vec<String>) -> ExitCode
             let sources = Sources::from_process(checked.or(file), sets);
             match scout_config::load(&sources) {
                 Ok(loaded) => {
-                    let what = loaded
-                        .file
-                        .as_ref()
-                        .map_or("built-in defaults".to_owned(), |p| p.display().to_string());
-                    println!("ok: {what}");
+                    println!("ok: {}", checked_sources(&loaded));
                     ExitCode::SUCCESS
                 }
                 Err(errors) => {
