@@ -43,8 +43,8 @@ impl fmt::Display for Refusal {
         match self {
             Self::ServerFull { max } => write!(
                 f,
-                "the dashboard has {max} connections open, each with a request in progress, \
-                 the most allowed (telemetry.max_connections)"
+                "the dashboard has {max} connections open, the most allowed \
+                 (telemetry.max_connections), and each is busy with a request or a WebSocket"
             ),
             Self::ClientFull { client, max } => write!(
                 f,
