@@ -107,6 +107,9 @@ impl TelemetryOptions {
             header_timeout: seconds(t.header_timeout_s, 5.0),
             request_timeout: seconds(t.request_timeout_s, 10.0),
             foxglove_max_clients: usize::try_from(t.foxglove_max_clients).unwrap_or(usize::MAX),
+            max_command_bytes: usize::try_from(t.max_command_kib)
+                .unwrap_or(usize::MAX)
+                .saturating_mul(1024),
             ..Self::local()
         })
     }
@@ -183,6 +186,7 @@ mod tests {
         assert_eq!(o.header_timeout, Duration::from_secs(5));
         assert_eq!(o.request_timeout, Duration::from_secs(10));
         assert_eq!(o.foxglove_max_clients, 8);
+        assert_eq!(o.max_command_bytes, 64 * 1024);
         assert!((o.state_period().as_secs_f64() - 1.0 / 15.0).abs() < 1e-9);
     }
 

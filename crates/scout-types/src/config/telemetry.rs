@@ -32,6 +32,8 @@ pub struct TelemetryConfig {
     pub header_timeout_s: f64,
     /// Time a request may take, body included, before it is answered 408, s.
     pub request_timeout_s: f64,
+    /// Largest command accepted, as an HTTP body or a WebSocket message, KiB.
+    pub max_command_kib: u32,
 }
 
 impl Default for TelemetryConfig {
@@ -49,6 +51,7 @@ impl Default for TelemetryConfig {
             max_connections_per_ip: 32,
             header_timeout_s: 5.0,
             request_timeout_s: 10.0,
+            max_command_kib: 64,
         }
     }
 }
@@ -166,6 +169,14 @@ pub(super) const SPECS: &[ParamSpec] = &[
         max: 600.0,
         unit: "s",
         doc: "time a request may take, body included",
+        live: false,
+    },
+    ParamSpec {
+        key: "telemetry.max_command_kib",
+        min: 1.0,
+        max: 1024.0,
+        unit: "KiB",
+        doc: "largest command, HTTP body or WebSocket message",
         live: false,
     },
     ParamSpec {
