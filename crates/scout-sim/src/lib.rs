@@ -18,6 +18,7 @@
 //! - [`sim`]: [`Simulation`], the actor that runs it all on (virtual) time; [`SimStatus`].
 //! - [`profile`]: robot profiles (`config/robots/*.toml`) laid over a config.
 //! - [`svg`]: a picture of the world and the path driven.
+//! - [`record`]: [`record::Decimated`], a run's record of samples within a fixed cap.
 //!
 //! Everything but [`sim`] is pure (no channels, no clocks); the actor only moves values.
 
@@ -31,6 +32,7 @@ pub mod gps;
 pub mod index;
 pub mod kinematics;
 pub mod profile;
+pub mod record;
 pub mod sim;
 pub mod svg;
 pub mod world;

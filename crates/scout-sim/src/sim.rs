@@ -15,6 +15,7 @@ use crate::fault::{Fault, FaultKind};
 use crate::geom::{Footprint, Pose, Vec2};
 use crate::gps::{GpsModel, Truth};
 use crate::kinematics::{Limits, SkidSteer};
+use crate::record::Decimated;
 use crate::world::World;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -32,6 +33,9 @@ use tokio_util::task::TaskTracker;
 
 /// Physics step, s.
 const DT: f64 = 0.01;
+/// Poses kept of the path: 54 minutes at one per 0.1 s, then thinned evenly over the whole
+/// run (768 kB), so that a run of any length has a path of bounded size.
+pub const PATH_CAP: usize = 1 << 15;
 /// Clearance is measured up to this distance, m (the laser's range).
 pub const CLEARANCE_CAP_M: f64 = 4.0;
 /// The BARN rule: the clock starts once the robot has moved this far, m.
@@ -95,7 +99,7 @@ pub struct SimDevices {
 #[derive(Debug, Clone)]
 pub struct SimHandle {
     status: watch::Receiver<SimStatus>,
-    path: Arc<Mutex<Vec<Pose>>>,
+    path: Arc<Mutex<Decimated<Pose>>>,
     token: CancellationToken,
 }
 
@@ -105,9 +109,13 @@ impl SimHandle {
         self.status.clone()
     }
 
-    /// The path driven so far, sampled every 0.1 s.
+    /// The path driven so far, sampled every 0.1 s (for the first hour; a longer run keeps
+    /// [`PATH_CAP`] poses evenly spaced over the whole run).
     pub fn path(&self) -> Vec<Pose> {
-        self.path.lock().map(|p| p.clone()).unwrap_or_default()
+        self.path
+            .lock()
+            .map(|p| p.as_slice().to_vec())
+            .unwrap_or_default()
     }
 
     /// Waits until the run has an outcome (or the simulation ended) and returns that status.
@@ -143,6 +151,20 @@ impl Simulation {
         seed: u64,
         faults: Vec<Fault>,
     ) -> (SimHandle, SimDevices) {
+        Self::spawn_recording(tracker, token, world, config, seed, faults, PATH_CAP)
+    }
+
+    /// [`Simulation::spawn`], keeping at most `path_cap` poses of the path (tests of the
+    /// thinning use a small one).
+    pub fn spawn_recording(
+        tracker: &TaskTracker,
+        token: CancellationToken,
+        world: World,
+        config: &Config,
+        seed: u64,
+        faults: Vec<Fault>,
+        path_cap: usize,
+    ) -> (SimHandle, SimDevices) {
         let (laser, laser_plug) = ChannelConnector::new("sim-tim310");
         let (arm, arm_plug) = ChannelConnector::new("sim-arm-board");
         let fp = Footprint::from_config(&config.robot);
@@ -165,7 +187,9 @@ impl Simulation {
             outcome: None,
         };
         let (status_tx, status_rx) = watch::channel(status0.clone());
-        let path = Arc::new(Mutex::new(vec![start]));
+        let mut record = Decimated::new(path_cap);
+        record.push(start);
+        let path = Arc::new(Mutex::new(record));
         let runner = Runner {
             tracker: tracker.clone(),
             token: token.clone(),
@@ -255,7 +279,7 @@ struct Runner {
     world: World,
     status: SimStatus,
     status_tx: watch::Sender<SimStatus>,
-    path: Arc<Mutex<Vec<Pose>>>,
+    path: Arc<Mutex<Decimated<Pose>>>,
     laser_plug: mpsc::Sender<BoxDuplex>,
     arm_plug: mpsc::Sender<BoxDuplex>,
     laser: Option<LaserConn>,
@@ -462,8 +486,11 @@ impl Runner {
         let k = (t / DT).round() as u64;
         if (k.is_multiple_of(10) || s.outcome.is_some())
             && let Ok(mut p) = self.path.lock()
+            && !p.push(pose)
+            && s.outcome.is_some()
         {
-            p.push(pose);
+            // The last pose is kept whatever the thinning.
+            p.set_last(pose);
         }
         let _ = self.status_tx.send_replace(s.clone());
     }

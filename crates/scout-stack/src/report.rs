@@ -37,13 +37,21 @@ impl SimResult {
     }
 }
 
-/// Everything a run produced.
+/// Samples kept of a run's timeline: every physics step (100 Hz) for the first 655 s, then
+/// evenly thinned over the whole run (a 24-hour run would otherwise keep 8.6 million, 550 MB).
+pub const TIMELINE_CAP: usize = 1 << 16;
+
+/// Everything a run produced. Its records are bounded, so a run of any length stays flat in
+/// memory: the summary in `result` covers the whole run, the vectors a fixed number of samples.
 #[derive(Debug, Clone)]
 pub struct SimReport {
     pub result: SimResult,
-    /// The path driven, a pose every 0.1 s.
+    /// The path driven, a pose every 0.1 s; at most `scout_sim::sim::PATH_CAP` poses, evenly
+    /// thinned over the whole run once a run is longer (the last pose is always kept).
     pub path: Vec<Pose>,
-    /// Every physics step: what the robot did and which behaviour was in control.
+    /// Every physics step: what the robot did and which behaviour was in control; at most
+    /// [`TIMELINE_CAP`] samples, evenly thinned once a run is longer (the step of the outcome
+    /// is always kept).
     pub timeline: Vec<Sample>,
     pub status: SimStatus,
 }

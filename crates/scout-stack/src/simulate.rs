@@ -12,7 +12,9 @@
 
 use crate::pace::Pace;
 use crate::progress::ProgressLines;
+use crate::report::TIMELINE_CAP;
 use crate::{Devices, Progress, Sample, SimReport, SimResult, Stack, StackError};
+use scout_sim::record::Decimated;
 use scout_sim::{Fault, Outcome, Simulation, World};
 use scout_telemetry::TelemetryOptions;
 use scout_types::GoalState;
@@ -60,6 +62,31 @@ pub fn paused_runtime() -> std::io::Result<tokio::runtime::Runtime> {
 /// Order at the end: the stack is stopped first (the arm link sends its stop to the
 /// still-running emulated board), then the simulation.
 pub async fn simulate(spec: RunSpec, token: CancellationToken) -> Result<SimReport, StackError> {
+    simulate_recording(spec, token, RecordCaps::default()).await
+}
+
+/// How many samples a run's records keep at most (see [`SimReport`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RecordCaps {
+    pub(crate) timeline: usize,
+    pub(crate) path: usize,
+}
+
+impl Default for RecordCaps {
+    fn default() -> Self {
+        Self {
+            timeline: TIMELINE_CAP,
+            path: scout_sim::sim::PATH_CAP,
+        }
+    }
+}
+
+/// [`simulate`] with the records kept within `caps`.
+pub(crate) async fn simulate_recording(
+    spec: RunSpec,
+    token: CancellationToken,
+    caps: RecordCaps,
+) -> Result<SimReport, StackError> {
     let RunSpec {
         world,
         config,
@@ -78,13 +105,14 @@ pub async fn simulate(spec: RunSpec, token: CancellationToken) -> Result<SimRepo
     }
     let sim_tracker = TaskTracker::new();
     let sim_token = CancellationToken::new();
-    let (sim, devices) = Simulation::spawn(
+    let (sim, devices) = Simulation::spawn_recording(
         &sim_tracker,
         sim_token.clone(),
         sim_world,
         &config,
         seed,
         faults,
+        caps.path,
     );
     let stack = Stack::start(
         &token,
@@ -105,7 +133,7 @@ pub async fn simulate(spec: RunSpec, token: CancellationToken) -> Result<SimRepo
     stack.controls.set_waypoints(vec![goal]);
 
     let mut status = sim.status();
-    let mut timeline = Vec::new();
+    let mut timeline = Decimated::new(caps.timeline);
     let mut stack_arrived = false;
     let mut waiting = false;
     let mut lines = ProgressLines::new(progress);
@@ -119,7 +147,11 @@ pub async fn simulate(spec: RunSpec, token: CancellationToken) -> Result<SimRepo
                 }
                 let s = status.borrow_and_update().clone();
                 let behaviour = stack.bus.drive.borrow().behaviour;
-                timeline.push(Sample::of(&s, behaviour));
+                let sample = Sample::of(&s, behaviour);
+                if !timeline.push(sample) && s.outcome.is_some() {
+                    // The step of the outcome is kept whatever the thinning.
+                    timeline.set_last(sample);
+                }
                 if let Some(line) =
                     lines.line(&s, behaviour, || stack.bus.trace.borrow().reason.clone())
                 {
@@ -178,7 +210,7 @@ pub async fn simulate(spec: RunSpec, token: CancellationToken) -> Result<SimRepo
     Ok(SimReport {
         result,
         path: sim.path(),
-        timeline,
+        timeline: timeline.into_vec(),
         status: last,
     })
 }
@@ -226,4 +258,64 @@ pub fn run_world_traced(
         },
         CancellationToken::new(),
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A run past the records' caps (small ones here; the real ones hold 655 s of timeline
+    /// and 54 minutes of path): each record stays within its cap, spread evenly from the start
+    /// to the outcome, and the summary still covers the whole run.
+    #[test]
+    fn a_long_run_keeps_its_records_within_their_caps_and_spread_over_the_run() {
+        let world = World::from_toml("goal = { x = 0.0, y = 5000.0 }", "far.toml").unwrap();
+        let mut config = Config::default();
+        config.sim.timeout_s = 20.0;
+        let spec = RunSpec {
+            world,
+            config,
+            seed: 1,
+            faults: Vec::new(),
+            telemetry: None,
+            progress: Progress::Off,
+            pace: None,
+            stop_at_goal: true,
+        };
+        let caps = RecordCaps {
+            timeline: 64,
+            path: 16,
+        };
+        let rt = paused_runtime().unwrap();
+        let r = rt
+            .block_on(simulate_recording(spec, CancellationToken::new(), caps))
+            .unwrap();
+        assert_eq!(r.result.result, "timeout");
+        assert!(r.result.path_m > 5.0, "{:?}", r.result);
+        // 2,000 physics steps and 200 path poses offered.
+        assert!(
+            (33..=64).contains(&r.timeline.len()),
+            "{}",
+            r.timeline.len()
+        );
+        assert!((9..=16).contains(&r.path.len()), "{}", r.path.len());
+        let t: Vec<f64> = r.timeline.iter().map(|s| s.t).collect();
+        assert!(t[0] < 0.05, "{t:?}");
+        assert!(
+            *t.last().unwrap() >= 20.0,
+            "the outcome's step is kept: {t:?}"
+        );
+        // Evenly spaced up to the last one (which may be the outcome's own step).
+        let gaps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+        let first = gaps[0];
+        assert!(first >= 0.3, "thinned: {gaps:?}");
+        assert!(
+            gaps[..gaps.len() - 1]
+                .iter()
+                .all(|g| (g - first).abs() < 0.015),
+            "{gaps:?}"
+        );
+        assert_eq!(r.path.last(), Some(&r.status.pose));
+        assert!(r.path[0].y.abs() < 1e-9, "{:?}", r.path[0]);
+    }
 }
