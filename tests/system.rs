@@ -255,3 +255,43 @@ fn laser_garbage_is_survived() {
     assert!(window(tl, 10.0, 12.5).any(|s| s.wheels_stopped));
     assert!(window(tl, 13.0, 25.0).any(|s| s.speed > 0.2));
 }
+
+/// The peak resident memory of this process so far, kB (Linux; `None` elsewhere).
+fn peak_rss_kb() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// A soak run of 24 simulated hours in a field whose goal is 90 km away, so the robot drives
+/// all day: the records of the run are no bigger than those of one hour, and the process's
+/// peak memory grows by less than 8 MB from the first hour to the whole day (the records of
+/// every step grew by 21 MB an hour before they were capped). About 20 minutes in release,
+/// hours in debug: `cargo test --release -p scout --test system -- --ignored a_day`.
+#[test]
+#[ignore = "24 simulated hours: run in release, alone"]
+fn a_day_of_driving_keeps_memory_flat() {
+    let far = World::from_toml(
+        "name = \"far\"\ngoal = { x = 0.0, y = 90000.0 }\n",
+        "far.toml",
+    )
+    .unwrap();
+    let hour = run(far.clone(), 1, &[], 3600.0);
+    let after_hour = peak_rss_kb();
+    let day = run(far, 1, &[], 86_400.0);
+    let after_day = peak_rss_kb();
+    assert_eq!(day.result.result, "timeout", "{:?}", day.result);
+    assert!(day.result.path_m > 20_000.0, "{:?}", day.result);
+    assert!(day.timeline.len() <= hour.timeline.len());
+    assert!(day.path.len() <= hour.path.len());
+    // The record still covers the whole day, from the start to the last step.
+    assert!(day.timeline[0].t < 1.0);
+    assert!(day.timeline.last().unwrap().t >= 86_400.0);
+    assert_eq!(day.path.last(), Some(&day.status.pose));
+    if let (Some(a), Some(b)) = (after_hour, after_day) {
+        assert!(
+            b < a + 8 * 1024,
+            "peak RSS {a} kB after an hour, {b} kB after a day"
+        );
+    }
+}
