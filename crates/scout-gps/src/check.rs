@@ -9,7 +9,7 @@ use scout_types::angle::{bearing_to_robot_rad, true_heading_deg};
 use scout_types::config::{Config, GpsParams};
 use scout_types::{GeoPoint, Stamp};
 use serde::Serialize;
-use std::collections::{BTreeMap, HashMap, HashSet};
+use std::collections::{BTreeMap, HashMap};
 use std::fmt;
 use std::path::Path;
 
@@ -213,13 +213,46 @@ impl LineCount {
 struct Tally {
     fixes: u64,
     trusted: u64,
-    /// The times counted so far (their bits: a time of day is never NaN).
-    times: HashSet<u64>,
+    /// The times counted so far.
+    times: TimesOfDay,
     /// Distinct times per whole UTC second.
     per_second: HashMap<i64, u32>,
     max_per_second: u32,
     first_trusted: Option<f64>,
     last_trusted: Option<f64>,
+}
+
+/// A set of UTC times of day at centisecond resolution (no receiver gives two fixes within
+/// 10 ms), as bits: at most 1.1 MB whatever the length of the log, where a set of the times
+/// themselves grew with every distinct one. Pages of one hour are allocated when first used.
+#[derive(Debug, Default)]
+struct TimesOfDay {
+    pages: Vec<Option<Box<[u64]>>>,
+}
+
+/// Centiseconds per page (one hour).
+const PAGE_CS: usize = 360_000;
+
+impl TimesOfDay {
+    /// Adds `t` (seconds of the UTC day, up to 86,401 for a leap second); `false` if it was
+    /// there already, or is not a time of day.
+    fn insert(&mut self, t: f64) -> bool {
+        let cs = (t * 100.0).round();
+        if !(0.0..8_640_100.0).contains(&cs) {
+            return false;
+        }
+        let cs = cs as usize;
+        let (page, bit) = (cs / PAGE_CS, cs % PAGE_CS);
+        if self.pages.len() <= page {
+            self.pages.resize_with(page + 1, || None);
+        }
+        let words = self.pages[page]
+            .get_or_insert_with(|| vec![0u64; PAGE_CS.div_ceil(64)].into_boxed_slice());
+        let (word, mask) = (bit / 64, 1u64 << (bit % 64));
+        let fresh = words[word] & mask == 0;
+        words[word] |= mask;
+        fresh
+    }
 }
 
 impl Tally {
@@ -228,7 +261,7 @@ impl Tally {
             return;
         };
         let Some(t) = fix.utc_time_s else { return };
-        if !flags.valid_position || !self.times.insert(t.to_bits()) {
+        if !flags.valid_position || !self.times.insert(t) {
             return;
         }
         self.fixes += 1;
@@ -303,6 +336,26 @@ mod tests {
             self.0 = &self.0[n..];
             Ok(n)
         }
+    }
+
+    #[test]
+    fn times_of_day_are_counted_once_in_fixed_memory() {
+        let mut t = TimesOfDay::default();
+        assert!(t.insert(0.0));
+        assert!(!t.insert(0.0));
+        assert!(t.insert(0.1));
+        assert!(t.insert(43_200.55));
+        assert!(!t.insert(43_200.55));
+        // The leap second 23:59:60.5 is a time of day; a negative one or a second day is not.
+        assert!(t.insert(86_400.5));
+        assert!(!t.insert(-1.0));
+        assert!(!t.insert(90_000.0));
+        // Three pages (hours 0, 12 and 24) of 45 kB, however many times are added.
+        assert_eq!(t.pages.iter().flatten().count(), 3);
+        for i in 0..100_000 {
+            t.insert(f64::from(i) * 0.01);
+        }
+        assert_eq!(t.pages.iter().flatten().count(), 3);
     }
 
     #[test]
