@@ -64,7 +64,7 @@ struct Table {
     wx: Vec<f64>,
     /// cos φ·μA(φ)·w.
     wy: Vec<f64>,
-    /// First beam ahead (cos φ > 0); `sin`/`cos` cover `ahead_start..ahead_start + len`.
+    /// First beam ahead (|φ| < 90°); `sin`/`cos` cover `ahead_start..ahead_start + len`.
     ahead_start: usize,
     /// sin φ, or +∞ for a beam of the range that is not ahead (so it never lies on the street).
     sin: Vec<f64>,
@@ -223,7 +223,7 @@ impl Navigator {
     ///
     /// - γ = atan2(X, Y) over the beams with |φ| ≤ fov/2 (clamped to ±90°, which only a field
     ///   of view wider than 180° can reach).
-    /// - dto = min r·cos φ over the hits with cos φ > 0 and |r·sin φ| < b/2 (every beam ahead,
+    /// - dto = min r·cos φ over the hits with |φ| < 90° and |r·sin φ| < b/2 (every beam ahead,
     ///   whatever the fuzzy field of view); v = v_max·min(1, dto/dto_max), v_max when the
     ///   street is free.
     /// - dto < dto_min: v = 0 and rotate toward the sign of γ (left for γ = 0), keeping that
@@ -357,10 +357,11 @@ impl Navigator {
                 0.0
             }
         };
-        // Literally cos φ > 0, as computed: a beam at ±90° has cos = 6e-17 and counts, with
-        // dto ≈ 0 if it hits within b/2 (the obstacle is then beside the robot's own body,
-        // and stopping is right). An independent implementation of the formula gets the same.
-        let ahead = |i: usize| phi(i).cos() > 0.0;
+        // Ahead means strictly ahead, |φ| < 90°, decided on the angle: computed, cos φ of a
+        // beam at exactly ±90° is 6e-17, not 0, and a hit beside the robot would count as an
+        // obstacle at dto ≈ 0 on the street and stop it. What stands beside the body is the
+        // footprint safety layer's to judge.
+        let ahead = |i: usize| phi(i).abs() < FRAC_PI_2 - ANGLE_EPS;
         let t = &mut self.table;
         let fov = span(n, |i| membership(i) > 0.0);
         t.fov_start = fov.start;

@@ -43,7 +43,7 @@ fn naive(mm: &[f64], c: &Config) -> (f64, f64, Option<&'static str>, Option<f64>
             y += phi.cos() * mu_a * mu_b;
         }
         let r = d / 1000.0;
-        if d > 0.0 && phi.cos() > 0.0 && (r * phi.sin()).abs() < c.speed.street_width_m / 2.0 {
+        if d > 0.0 && deg.abs() < 90.0 && (r * phi.sin()).abs() < c.speed.street_width_m / 2.0 {
             let along = r * phi.cos();
             dto = Some(dto.map_or(along, |m: f64| m.min(along)));
         }

@@ -233,7 +233,8 @@ fn only_the_field_of_view_counts() {
     let mut n = nav();
     let _ = n.step(&tim310(|_| 0.0));
     assert_eq!(fuzzy_beams(&n), 181);
-    assert_eq!(n.table.sin.iter().filter(|s| s.is_finite()).count(), 181);
+    // The street takes the beams strictly ahead: −89° to 89°.
+    assert_eq!(n.table.sin.iter().filter(|s| s.is_finite()).count(), 179);
     // Obstacles behind (|φ| > 90°) change nothing.
     let free = n.step(&tim310(|_| 0.0));
     let behind = n.step(&tim310(|d| if d.abs() > 90.5 { 0.2 } else { 0.0 }));
@@ -293,13 +294,18 @@ fn speed_follows_the_virtual_street() {
     // Beside the street (|r sin φ| ≥ b/2): not an obstacle.
     let beside = n.step(&tim310(|d| if (d - 30.0).abs() < 0.5 { 0.7 } else { 0.0 }));
     assert_eq!(beside.dto, None);
-    // Exactly sideways counts as ahead (cos φ > 0 as computed): a hit within b/2 beside the
-    // robot blocks the street; one further out does not.
-    let sideways = n.step(&tim310(|d| if d.abs() == 90.0 { 0.1 } else { 0.0 }));
-    assert!(sideways.dto.unwrap().0 < 1e-9);
-    assert_eq!(sideways.speed.0, 0.0);
-    let beside = n.step(&tim310(|d| if d.abs() == 90.0 { 0.4 } else { 0.0 }));
-    assert_eq!(beside.dto, None);
+    // Exactly sideways is not ahead, although cos φ computes to 6e-17 there: hits at ±90°,
+    // even right beside the body, leave the street free and the robot driving.
+    for r in [0.05, 0.1, 0.4] {
+        let sideways = n.step(&tim310(|d| if d.abs() == 90.0 { r } else { 0.0 }));
+        assert_eq!(sideways.dto, None, "hits at ±90° and {r} m");
+        assert_eq!(sideways.speed.0, V_MAX);
+        assert_eq!(sideways.rotate, None);
+    }
+    // The beams next to them, at ±89°, are ahead: a hit at 0.1 m is on the street.
+    let nearly = n.step(&tim310(|d| if d.abs() == 89.0 { 0.1 } else { 0.0 }));
+    let dto = nearly.dto.expect("on the street").0;
+    assert!((dto - 0.1 * 1f64.to_radians().sin()).abs() < 1e-6, "dto {dto}");
     // Behind (cos φ < 0) never.
     let behind = n.step(&tim310(|d| if d.abs() == 91.0 { 0.1 } else { 0.0 }));
     assert_eq!(behind.dto, None);
