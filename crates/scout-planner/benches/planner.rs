@@ -19,9 +19,18 @@ type Step = (scout_types::Scan, OdomPose);
 
 /// One scan period of the TiM310 at 1.5 m/s.
 const STEP_M: f64 = 0.1;
+/// The TiM310's scan period: the stamps the planner sees are this far apart, so that its
+/// replanning period counts in scans as on the robot.
+const SCAN_PERIOD: Duration = Duration::from_micros(66_667);
+
+/// The stamp of scan `k` after `t0`.
+fn stamp(t0: Stamp, k: usize) -> Stamp {
+    t0 + SCAN_PERIOD * k as u32
+}
 
 fn main() {
     percentiles();
+    moving_dead_end();
     divan::main();
 }
 
@@ -39,8 +48,9 @@ fn drive(world: &common::World, scans: usize) -> (Vec<Step>, Vec<(Duration, usiz
     let mut pose = OdomPose::default();
     let mut seen = Vec::with_capacity(scans);
     let mut times = Vec::with_capacity(scans);
-    for _ in 0..scans {
-        let scan = world.scan(pose, LASER, Stamp::now());
+    let t0 = Stamp::now();
+    for k in 0..scans {
+        let scan = world.scan(pose, LASER, stamp(t0, k));
         let (rel, dist) = goal(pose);
         let t0 = Instant::now();
         p.observe(&scan, pose);
@@ -98,6 +108,45 @@ fn percentiles() {
     );
 }
 
+/// The latency harness's case: every beam echoes at 3 m, so the robot, driving straight at
+/// 0.75 m/s toward a goal 100 m ahead, always sees a dead end that moves with it. Each plan
+/// must search around the whole enclosure; this is the planner's dearest steady state.
+fn moving_dead_end() {
+    let mut p = common::planner();
+    let mut pose = OdomPose::default();
+    let mut times = Vec::new();
+    let mut states = std::collections::BTreeMap::<String, usize>::new();
+    let t0 = Stamp::now();
+    for k in 0..400usize {
+        let ranges = (0..271usize)
+            .map(|i| 3.0 + ((i * 7 + k * 13) % 11) as f32 * 0.001)
+            .collect();
+        let scan = common::empty_scan(ranges, stamp(t0, k));
+        let t0 = Instant::now();
+        p.observe(&scan, pose);
+        let plan = p.plan_to(pose, [100.0, 0.0], scan.stamp);
+        times.push(t0.elapsed());
+        let name = match &plan.state {
+            PlanState::NoPath { reason } => reason.split(':').next().unwrap_or("").to_string(),
+            other => format!("{other:?}"),
+        };
+        *states.entry(name).or_default() += 1;
+        pose.x += 0.05;
+    }
+    times.sort();
+    let q = |p: f64| times[((times.len() - 1) as f64 * p).round() as usize];
+    let total: Duration = times.iter().sum();
+    println!(
+        "observe+plan in a dead end moving with the robot, {} scans: mean {:?}, p50 {:?}, \
+         p99 {:?}, max {:?}; states {states:?}",
+        times.len(),
+        total / times.len() as u32,
+        q(0.5),
+        q(0.99),
+        q(1.0)
+    );
+}
+
 /// The recorded scans of world 1, forward then backward, so the sequence never jumps.
 fn sequence() -> Vec<Step> {
     let w = common::barn_like(1, 90);
@@ -137,6 +186,27 @@ fn observe(bencher: Bencher) {
 fn plan(bencher: Bencher) {
     let seq = sequence();
     let mut p = common::planner();
+    for (scan, pose) in &seq[..seq.len() / 2] {
+        p.observe(scan, *pose);
+    }
+    let mut k = 0usize;
+    bencher.bench_local(|| {
+        let (scan, pose) = &seq[k % (seq.len() / 2)];
+        k += 1;
+        let (rel, dist) = goal(*pose);
+        black_box(p.plan(*pose, rel, dist, scan.stamp))
+    });
+}
+
+/// As `plan`, but searching on every scan (`replan_period_s = 0`): the cost of one search.
+#[divan::bench(sample_count = 400)]
+fn search(bencher: Bencher) {
+    let seq = sequence();
+    let params = scout_planner::PlannerParams {
+        replan_period_s: 0.0,
+        ..Default::default()
+    };
+    let mut p = Planner::new(&params, &scout_types::config::RobotParams::default());
     for (scan, pose) in &seq[..seq.len() / 2] {
         p.observe(scan, *pose);
     }

@@ -12,6 +12,8 @@
 //!   cells, beam traversal, clamping).
 //! - [`costmap`]: [`CostGrid`], the search window: the distance to the nearest obstacle,
 //!   the lethal inflation, the soft band and the unknown cost.
+//! - [`follow`]: [`Follow`], when to search: between searches (`replan_period_s`) the
+//!   robot follows the last path while every new scan leaves it clear.
 //! - [`search`]: [`Search`], A* on the cost grid with exits at the window's border, the
 //!   escape from a lethal start, and its reusable buffers.
 //! - [`actor`]: [`PlannerHandle::spawn`], the thin Tokio shell.
@@ -21,12 +23,14 @@
 
 pub mod actor;
 pub mod costmap;
+pub mod follow;
 pub mod map;
 pub mod planner;
 pub mod search;
 
 pub use actor::{PlannerChannels, PlannerHandle};
 pub use costmap::CostGrid;
+pub use follow::Follow;
 pub use map::{CellState, LocalMap};
 pub use planner::Planner;
 pub use scout_types::config::PlannerParams;

@@ -1,6 +1,7 @@
 //! The planner's facade: the map, the cost grid and the search behind `observe` and `plan`.
 
 use crate::costmap::{CostGrid, CostParams};
+use crate::follow::Follow;
 use crate::map::{LocalMap, MAX_COORD_M};
 use crate::search::{Outcome, Search};
 use scout_types::config::PlannerParams;
@@ -35,6 +36,10 @@ pub struct Planner {
     prefer: Vec<bool>,
     /// The cells set in `prefer`, to clear them cheaply.
     marked: Vec<usize>,
+    /// When to search, and the plan between searches.
+    follow: Follow,
+    /// Whether the last plan followed the last path instead of searching.
+    followed: bool,
 }
 
 impl Planner {
@@ -63,6 +68,12 @@ impl Planner {
             },
         );
         let n_search = grid.side();
+        let follow = Follow::new(
+            params.replan_period_s,
+            cell,
+            grid.lethal_d(),
+            params.carrot_m,
+        );
         Self {
             laser: [
                 finite_or_zero(robot.laser_x_m),
@@ -77,6 +88,8 @@ impl Planner {
             route: Vec::with_capacity(4 * n_search),
             prefer: vec![false; n_search * n_search],
             marked: Vec::with_capacity(40 * n_search),
+            follow,
+            followed: false,
             params,
         }
     }
@@ -101,9 +114,18 @@ impl Planner {
         &mut self.map
     }
 
-    /// Cells the last plan's search expanded.
+    /// Cells the last plan's search expanded (0 when it followed the last path).
     pub fn expanded(&self) -> usize {
-        self.search.expanded
+        if self.followed {
+            0
+        } else {
+            self.search.expanded
+        }
+    }
+
+    /// Whether the last plan followed the last searched path instead of searching.
+    pub fn followed(&self) -> bool {
+        self.followed
     }
 
     /// The cost grid of the last plan.
@@ -141,11 +163,32 @@ impl Planner {
     }
 
     /// Plans from `pose` to the goal at `goal_xy` in the odometry frame (as the arbiter's
-    /// `DeadReckoning` gives it).
+    /// `DeadReckoning` gives it): follows the last path while it holds (see
+    /// [`crate::follow`]), else searches.
     pub fn plan_to(&mut self, pose: OdomPose, goal_xy: [f64; 2], stamp: Stamp) -> Plan {
         if !(goal_xy[0].is_finite() && goal_xy[1].is_finite()) {
-            return Plan::without_path(stamp, PlanState::NoGoal);
+            let plan = Plan::without_path(stamp, PlanState::NoGoal);
+            self.follow.searched(&plan, goal_xy);
+            return plan;
         }
+        if usable(pose) {
+            self.map.recentre(pose.x, pose.y);
+            if let Some(plan) = self
+                .follow
+                .follow(&self.map, [pose.x, pose.y], goal_xy, stamp)
+            {
+                self.followed = true;
+                return plan;
+            }
+        }
+        self.followed = false;
+        let plan = self.search(pose, goal_xy, stamp);
+        self.follow.searched(&plan, goal_xy);
+        plan
+    }
+
+    /// Searches a plan from `pose` to `goal_xy` on the map as it is.
+    fn search(&mut self, pose: OdomPose, goal_xy: [f64; 2], stamp: Stamp) -> Plan {
         if !usable(pose) {
             return no_path(
                 stamp,
@@ -160,7 +203,6 @@ impl Planner {
         } else {
             goal_xy
         };
-        self.map.recentre(pose.x, pose.y);
         let Some(centre) = self.map.index_of(pose.x, pose.y) else {
             return no_path(stamp, "the robot's pose is out of range".into());
         };

@@ -36,6 +36,10 @@ pub struct PlannerParams {
     /// and how much dearer the route may have become before a new one replaces it, so that
     /// the plan keeps to one way round an obstacle until another is clearly better.
     pub route_preference: f64,
+    /// Scan time between two full searches while the last plan's path stays clear, s. In
+    /// between, the robot follows that path, checked against every new scan; 0 searches on
+    /// every scan.
+    pub replan_period_s: f64,
 }
 
 impl Default for PlannerParams {
@@ -52,6 +56,7 @@ impl Default for PlannerParams {
             path_spacing_m: 0.15,
             max_expansions: 40_000,
             route_preference: 0.5,
+            replan_period_s: 0.2,
         }
     }
 }
@@ -99,6 +104,7 @@ impl PlannerParams {
             ("planner.path_spacing_m", self.path_spacing_m),
             ("planner.max_expansions", f64::from(self.max_expansions)),
             ("planner.route_preference", self.route_preference),
+            ("planner.replan_period_s", self.replan_period_s),
         ];
         let in_range = numbers.iter().all(|(key, v)| {
             SPECS
@@ -201,6 +207,14 @@ pub(super) const SPECS: &[ParamSpec] = &[
         max: 0.9,
         unit: "",
         doc: "how much cheaper the ground along the last route is",
+        live: false,
+    },
+    ParamSpec {
+        key: "planner.replan_period_s",
+        min: 0.0,
+        max: 2.0,
+        unit: "s",
+        doc: "scan time between full searches while the path stays clear",
         live: false,
     },
 ];
