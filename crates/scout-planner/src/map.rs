@@ -36,6 +36,18 @@ pub const MAX_COORD_M: f64 = 1.0e6;
 /// centre, as a fraction of the cell side.
 const OCCUPIED_MISS_FRACTION: f64 = 0.25;
 
+/// `s` after one step of ±1 from a value in `0..n`, wrapped back into `0..n`.
+#[inline]
+fn wrap_step(s: i64, n: i64) -> i64 {
+    if s >= n {
+        s - n
+    } else if s < 0 {
+        s + n
+    } else {
+        s
+    }
+}
+
 /// What a cell is, for the search and the tests.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CellState {
@@ -237,21 +249,31 @@ impl LocalMap {
         let mut t_enter = 0.0;
         // A bound on the cells a beam can cross, whatever the floats do.
         let max_steps = 2 * (range / cell) as usize + 4;
+        // The storage slot follows the cell by whole steps, wrapping round the torus, so
+        // the walk does no division per cell (`slot` takes two).
+        let n = self.n as i64;
+        let (mut sx, mut sy) = (gx.rem_euclid(n), gy.rem_euclid(n));
         for _ in 0..max_steps {
             if t_enter >= range {
                 break;
             }
-            if t_enter < clear_until && self.clears(gx, gy, from, dir) {
-                self.add(gx, gy, L_MISS);
+            if t_enter < clear_until && self.contains(gx, gy) {
+                let slot = (sy * n + sx) as usize;
+                if self.cells[slot] <= 0 || self.passes_centre(gx, gy, from, dir) {
+                    let v = &mut self.cells[slot];
+                    *v = v.saturating_add(L_MISS).clamp(L_MIN, L_MAX);
+                }
             }
             if tx < ty {
                 t_enter = tx;
                 tx += dtx;
                 gx += step_x;
+                sx = wrap_step(sx + step_x, n);
             } else {
                 t_enter = ty;
                 ty += dty;
                 gy += step_y;
+                sy = wrap_step(sy + step_y, n);
             }
             if !self.contains(gx, gy) {
                 return;
@@ -265,15 +287,12 @@ impl LocalMap {
         }
     }
 
-    /// Whether a beam from `from` along `dir` (unit) that crosses cell (`gx`, `gy`) counts
-    /// as seeing through it. A free or unknown cell, yes. A cell with any evidence of an
-    /// echo only when the beam passes through its middle: beams that graze a wall at a
+    /// Whether a beam from `from` along `dir` (unit) passes through the middle of cell
+    /// (`gx`, `gy`). A beam sees through a free or unknown cell; through a cell with any
+    /// evidence of an echo only when it passes its middle: beams that graze a wall at a
     /// shallow angle clip the corners of its cells on their way to a hit farther along, and
     /// counting those as misses wore holes into thin walls, which plans then ran through.
-    fn clears(&self, gx: i64, gy: i64, from: [f64; 2], dir: [f64; 2]) -> bool {
-        if self.log_odds(gx, gy) <= 0 {
-            return true;
-        }
+    fn passes_centre(&self, gx: i64, gy: i64, from: [f64; 2], dir: [f64; 2]) -> bool {
         let c = [
             (gx as f64 + 0.5) * self.cell - from[0],
             (gy as f64 + 0.5) * self.cell - from[1],

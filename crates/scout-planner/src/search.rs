@@ -48,7 +48,8 @@ pub struct Search {
     /// `closed[i] == generation`: expanded in this search.
     closed: Vec<u32>,
     generation: u32,
-    heap: BinaryHeap<Reverse<(u32, u32)>>,
+    /// Keyed `f << 32 | cell`: the order of `(f, cell)` pairs, compared as one integer.
+    heap: BinaryHeap<Reverse<u64>>,
     /// Cells expanded by the last search.
     pub expanded: usize,
 }
@@ -64,10 +65,10 @@ const NEIGHBOURS: [(i64, i64, f32); 8] = [
     (-1, -1, std::f32::consts::SQRT_2),
 ];
 
-/// A non-negative f32 as a key that sorts like it.
+/// The heap entry of cell `i` at a non-negative `f`: sorts by `f`, then by cell.
 #[inline]
-fn key(f: f32) -> u32 {
-    f.max(0.0).to_bits()
+fn entry(f: f32, i: usize) -> Reverse<u64> {
+    Reverse((u64::from(f.max(0.0).to_bits()) << 32) | i as u64)
 }
 
 impl Search {
@@ -128,11 +129,10 @@ impl Search {
         self.g[s] = 0.0;
         self.parent[s] = s as u32;
         self.seen[s] = generation;
-        self.heap
-            .push(Reverse((key(h(start.0, start.1)), s as u32)));
+        self.heap.push(entry(h(start.0, start.1), s));
         let mut escape_moves = 0usize;
-        while let Some(Reverse((_, i))) = self.heap.pop() {
-            let i = i as usize;
+        while let Some(Reverse(e)) = self.heap.pop() {
+            let i = (e & u64::from(u32::MAX)) as usize;
             if self.closed[i] == generation {
                 continue;
             }
@@ -200,7 +200,7 @@ impl Search {
                     self.seen[j] = generation;
                     self.g[j] = gj;
                     self.parent[j] = i as u32;
-                    self.heap.push(Reverse((key(gj + h(nx, ny)), j as u32)));
+                    self.heap.push(entry(gj + h(nx, ny), j));
                 }
             }
             if escaping && escape_moves == 0 && self.expanded == 1 {
