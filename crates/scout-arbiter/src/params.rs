@@ -72,8 +72,7 @@ impl Params {
         let scan_period = finite_or(a.scan_period_s, da.scan_period_s).max(0.0);
         Self {
             mode: config.nav.mode,
-            stale_scan_s: finite_or(a.stale_scan_periods, da.stale_scan_periods).max(0.0)
-                * scan_period,
+            stale_scan_s: a.stale_scan_s(),
             stale_link_s: finite_or(a.stale_link_s, da.stale_link_s),
             reaction_s: scan_period + finite_or(s.latency_s, ds.latency_s).max(0.0),
             no_fix: a.no_fix,

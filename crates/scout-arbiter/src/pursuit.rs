@@ -9,8 +9,7 @@
 use crate::desire::{Desire, clamp_abs, turn_name};
 use crate::geometry::Pose;
 use crate::params::Params;
-use scout_types::angle::wrap_pi;
-use scout_types::plan::{Plan, PlanState};
+use scout_types::plan::{CarrotView, OdomPose, Plan, PlanState};
 use scout_types::{Avoidance, Behaviour, Stamp, Turn};
 
 /// The speed never drops below this fraction of `speed.v_max_mps` for a blocked street: the
@@ -26,32 +25,17 @@ const TURN_IN_PLACE_RAD: f64 = 1.2;
 const TURN_DONE_RAD: f64 = 0.5;
 
 /// Where the carrot lies from the robot now.
-#[derive(Debug, Clone, Copy)]
-pub struct Carrot {
-    /// Direction in the robot frame, rad.
-    pub relative: f64,
-    /// m.
-    pub distance: f64,
-}
+pub type Carrot = CarrotView;
 
 /// The carrot of `plan` seen from `pose`, if the plan was made on a scan at most
 /// `stale_scan_s` old and has a path.
 pub fn carrot(plan: Option<&Plan>, pose: Pose, params: &Params, now: Stamp) -> Option<Carrot> {
-    let plan = plan.filter(|p| p.is_ok())?;
-    let age = now.saturating_duration_since(plan.stamp).as_secs_f64();
-    if age > params.stale_scan_s {
-        return None;
-    }
-    let [cx, cy] = plan.carrot?;
-    let (dx, dy) = (cx - pose.x, cy - pose.y);
-    let distance = dx.hypot(dy);
-    if !distance.is_finite() {
-        return None;
-    }
-    Some(Carrot {
-        relative: wrap_pi(dy.atan2(dx) - pose.theta),
-        distance,
-    })
+    let pose = OdomPose {
+        x: pose.x,
+        y: pose.y,
+        theta: pose.theta,
+    };
+    plan?.carrot_from(pose, now, params.stale_scan_s)
 }
 
 /// Why there is no carrot to follow, for the reason of the reactive layers' decision.

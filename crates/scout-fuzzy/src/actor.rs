@@ -1,13 +1,28 @@
-//! The fuzzy actor: a thin shell that feeds each new scan to the [`Navigator`] and publishes
-//! the result. No decision is made here.
+//! The fuzzy actor: a thin shell that feeds each new scan to the [`Navigator`], with the
+//! preferred direction of [`preferred_direction`], and publishes the result. No decision is
+//! made here.
 
 use crate::navigator::Navigator;
+use crate::prefer::preferred_direction;
 use scout_types::config::Config;
-use scout_types::{Avoidance, Meters, Scan};
+use scout_types::plan::Plan;
+use scout_types::{Avoidance, DeadReckoning, Meters, Scan};
 use std::sync::Arc;
 use tokio::sync::watch;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
+
+/// What the fuzzy navigator reads and writes.
+#[derive(Debug)]
+pub struct FuzzyChannels {
+    /// The scans; each new one is evaluated.
+    pub scan: watch::Receiver<Option<Arc<Scan>>>,
+    /// The local planner's plan, read (not waited on) at each scan.
+    pub plan: watch::Receiver<Option<Arc<Plan>>>,
+    /// The arbiter's dead reckoning, read at each scan.
+    pub odometry: watch::Receiver<Option<DeadReckoning>>,
+    pub avoidance: watch::Sender<Option<Avoidance>>,
+}
 
 /// Handle of the running fuzzy navigator task.
 #[derive(Debug, Clone)]
@@ -17,20 +32,20 @@ pub struct FuzzyHandle {
 
 impl FuzzyHandle {
     /// Spawns the navigator on `tracker`. It computes one [`Avoidance`] per new scan on
-    /// `scan_rx` (a `watch`: a scan that was replaced before the task got to it is skipped,
-    /// never queued) and publishes it on `avoid_tx`. Parameters are re-read whenever
-    /// `config` changes; the turn direction of a blocked street survives the change.
+    /// `channels.scan` (a `watch`: a scan that was replaced before the task got to it is
+    /// skipped, never queued) and publishes it on `channels.avoidance`. Parameters are
+    /// re-read whenever `config` changes; the turn direction of a blocked street survives
+    /// the change.
     ///
     /// Ends on cancellation of `token`, or when the scan sender is dropped.
     pub fn spawn(
         tracker: &TaskTracker,
         token: CancellationToken,
         config: watch::Receiver<Arc<Config>>,
-        scan_rx: watch::Receiver<Option<Arc<Scan>>>,
-        avoid_tx: watch::Sender<Option<Avoidance>>,
+        channels: FuzzyChannels,
     ) -> FuzzyHandle {
         let task_token = token.clone();
-        tracker.spawn(run(task_token, config, scan_rx, avoid_tx));
+        tracker.spawn(run(task_token, config, channels));
         FuzzyHandle { token }
     }
 
@@ -51,9 +66,14 @@ fn navigator_for(config: &Config) -> Navigator {
 async fn run(
     token: CancellationToken,
     mut config: watch::Receiver<Arc<Config>>,
-    mut scan_rx: watch::Receiver<Option<Arc<Scan>>>,
-    avoid_tx: watch::Sender<Option<Avoidance>>,
+    channels: FuzzyChannels,
 ) {
+    let FuzzyChannels {
+        scan: mut scan_rx,
+        plan: plan_rx,
+        odometry: odometry_rx,
+        avoidance: avoid_tx,
+    } = channels;
     let mut nav = navigator_for(&config.borrow_and_update());
     // When the config sender is gone the last config stays in force.
     let mut config_open = true;
@@ -85,7 +105,15 @@ async fn run(
                 // Clone the Arc only, so the laser driver is never blocked on our borrow.
                 let scan = scan_rx.borrow_and_update().clone();
                 if let Some(scan) = scan {
-                    let out = nav.step(&scan);
+                    let c = config.borrow().clone();
+                    let preferred = preferred_direction(
+                        c.nav.mode,
+                        plan_rx.borrow().as_deref(),
+                        odometry_rx.borrow().as_ref(),
+                        scan.stamp,
+                        c.arbiter.stale_scan_s(),
+                    );
+                    let out = nav.step_toward(&scan, preferred);
                     avoid_tx.send_replace(Some(out));
                 }
             }
@@ -106,6 +134,8 @@ mod tests {
         token: CancellationToken,
         config_tx: watch::Sender<Arc<Config>>,
         scan_tx: watch::Sender<Option<Arc<Scan>>>,
+        plan_tx: watch::Sender<Option<Arc<Plan>>>,
+        odometry_tx: watch::Sender<Option<DeadReckoning>>,
         avoid_rx: watch::Receiver<Option<Avoidance>>,
     }
 
@@ -115,12 +145,22 @@ mod tests {
         let (config_tx, config_rx) = watch::channel(Arc::new(Config::default()));
         let (scan_tx, scan_rx) = watch::channel(None);
         let (avoid_tx, avoid_rx) = watch::channel(None);
-        let _handle = FuzzyHandle::spawn(&tracker, token.clone(), config_rx, scan_rx, avoid_tx);
+        let (plan_tx, plan_rx) = watch::channel(None);
+        let (odometry_tx, odometry_rx) = watch::channel(None);
+        let channels = FuzzyChannels {
+            scan: scan_rx,
+            plan: plan_rx,
+            odometry: odometry_rx,
+            avoidance: avoid_tx,
+        };
+        let _handle = FuzzyHandle::spawn(&tracker, token.clone(), config_rx, channels);
         Rig {
             tracker,
             token,
             config_tx,
             scan_tx,
+            plan_tx,
+            odometry_tx,
             avoid_rx,
         }
     }
@@ -176,6 +216,46 @@ mod tests {
         r.token.cancel();
         r.tracker.close();
         r.tracker.wait().await;
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_fresh_plan_in_planner_mode_turns_the_preferred_direction_to_its_carrot() {
+        use scout_types::plan::{OdomPose, PlanState};
+        let mut r = rig();
+        let free = |n: u16| scan(n, 0.0);
+        r.scan_tx.send_replace(Some(free(1)));
+        r.avoid_rx.changed().await.unwrap();
+        let ahead = r.avoid_rx.borrow_and_update().unwrap().gamma.0;
+        let pose = OdomPose::default();
+        r.odometry_tx.send_replace(Some(DeadReckoning {
+            stamp: Stamp::now(),
+            pose,
+            at_scan: None,
+            goal: None,
+        }));
+        r.plan_tx.send_replace(Some(Arc::new(Plan {
+            stamp: Stamp::now(),
+            state: PlanState::Ok,
+            path: vec![[0.0, 0.0], [1.0, 1.0]],
+            carrot: Some([1.0, 1.0]),
+            cost: 1.5,
+        })));
+        r.scan_tx.send_replace(Some(free(2)));
+        r.avoid_rx.changed().await.unwrap();
+        let toward = r.avoid_rx.borrow_and_update().unwrap().gamma.0;
+        let mut nav = navigator_for(&Config::default());
+        let expected = nav
+            .step_toward(&free(2), std::f64::consts::FRAC_PI_4)
+            .gamma
+            .0;
+        assert!(ahead.abs() < 1e-12 && toward > 0.1, "{ahead} -> {toward}");
+        assert_eq!(toward, expected);
+        // The plan grows stale: straight ahead again.
+        tokio::time::sleep(Duration::from_secs(1)).await;
+        r.scan_tx.send_replace(Some(free(3)));
+        r.avoid_rx.changed().await.unwrap();
+        assert_eq!(r.avoid_rx.borrow_and_update().unwrap().gamma.0, ahead);
+        r.token.cancel();
     }
 
     #[tokio::test(start_paused = true)]

@@ -9,6 +9,7 @@
 //! # Layout
 //! - [`navigator`]: the sans-I/O core [`Navigator`] (`step(&Scan) -> Avoidance`) and the
 //!   membership functions [`mu_a`], [`mu_b`], [`beam_terms`].
+//! - [`prefer`]: [`preferred_direction`], straight ahead or the local planner's carrot.
 //! - [`actor`]: [`FuzzyHandle::spawn`], the thin task that runs the core on every new scan
 //!   and re-reads its parameters when the config changes.
 //! - [`avoid_cli`]: the logic of `scout nav avoid FILE` (text scans in, JSON lines out).
@@ -16,9 +17,11 @@
 pub mod actor;
 pub mod avoid_cli;
 pub mod navigator;
+pub mod prefer;
 
-pub use actor::FuzzyHandle;
+pub use actor::{FuzzyChannels, FuzzyHandle};
 pub use navigator::{Navigator, beam_terms, mu_a, mu_b};
+pub use prefer::preferred_direction;
 
 /// What can be wrong with a scan given as text (`scout nav avoid`).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

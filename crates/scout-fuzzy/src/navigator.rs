@@ -69,6 +69,12 @@ struct Table {
     /// sin φ, or +∞ for a beam of the range that is not ahead (so it never lies on the street).
     sin: Vec<f64>,
     cos: Vec<f64>,
+    /// φ of every beam of the scan, and its (sin φ, cos φ), for rebuilding `wx`/`wy` when
+    /// the preferred direction changes without trigonometry.
+    phi: Vec<f64>,
+    sin_cos: Vec<(f64, f64)>,
+    /// The preferred direction (bit pattern) `wx`/`wy` were built for.
+    preferred: Option<u64>,
 }
 
 /// The smallest and one past the largest index for which `keep` holds (empty: `0..0`).
@@ -182,6 +188,7 @@ impl Navigator {
         self.mu_b_table
             .extend((0..=top).map(|i| mu_b(fuzzy.k_b, fuzzy.d_mm, i as f64)));
         self.geometry = None;
+        self.table.preferred = None;
     }
 
     /// Whether these parameters differ from the ones in use.
@@ -230,7 +237,22 @@ impl Navigator {
     ///   direction on every following scan until dto ≥ dto_min again.
     /// - A scan with no beam ahead at all is blind: v = 0.
     pub fn step(&mut self, scan: &Scan) -> Avoidance {
-        self.prepare(scan);
+        self.step_toward(scan, 0.0)
+    }
+
+    /// Evaluates one scan with "is in driving direction" centred on `preferred` (rad, robot
+    /// frame) instead of straight ahead: μA(φ − preferred). With the local planner, that is
+    /// the direction of its carrot, so that γ leans toward the way the plan goes. The field
+    /// of view, the beam weighting and the virtual street stay the robot's own: they are
+    /// about where the robot looks and what it would drive into. A preferred direction that
+    /// is not finite counts as straight ahead.
+    pub fn step_toward(&mut self, scan: &Scan, preferred: f64) -> Avoidance {
+        let preferred = if preferred.is_finite() {
+            wrap_pi(preferred)
+        } else {
+            0.0
+        };
+        self.prepare(scan, preferred);
         let t = &self.table;
         let (k_b, d_mm, mu_b_free) = (self.fuzzy.k_b, self.fuzzy.d_mm, self.mu_b_free);
         let lut = self.mu_b_table.as_slice();
@@ -335,54 +357,74 @@ impl Navigator {
         }
     }
 
-    /// Builds the beam table for the scan's geometry, unless it is the one already built.
-    fn prepare(&mut self, scan: &Scan) {
+    /// Builds the beam table for the scan's geometry and the preferred direction, unless it
+    /// is the one already built; a new preferred direction alone rebuilds only the weights.
+    fn prepare(&mut self, scan: &Scan, preferred: f64) {
         let geometry = (
             scan.angle_min.0.to_bits(),
             scan.angle_step.0.to_bits(),
             scan.ranges_m.len(),
         );
-        if self.geometry == Some(geometry) {
-            return;
+        if self.geometry != Some(geometry) {
+            self.build_street(scan);
+            self.geometry = Some(geometry);
         }
-        let half_fov = (self.fuzzy.fov_deg / 2.0).to_radians() + ANGLE_EPS;
-        let (k_a, weighting) = (self.fuzzy.k_a, self.fuzzy.weighting);
+        if self.table.preferred != Some(preferred.to_bits()) {
+            self.build_weights(preferred);
+        }
+    }
+
+    /// The per-beam angles and the street's beams of the scan's geometry.
+    fn build_street(&mut self, scan: &Scan) {
         let n = scan.ranges_m.len();
-        let phi = |i: usize| wrap_pi(scan.angle(i).0);
-        let membership = |i: usize| {
-            let p = phi(i);
-            if p.abs() <= half_fov {
-                mu_a(k_a, p) * weight(weighting, p)
-            } else {
-                0.0
-            }
-        };
+        let t = &mut self.table;
+        t.phi.clear();
+        t.phi.extend((0..n).map(|i| wrap_pi(scan.angle(i).0)));
+        t.sin_cos.clear();
+        t.sin_cos.extend(t.phi.iter().map(|p| p.sin_cos()));
         // Ahead means strictly ahead, |φ| < 90°, decided on the angle: computed, cos φ of a
         // beam at exactly ±90° is 6e-17, not 0, and a hit beside the robot would count as an
         // obstacle at dto ≈ 0 on the street and stop it. What stands beside the body is the
         // footprint safety layer's to judge.
-        let ahead = |i: usize| phi(i).abs() < FRAC_PI_2 - ANGLE_EPS;
-        let t = &mut self.table;
-        let fov = span(n, |i| membership(i) > 0.0);
-        t.fov_start = fov.start;
-        t.wx.clear();
-        t.wy.clear();
-        for i in fov {
-            let (sin, cos) = phi(i).sin_cos();
-            let m = membership(i);
-            t.wx.push(sin * m);
-            t.wy.push(cos * m);
-        }
+        let phi = &t.phi;
+        let ahead = |i: usize| phi[i].abs() < FRAC_PI_2 - ANGLE_EPS;
         let street = span(n, ahead);
         t.ahead_start = street.start;
         t.sin.clear();
         t.cos.clear();
         for i in street {
-            let (sin, cos) = phi(i).sin_cos();
+            let (sin, cos) = t.sin_cos[i];
             t.sin.push(if ahead(i) { sin } else { f64::INFINITY });
             t.cos.push(cos);
         }
-        self.geometry = Some(geometry);
+        t.preferred = None;
+    }
+
+    /// The fuzzy weights sin φ·μA·w and cos φ·μA·w with μA centred on `preferred`.
+    fn build_weights(&mut self, preferred: f64) {
+        let half_fov = (self.fuzzy.fov_deg / 2.0).to_radians() + ANGLE_EPS;
+        let (k_a, weighting) = (self.fuzzy.k_a, self.fuzzy.weighting);
+        let t = &mut self.table;
+        let phi = &t.phi;
+        let membership = |i: usize| {
+            let p = phi[i];
+            if p.abs() <= half_fov {
+                mu_a(k_a, wrap_pi(p - preferred)) * weight(weighting, p)
+            } else {
+                0.0
+            }
+        };
+        let fov = span(phi.len(), |i| membership(i) > 0.0);
+        t.fov_start = fov.start;
+        t.wx.clear();
+        t.wy.clear();
+        for i in fov {
+            let (sin, cos) = t.sin_cos[i];
+            let m = membership(i);
+            t.wx.push(sin * m);
+            t.wy.push(cos * m);
+        }
+        t.preferred = Some(preferred.to_bits());
     }
 }
 

@@ -69,6 +69,34 @@ impl Plan {
     pub fn is_ok(&self) -> bool {
         self.state == PlanState::Ok && self.carrot.is_some()
     }
+
+    /// Where the carrot lies seen from `pose` at `now`, if the plan has one and was made on
+    /// a scan at most `max_age_s` old. The arbiter steers at it; the fuzzy navigator
+    /// centres its preferred direction on it.
+    pub fn carrot_from(&self, pose: OdomPose, now: Stamp, max_age_s: f64) -> Option<CarrotView> {
+        if !self.is_ok() {
+            return None;
+        }
+        let age = now.saturating_duration_since(self.stamp).as_secs_f64();
+        // A NaN age limit lets no plan count.
+        if age > max_age_s || max_age_s.is_nan() {
+            return None;
+        }
+        let [cx, cy] = self.carrot?;
+        let (dx, dy) = (cx - pose.x, cy - pose.y);
+        let distance = dx.hypot(dy);
+        let relative = crate::angle::wrap_pi(dy.atan2(dx) - pose.theta);
+        (distance.is_finite() && relative.is_finite()).then_some(CarrotView { relative, distance })
+    }
+}
+
+/// A plan's carrot seen from the robot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CarrotView {
+    /// Direction in the robot frame, rad, counter-clockwise positive.
+    pub relative: f64,
+    /// m.
+    pub distance: f64,
 }
 
 /// The rolling map as a grey image for display (dashboard, Foxglove grid, recordings).

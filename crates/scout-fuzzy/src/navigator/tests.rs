@@ -305,7 +305,10 @@ fn speed_follows_the_virtual_street() {
     // The beams next to them, at ±89°, are ahead: a hit at 0.1 m is on the street.
     let nearly = n.step(&tim310(|d| if d.abs() == 89.0 { 0.1 } else { 0.0 }));
     let dto = nearly.dto.expect("on the street").0;
-    assert!((dto - 0.1 * 1f64.to_radians().sin()).abs() < 1e-6, "dto {dto}");
+    assert!(
+        (dto - 0.1 * 1f64.to_radians().sin()).abs() < 1e-6,
+        "dto {dto}"
+    );
     // Behind (cos φ < 0) never.
     let behind = n.step(&tim310(|d| if d.abs() == 91.0 { 0.1 } else { 0.0 }));
     assert_eq!(behind.dto, None);
@@ -520,4 +523,36 @@ proptest! {
         let gamma = x.atan2(y).clamp(-FRAC_PI_2, FRAC_PI_2);
         prop_assert!((a.gamma.0 - gamma).abs() < 1e-9);
     }
+}
+
+#[test]
+fn the_preferred_direction_centres_driving_direction_on_it() {
+    let mut n = nav();
+    let free = tim310(|_| 0.0);
+    let ahead = n.step(&free);
+    assert_eq!(n.step_toward(&free, 0.0), ahead, "0 is straight ahead");
+    assert_eq!(
+        n.step_toward(&free, f64::NAN),
+        ahead,
+        "not finite: straight ahead"
+    );
+    // Free all round, γ leans toward the preferred side, and the more the farther it lies.
+    let left = n.step_toward(&free, 0.5);
+    let more = n.step_toward(&free, 1.0);
+    let right = n.step_toward(&free, -0.5);
+    assert!(
+        left.gamma.0 > 0.1 && more.gamma.0 > left.gamma.0,
+        "{left:?} {more:?}"
+    );
+    assert!((right.gamma.0 + left.gamma.0).abs() < 1e-12, "symmetric");
+    // The street is the robot's own: the speed does not depend on the preferred direction.
+    assert_eq!(left.speed, ahead.speed);
+    // An obstacle on the preferred side pushes γ away from it, as straight ahead does.
+    let blocked = n.step_toward(
+        &tim310(|d| if (d - 30.0).abs() < 15.0 { 0.6 } else { 0.0 }),
+        0.5,
+    );
+    assert!(blocked.gamma.0 < left.gamma.0, "{blocked:?}");
+    // Back to straight ahead, the weights are rebuilt: the same answer as before.
+    assert_eq!(n.step(&free), ahead);
 }

@@ -77,6 +77,16 @@ impl Default for ArbiterParams {
 }
 
 impl ArbiterParams {
+    /// How old a scan, and a plan made on one, may be and still count, s
+    /// (`stale_scan_periods` × `scan_period_s`, each falling back to its default when not
+    /// finite).
+    pub fn stale_scan_s(&self) -> f64 {
+        let d = Self::default();
+        let finite_or = |x: f64, default: f64| if x.is_finite() { x } else { default };
+        finite_or(self.stale_scan_periods, d.stale_scan_periods).max(0.0)
+            * finite_or(self.scan_period_s, d.scan_period_s).max(0.0)
+    }
+
     pub(super) fn check(&self, _issues: &mut Vec<ConfigIssue>) {}
 }
 
