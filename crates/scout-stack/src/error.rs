@@ -19,6 +19,9 @@ pub enum StackError {
     /// The world's goal lies off the WGS84 ellipsoid's valid range.
     #[error("the world's goal is not a valid WGS84 position")]
     GoalPosition,
+    /// An actor stopped while the stack ran, and the stack stopped with it.
+    #[error("{0}")]
+    ActorFailed(crate::ActorFailure),
     /// The runtime with the paused clock could not be built.
     #[error("building the simulation runtime")]
     Runtime(#[source] std::io::Error),

@@ -5,6 +5,8 @@
 //! # Layout
 //! - `stack`: [`Stack`] starts every actor for a config and a pair of device connectors;
 //!   [`Stack::shutdown`] is the one way to stop them.
+//! - `supervise`: every actor's tasks are watched; one that stops while the stack runs
+//!   stops the stack, named in an [`ActorFailure`] ([`Stack::failed`]).
 //! - `telemetry`: [`telemetry_options`], the dashboard options of `scout run` and `scout sim`.
 //! - `simulate`: [`simulate`] and [`run_world`], the stack against the simulated world.
 //! - `report`: what a simulated run produced ([`SimReport`], [`SimResult`], [`Sample`]).
@@ -19,6 +21,7 @@ mod progress;
 mod report;
 mod simulate;
 mod stack;
+mod supervise;
 mod telemetry;
 mod world_info;
 
@@ -27,5 +30,6 @@ pub use progress::Progress;
 pub use report::{Sample, SimReport, SimResult};
 pub use simulate::{RunSpec, paused_runtime, run_world, run_world_traced, simulate};
 pub use stack::{Devices, Stack};
+pub use supervise::ActorFailure;
 pub use telemetry::telemetry_options;
 pub use world_info::world_info;

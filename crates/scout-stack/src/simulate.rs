@@ -141,6 +141,7 @@ pub(crate) async fn simulate_recording(
     let interrupted = loop {
         tokio::select! {
             _ = token.cancelled() => break true,
+            _ = stack.failed() => break true,
             changed = status.changed() => {
                 if changed.is_err() {
                     break true;
@@ -190,6 +191,9 @@ pub(crate) async fn simulate_recording(
     let _ = tokio::time::timeout(SIM_DEADLINE, sim_tracker.wait()).await;
     if lines.on() && last.board_stops > stops_before {
         println!("board: stop command received at shutdown");
+    }
+    if let Some(failure) = stack.failure() {
+        return Err(StackError::ActorFailed(failure));
     }
     let result = SimResult {
         result: match (interrupted, last.outcome) {

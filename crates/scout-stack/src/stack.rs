@@ -10,9 +10,10 @@
 //! reads and the one sender it writes.
 
 use crate::StackError;
+use crate::supervise::{ActorFailure, Supervisor};
 use scout_arbiter::{ArbiterChannels, ArbiterHandle, ArbiterOutputs};
 use scout_arm::{ArmChannels, ArmHandle};
-use scout_fuzzy::FuzzyHandle;
+use scout_fuzzy::{FuzzyChannels, FuzzyHandle};
 use scout_gps::{GpsChannels, GpsHandle};
 use scout_laser::LaserHandle;
 use scout_planner::{PlannerChannels, PlannerHandle};
@@ -21,7 +22,7 @@ use scout_types::bus::{Bus, Controls, channels};
 use scout_types::config::{Config, GpsSource};
 use scout_types::io::Connector;
 use std::time::Duration;
-use tokio::sync::mpsc;
+use tokio::sync::{mpsc, watch};
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
@@ -46,8 +47,10 @@ pub struct Stack {
     pub telemetry: Option<TelemetryHandle>,
     /// Every actor's token: a child of the caller's.
     token: CancellationToken,
-    /// Every actor's task.
+    /// Every actor's task (through their watchers).
     tracker: TaskTracker,
+    /// The first actor that stopped while the stack ran.
+    failure: watch::Receiver<Option<ActorFailure>>,
 }
 
 impl Stack {
@@ -61,6 +64,7 @@ impl Stack {
     ) -> Result<Stack, StackError> {
         let token = parent.child_token();
         let tracker = TaskTracker::new();
+        let sup = Supervisor::new(token.clone(), tracker.clone());
         let serial_gps = config.gps.source == GpsSource::Serial;
         let (gps_path, gps_baud) = (config.gps.serial_path.clone(), config.gps.serial_baud);
         let (bus, controls, tx) = channels(config, tokio::time::Instant::now());
@@ -68,91 +72,133 @@ impl Stack {
         // Telemetry first: if its port is taken, nothing else has started yet.
         let telemetry = match telemetry {
             Some(opts) => Some(
-                TelemetryHandle::spawn(
-                    &tracker,
-                    token.clone(),
-                    bus.clone(),
-                    controls.clone(),
-                    tx.telemetry_health,
-                    opts,
-                )
+                sup.try_actor("telemetry server", |t| {
+                    TelemetryHandle::spawn(
+                        t,
+                        token.clone(),
+                        bus.clone(),
+                        controls.clone(),
+                        tx.telemetry_health,
+                        opts,
+                    )
+                })
                 .map_err(StackError::Dashboard)?,
             ),
             None => None,
         };
-        LaserHandle::spawn(
-            &tracker,
-            token.clone(),
-            devices.laser,
-            bus.config.clone(),
-            tx.scan,
-            tx.laser_health,
-        );
+        sup.actor("laser driver", |t| {
+            LaserHandle::spawn(
+                t,
+                token.clone(),
+                devices.laser,
+                bus.config.clone(),
+                tx.scan,
+                tx.laser_health,
+            )
+        });
         if serial_gps {
-            scout_gps::serial_source(&tracker, token.clone(), gps_path, gps_baud, nmea_tx.clone());
+            sup.actor("GPS serial reader", |t| {
+                scout_gps::serial_source(t, token.clone(), gps_path, gps_baud, nmea_tx.clone());
+            });
         }
-        ArmHandle::spawn(
-            &tracker,
-            token.clone(),
-            devices.arm,
-            bus.config.clone(),
-            ArmChannels {
-                drive: bus.drive.clone(),
-                sensors: tx.sensors,
-                health: tx.link_health,
-                nmea: nmea_tx,
-            },
-        );
-        GpsHandle::spawn(
-            &tracker,
-            token.clone(),
-            bus.config.clone(),
-            GpsChannels {
-                nmea: nmea_rx,
-                sensors: bus.sensors.clone(),
-                mission: bus.mission.clone(),
-                fix: tx.fix,
-                goal: tx.goal,
-                health: tx.gps_health,
-                nmea_broadcast: tx.nmea,
-            },
-        );
-        FuzzyHandle::spawn(
-            &tracker,
-            token.clone(),
-            bus.config.clone(),
-            bus.scan.clone(),
-            tx.avoidance,
-        );
-        PlannerHandle::spawn(
-            &tracker,
-            token.clone(),
-            bus.config.clone(),
-            PlannerChannels {
-                scan: bus.scan.clone(),
-                odometry: bus.odometry.clone(),
-                plan: tx.plan,
-                map: tx.map,
-            },
-        );
-        ArbiterHandle::spawn(
-            &tracker,
-            token.clone(),
-            bus.config.clone(),
-            ArbiterChannels::from_bus(&bus),
-            ArbiterOutputs {
-                drive: tx.drive,
-                trace: tx.trace,
-                odometry: tx.odometry,
-            },
-        );
+        sup.actor("board link", |t| {
+            ArmHandle::spawn(
+                t,
+                token.clone(),
+                devices.arm,
+                bus.config.clone(),
+                ArmChannels {
+                    drive: bus.drive.clone(),
+                    sensors: tx.sensors,
+                    health: tx.link_health,
+                    nmea: nmea_tx,
+                },
+            )
+        });
+        sup.actor("GPS navigator", |t| {
+            GpsHandle::spawn(
+                t,
+                token.clone(),
+                bus.config.clone(),
+                GpsChannels {
+                    nmea: nmea_rx,
+                    sensors: bus.sensors.clone(),
+                    mission: bus.mission.clone(),
+                    fix: tx.fix,
+                    goal: tx.goal,
+                    health: tx.gps_health,
+                    nmea_broadcast: tx.nmea,
+                },
+            )
+        });
+        sup.actor("fuzzy navigator", |t| {
+            FuzzyHandle::spawn(
+                t,
+                token.clone(),
+                bus.config.clone(),
+                FuzzyChannels {
+                    scan: bus.scan.clone(),
+                    plan: bus.plan.clone(),
+                    odometry: bus.odometry.clone(),
+                    avoidance: tx.avoidance,
+                },
+            )
+        });
+        sup.actor("planner", |t| {
+            PlannerHandle::spawn(
+                t,
+                token.clone(),
+                bus.config.clone(),
+                PlannerChannels {
+                    scan: bus.scan.clone(),
+                    odometry: bus.odometry.clone(),
+                    plan: tx.plan,
+                    map: tx.map,
+                },
+            )
+        });
+        sup.actor("arbiter", |t| {
+            ArbiterHandle::spawn(
+                t,
+                token.clone(),
+                bus.config.clone(),
+                ArbiterChannels::from_bus(&bus),
+                ArbiterOutputs {
+                    drive: tx.drive,
+                    trace: tx.trace,
+                    odometry: tx.odometry,
+                },
+            )
+        });
         Ok(Stack {
             bus,
             controls,
             telemetry,
             token,
+            failure: sup.subscribe(),
             tracker,
         })
+    }
+
+    /// The actor that stopped while the stack ran, if one did (the stack has then stopped
+    /// itself).
+    pub fn failure(&self) -> Option<ActorFailure> {
+        self.failure.borrow().clone()
+    }
+
+    /// Waits until an actor stops while the stack runs, and names it; never returns while
+    /// every actor is alive. A caller selects on it beside its own reasons to stop.
+    pub async fn failed(&self) -> ActorFailure {
+        let mut failure = self.failure.clone();
+        loop {
+            if let Some(f) = failure.borrow_and_update().clone() {
+                return f;
+            }
+            if failure.changed().await.is_err() {
+                // The supervisor is gone with its stack: nothing more can fail.
+                std::future::pending::<()>().await;
+            }
+        }
     }
 
     /// Stops every actor in its own order (the arbiter publishes a stop, the arm link sends it

@@ -262,6 +262,7 @@ pub async fn run(
     loop {
         tokio::select! {
             _ = token.cancelled() => break,
+            _ = stack.failed() => break,
             _ = tick.tick() => {}
         }
         let p = Preflight::of(&stack, &laser_name, &arm_name);
@@ -287,7 +288,10 @@ pub async fn run(
     println!("stopping");
     stack.controls.set_estop(true);
     stack.shutdown(SHUTDOWN_DEADLINE).await;
-    Ok(ExitCode::SUCCESS)
+    match stack.failure() {
+        Some(failure) => Err(anyhow::anyhow!(failure)),
+        None => Ok(ExitCode::SUCCESS),
+    }
 }
 
 #[cfg(test)]
