@@ -116,6 +116,7 @@ fn moving_dead_end() {
     let mut pose = OdomPose::default();
     let mut times = Vec::new();
     let mut states = std::collections::BTreeMap::<String, usize>::new();
+    let mut searches = Vec::new();
     let t0 = Stamp::now();
     for k in 0..400usize {
         let ranges = (0..271usize)
@@ -126,6 +127,9 @@ fn moving_dead_end() {
         p.observe(&scan, pose);
         let plan = p.plan_to(pose, [100.0, 0.0], scan.stamp);
         times.push(t0.elapsed());
+        if !p.followed() {
+            searches.push((t0.elapsed(), p.expanded()));
+        }
         let name = match &plan.state {
             PlanState::NoPath { reason } => reason.split(':').next().unwrap_or("").to_string(),
             other => format!("{other:?}"),
@@ -136,14 +140,20 @@ fn moving_dead_end() {
     times.sort();
     let q = |p: f64| times[((times.len() - 1) as f64 * p).round() as usize];
     let total: Duration = times.iter().sum();
+    let n = searches.len().max(1) as u32;
+    let search_time: Duration = searches.iter().map(|s| s.0).sum();
+    let expanded: usize = searches.iter().map(|s| s.1).sum();
     println!(
         "observe+plan in a dead end moving with the robot, {} scans: mean {:?}, p50 {:?}, \
-         p99 {:?}, max {:?}; states {states:?}",
+         p99 {:?}, max {:?}; states {states:?}; {} searches, mean {:?} and {} cells expanded each",
         times.len(),
         total / times.len() as u32,
         q(0.5),
         q(0.99),
-        q(1.0)
+        q(1.0),
+        searches.len(),
+        search_time / n,
+        expanded / n as usize,
     );
 }
 

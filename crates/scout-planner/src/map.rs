@@ -155,6 +155,36 @@ impl LocalMap {
             .map_or(0, |(gx, gy)| self.log_odds(gx, gy))
     }
 
+    /// Whether a cell of the disc around global cell (gx, gy) is occupied. `rows[k]` is the
+    /// half width, in cells, of the disc's row dy = k − rows.len() / 2 (negative: an empty
+    /// row). Cells outside the window are unknown. Reads each row as one or two slices of
+    /// the torus, not cell by cell: the plan follower asks this for every cell of a path.
+    pub fn occupied_in(&self, (gx, gy): (i64, i64), rows: &[i64]) -> bool {
+        let r = (rows.len() / 2) as i64;
+        let (ox, oy) = self.origin;
+        let n = self.n as i64;
+        let occupied = |cells: &[i8]| cells.iter().any(|&l| l >= L_OCCUPIED);
+        for (k, &w) in rows.iter().enumerate() {
+            let y = gy + k as i64 - r;
+            if w < 0 || y < oy || y >= oy + n {
+                continue;
+            }
+            let (x0, x1) = ((gx - w).max(ox), (gx + w).min(ox + n - 1));
+            if x0 > x1 {
+                continue;
+            }
+            let row = (y.rem_euclid(n) * n) as usize;
+            let cells = &self.cells[row..row + self.n];
+            let start = x0.rem_euclid(n) as usize;
+            let len = (x1 - x0 + 1) as usize;
+            let first = len.min(self.n - start);
+            if occupied(&cells[start..start + first]) || occupied(&cells[..len - first]) {
+                return true;
+            }
+        }
+        false
+    }
+
     /// The state of the cell holding (x, y); unknown outside the window.
     pub fn state_at(&self, x: f64, y: f64) -> CellState {
         match self.index_of(x, y) {
@@ -359,9 +389,17 @@ impl LocalMap {
     pub fn image(&self) -> scout_types::plan::MapImage {
         let mut cells = Vec::with_capacity(self.n * self.n);
         let (ox, oy) = self.origin;
-        for row in 0..self.n as i64 {
-            for col in 0..self.n as i64 {
-                cells.push(grey(self.log_odds(ox + col, oy + row)));
+        let n = self.n as i64;
+        // Row by row through the torus, each row as its two slices (the window's left edge
+        // lies at storage column ox mod n): no division per cell, and a 256-entry table
+        // instead of the grey formula.
+        let table: Vec<u8> = (i8::MIN..=i8::MAX).map(grey).collect();
+        let split = ox.rem_euclid(n) as usize;
+        for row in 0..n {
+            let start = ((oy + row).rem_euclid(n) as usize) * self.n;
+            let storage = &self.cells[start..start + self.n];
+            for &l in storage[split..].iter().chain(&storage[..split]) {
+                cells.push(table[(i16::from(l) - i16::from(i8::MIN)) as usize]);
             }
         }
         scout_types::plan::MapImage {
@@ -482,6 +520,37 @@ mod tests {
         assert_eq!(img.cells[5 * 10 + 5], 255);
         assert_eq!(img.cells[5 * 10 + 4], 0);
         assert_eq!(img.cells[0], scout_types::plan::MapImage::UNKNOWN);
+    }
+
+    #[test]
+    fn image_reads_across_the_torus_as_cell_by_cell() {
+        let mut m = LocalMap::new(0.1, 10);
+        for (i, (x, y)) in [(0.05, 0.05), (0.35, -0.25), (-0.45, 0.45)]
+            .into_iter()
+            .enumerate()
+        {
+            m.set_at(
+                x,
+                y,
+                if i == 1 {
+                    CellState::Free
+                } else {
+                    CellState::Occupied
+                },
+            );
+        }
+        // Moved by an odd number of cells both ways: the window's edges lie mid-storage.
+        m.recentre(0.33, -0.27);
+        m.set_at(0.75, -0.65, CellState::Occupied);
+        let img = m.image();
+        let (ox, oy) = m.origin();
+        for row in 0..10i64 {
+            for col in 0..10i64 {
+                let want = grey(m.log_odds(ox + col, oy + row));
+                assert_eq!(img.cells[(row * 10 + col) as usize], want, "({col}, {row})");
+            }
+        }
+        assert!(img.cells.contains(&255) && img.cells.contains(&0));
     }
 
     #[test]

@@ -71,7 +71,7 @@ impl Planner {
         let follow = Follow::new(
             params.replan_period_s,
             cell,
-            grid.lethal_d(),
+            (inflation_m, params.soft_band_m),
             params.carrot_m,
         );
         Self {
@@ -168,7 +168,7 @@ impl Planner {
     pub fn plan_to(&mut self, pose: OdomPose, goal_xy: [f64; 2], stamp: Stamp) -> Plan {
         if !(goal_xy[0].is_finite() && goal_xy[1].is_finite()) {
             let plan = Plan::without_path(stamp, PlanState::NoGoal);
-            self.follow.searched(&plan, goal_xy);
+            self.follow.searched(&plan, goal_xy, [pose.x, pose.y]);
             return plan;
         }
         if usable(pose) {
@@ -183,7 +183,7 @@ impl Planner {
         }
         self.followed = false;
         let plan = self.search(pose, goal_xy, stamp);
-        self.follow.searched(&plan, goal_xy);
+        self.follow.searched(&plan, goal_xy, [pose.x, pose.y]);
         plan
     }
 

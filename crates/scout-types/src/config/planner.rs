@@ -56,7 +56,7 @@ impl Default for PlannerParams {
             path_spacing_m: 0.15,
             max_expansions: 40_000,
             route_preference: 0.5,
-            replan_period_s: 0.2,
+            replan_period_s: 0.5,
         }
     }
 }
