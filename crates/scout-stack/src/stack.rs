@@ -96,11 +96,16 @@ impl Stack {
                 tx.laser_health,
             )
         });
-        if serial_gps {
+        // The GPS navigator reads one source: with a serial receiver, the board's NMEA goes
+        // to a queue nobody reads (the link then drops it without counting an overflow).
+        let board_nmea = if serial_gps {
             sup.actor("GPS serial reader", |t| {
-                scout_gps::serial_source(t, token.clone(), gps_path, gps_baud, nmea_tx.clone());
+                scout_gps::serial_source(t, token.clone(), gps_path, gps_baud, nmea_tx);
             });
-        }
+            mpsc::channel(1).0
+        } else {
+            nmea_tx
+        };
         sup.actor("board link", |t| {
             ArmHandle::spawn(
                 t,
@@ -111,7 +116,7 @@ impl Stack {
                     drive: bus.drive.clone(),
                     sensors: tx.sensors,
                     health: tx.link_health,
-                    nmea: nmea_tx,
+                    nmea: board_nmea,
                 },
             )
         });

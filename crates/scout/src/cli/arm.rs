@@ -141,15 +141,14 @@ async fn probe_with(
     };
     let h = probe.health.clone();
     probe.close().await;
+    let last =
+        |label: &str, m: Option<&str>| m.map(|m| format!("; {label}: {m}")).unwrap_or_default();
     eprintln!(
-        "{frames} sensor frames; frames good {} bad {}{}",
+        "{frames} sensor frames; frames good {} bad {}{}{}",
         h.frames_good,
         h.frames_bad,
-        h.errors
-            .last_message
-            .as_deref()
-            .map(|m| format!("; last error: {m}"))
-            .unwrap_or_default()
+        last("last bad frame", h.bad_frames.last_message.as_deref()),
+        last("last error", h.errors.last_message.as_deref()),
     );
     result.with_context(|| format!("link to {target}"))?;
     Ok(ExitCode::SUCCESS)
