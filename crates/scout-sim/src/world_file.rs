@@ -182,9 +182,33 @@ impl World {
                     format!("a polygon needs at least 3 points, got {}", v.points.len()),
                 ));
             }
-            obstacles.push(Obstacle::Polygon {
-                points: v.points.iter().map(|p| Vec2::new(p[0], p[1])).collect(),
-            });
+            if v.points.len() > MAX_POLYGON_POINTS {
+                return Err(invalid(
+                    Some(p.span()),
+                    format!(
+                        "a polygon has at most {MAX_POLYGON_POINTS} points, got {} (split \
+                         it, or draw the outline as walls)",
+                        v.points.len()
+                    ),
+                ));
+            }
+            let points: Vec<Vec2> = v.points.iter().map(|p| Vec2::new(p[0], p[1])).collect();
+            if let Some((i, j)) = crossing_edges(&points) {
+                return Err(invalid(
+                    Some(p.span()),
+                    format!(
+                        "the polygon crosses itself: edge {} (points {} to {}) crosses edge {} \
+                         (points {} to {}); list the points in order round the outline",
+                        i + 1,
+                        i + 1,
+                        (i + 1) % points.len() + 1,
+                        j + 1,
+                        j + 1,
+                        (j + 1) % points.len() + 1
+                    ),
+                ));
+            }
+            obstacles.push(Obstacle::Polygon { points });
             spans.push(p.span());
         }
         for w in &file.wall {
@@ -249,6 +273,23 @@ impl World {
             goal_radius,
             obstacles,
         );
+        // A goal inside an obstacle can never be reached: the run would only time out.
+        let dot = Footprint {
+            length: 0.01,
+            width: 0.01,
+            offset_x: 0.0,
+        };
+        if let Some(i) = world.first_collision(&dot.at(&Pose::new(goal.x, goal.y, 0.0))) {
+            return Err(invalid(
+                spans.get(i).cloned().or(Some(goal_span)),
+                format!(
+                    "the goal ({}, {}) lies inside this obstacle, where the robot can never \
+                     get",
+                    display_number(goal.x),
+                    display_number(goal.y)
+                ),
+            ));
+        }
         // The start must be free for a robot of the default size; the real footprint is
         // checked again when the simulation starts.
         let fp = Footprint::from_config(&scout_types::config::RobotParams::default());
@@ -263,6 +304,44 @@ impl World {
         }
         Ok(world)
     }
+}
+
+/// The most points a polygon may have: its self-crossing check compares every pair of
+/// edges.
+const MAX_POLYGON_POINTS: usize = 1000;
+
+/// The first two edges of the closed polygon that cross (edge k runs from point k to point
+/// k + 1), if any. Edges that share a point only touch there and do not count.
+fn crossing_edges(points: &[Vec2]) -> Option<(usize, usize)> {
+    let n = points.len();
+    let edge = |k: usize| (points[k], points[(k + 1) % n]);
+    let side = |a: Vec2, b: Vec2, p: Vec2| (b - a).cross(p - a);
+    let cross = |(a, b): (Vec2, Vec2), (c, d): (Vec2, Vec2)| {
+        let (d1, d2) = (side(c, d, a), side(c, d, b));
+        let (d3, d4) = (side(a, b, c), side(a, b, d));
+        // Proper crossings, and collinear overlaps (which the even-odd rule cannot fill).
+        let proper = d1 * d2 < 0.0 && d3 * d4 < 0.0;
+        let on = |p: Vec2, q: Vec2, r: Vec2| {
+            side(p, q, r) == 0.0
+                && r.x >= p.x.min(q.x)
+                && r.x <= p.x.max(q.x)
+                && r.y >= p.y.min(q.y)
+                && r.y <= p.y.max(q.y)
+        };
+        proper || on(a, b, c) || on(a, b, d) || on(c, d, a) || on(c, d, b)
+    };
+    for i in 0..n {
+        for j in i + 1..n {
+            // Neighbours share a point: they touch there by construction.
+            if j == i + 1 || (i == 0 && j == n - 1) {
+                continue;
+            }
+            if cross(edge(i), edge(j)) {
+                return Some((i, j));
+            }
+        }
+    }
+    None
 }
 
 /// 1-based line of a byte offset.
@@ -452,6 +531,63 @@ polygon = [ { points = [[5.0, 5.0], [6.0, 5.0], [5.5, 7.0]] } ]
             .ray(Vec2::new(-3.0, 18.0), Vec2::new(0.0, 1.0), 4.0)
             .unwrap();
         assert!((t - 1.85).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_polygon_that_crosses_itself_is_refused_with_its_edges() {
+        let bowtie = MEADOW.replace(
+            "[[5.0, 5.0], [6.0, 5.0], [5.5, 7.0]]",
+            "[[5.0, 5.0], [6.0, 6.0], [6.0, 5.0], [5.0, 6.0]]",
+        );
+        let e = World::from_toml(&bowtie, "m.toml").unwrap_err().to_string();
+        assert!(
+            e.starts_with(
+                "m.toml:8: the polygon crosses itself: edge 1 (points 1 to 2) crosses \
+                           edge 3 (points 3 to 4)"
+            ),
+            "{e}"
+        );
+        // An edge folded back onto another (collinear overlap) crosses too.
+        let folded = MEADOW.replace(
+            "[[5.0, 5.0], [6.0, 5.0], [5.5, 7.0]]",
+            "[[5.0, 5.0], [7.0, 5.0], [7.0, 6.0], [6.0, 5.0], [5.5, 4.0]]",
+        );
+        assert!(World::from_toml(&folded, "m.toml").is_err());
+        // The same points in order round the outline are a square.
+        let square = MEADOW.replace(
+            "[[5.0, 5.0], [6.0, 5.0], [5.5, 7.0]]",
+            "[[5.0, 5.0], [6.0, 5.0], [6.0, 6.0], [5.0, 6.0]]",
+        );
+        assert!(World::from_toml(&square, "m.toml").is_ok());
+    }
+
+    #[test]
+    fn a_goal_inside_an_obstacle_is_refused_at_the_obstacle() {
+        let in_circle = MEADOW.replace(
+            "goal = { x = 0.0, y = 40.0 }",
+            "goal = { x = 1.2, y = 10.1 }",
+        );
+        let e = World::from_toml(&in_circle, "m.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("m.toml:6: the goal (1.2, 10.1) lies inside this obstacle"),
+            "{e}"
+        );
+        let in_polygon = MEADOW.replace(
+            "goal = { x = 0.0, y = 40.0 }",
+            "goal = { x = 5.5, y = 6.0 }",
+        );
+        let e = World::from_toml(&in_polygon, "m.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("m.toml:8: the goal"), "{e}");
+        // Next to the circle, not in it: fine.
+        let beside = MEADOW.replace(
+            "goal = { x = 0.0, y = 40.0 }",
+            "goal = { x = 1.6, y = 10.0 }",
+        );
+        assert!(World::from_toml(&beside, "m.toml").is_ok());
     }
 
     #[test]
