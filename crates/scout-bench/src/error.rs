@@ -18,6 +18,10 @@ pub enum BenchError {
         #[source]
         source: std::io::Error,
     },
+    /// A file of outside input could not be read within its limit (its own message says
+    /// which file and why).
+    #[error(transparent)]
+    Input(#[from] scout_types::limited::InputError),
     /// The robot profile does not apply (its own message says where and why).
     #[error("{0}")]
     Profile(String),

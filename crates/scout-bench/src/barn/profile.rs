@@ -2,14 +2,15 @@
 
 use crate::BenchError;
 use scout_types::config::Config;
+use scout_types::limited::read_string_limited;
 use std::path::Path;
+
+/// A robot profile is a few sections of config: a file larger than this is not one.
+const MAX_PROFILE_BYTES: u64 = 1 << 20;
 
 /// The robot profile applied to a config: the sections the profile file has.
 pub fn apply_profile(config: &Config, profile: &Path) -> Result<Config, BenchError> {
-    let text = std::fs::read_to_string(profile).map_err(|source| BenchError::Read {
-        path: profile.to_owned(),
-        source,
-    })?;
+    let text = read_string_limited(profile, "robot profile", MAX_PROFILE_BYTES, None)?;
     scout_sim::profile::apply(config, &text, &profile.display().to_string())
         .map_err(BenchError::Profile)
 }

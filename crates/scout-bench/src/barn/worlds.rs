@@ -2,6 +2,7 @@
 
 use crate::BenchError;
 use scout_sim::World;
+use scout_types::limited::read_string_limited;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -30,13 +31,18 @@ pub(super) fn load_worlds(dir: &Path) -> Result<Vec<World>, BenchError> {
         .collect()
 }
 
+/// The BARN index has a line per world: a file larger than this is not one.
+const MAX_INDEX_BYTES: u64 = 16 << 20;
+
 /// The optimal time of each world by name, from the `index.csv` beside the worlds' folder
 /// (its sixth column); empty when there is none.
 pub(super) fn official_ot(worlds_dir: &Path) -> HashMap<String, f64> {
     let Some(index) = worlds_dir.parent().map(|p| p.join("index.csv")) else {
         return HashMap::new();
     };
-    let Ok(text) = std::fs::read_to_string(index) else {
+    // A missing or unreadable index only means no official times; one that is too large
+    // for an index of a few hundred worlds is not one.
+    let Ok(text) = read_string_limited(&index, "world index", MAX_INDEX_BYTES, None) else {
         return HashMap::new();
     };
     text.lines()
