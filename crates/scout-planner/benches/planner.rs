@@ -30,7 +30,8 @@ fn stamp(t0: Stamp, k: usize) -> Stamp {
 
 fn main() {
     percentiles();
-    moving_dead_end();
+    moving_dead_end(0.0);
+    moving_dead_end(0.5);
     divan::main();
 }
 
@@ -111,8 +112,12 @@ fn percentiles() {
 /// The latency harness's case: every beam echoes at 3 m, so the robot, driving straight at
 /// 0.75 m/s toward a goal 100 m ahead, always sees a dead end that moves with it. Each plan
 /// must search around the whole enclosure; this is the planner's dearest steady state.
-fn moving_dead_end() {
-    let mut p = common::planner();
+fn moving_dead_end(replan_period_s: f64) {
+    let params = scout_planner::PlannerParams {
+        replan_period_s,
+        ..Default::default()
+    };
+    let mut p = Planner::new(&params, &scout_types::config::RobotParams::default());
     let mut pose = OdomPose::default();
     let mut times = Vec::new();
     let mut states = std::collections::BTreeMap::<String, usize>::new();
@@ -144,7 +149,8 @@ fn moving_dead_end() {
     let search_time: Duration = searches.iter().map(|s| s.0).sum();
     let expanded: usize = searches.iter().map(|s| s.1).sum();
     println!(
-        "observe+plan in a dead end moving with the robot, {} scans: mean {:?}, p50 {:?}, \
+        "observe+plan in a dead end moving with the robot, replan_period_s {replan_period_s}, \
+         {} scans: mean {:?}, p50 {:?}, \
          p99 {:?}, max {:?}; states {states:?}; {} searches, mean {:?} and {} cells expanded each",
         times.len(),
         total / times.len() as u32,

@@ -37,8 +37,9 @@ pub struct PlannerParams {
     /// the plan keeps to one way round an obstacle until another is clearly better.
     pub route_preference: f64,
     /// Scan time between two full searches while the last plan's path stays clear, s. In
-    /// between, the robot follows that path, checked against every new scan; 0 searches on
-    /// every scan.
+    /// between, the robot follows that path, checked against every new scan. 0 (the
+    /// default) searches on every scan; 0.5 halves the planner's CPU but wedged the robot in
+    /// a few more tight worlds of the benchmarks.
     pub replan_period_s: f64,
 }
 
@@ -56,7 +57,7 @@ impl Default for PlannerParams {
             path_spacing_m: 0.15,
             max_expansions: 40_000,
             route_preference: 0.5,
-            replan_period_s: 0.5,
+            replan_period_s: 0.0,
         }
     }
 }
