@@ -198,28 +198,12 @@ fn observe(bencher: Bencher) {
     });
 }
 
-#[divan::bench(sample_count = 400)]
-fn plan(bencher: Bencher) {
-    let seq = sequence();
-    let mut p = common::planner();
-    for (scan, pose) in &seq[..seq.len() / 2] {
-        p.observe(scan, *pose);
-    }
-    let mut k = 0usize;
-    bencher.bench_local(|| {
-        let (scan, pose) = &seq[k % (seq.len() / 2)];
-        k += 1;
-        let (rel, dist) = goal(*pose);
-        black_box(p.plan(*pose, rel, dist, scan.stamp))
-    });
-}
-
-/// As `plan`, but searching on every scan (`replan_period_s = 0`): the cost of one search.
-#[divan::bench(sample_count = 400)]
-fn search(bencher: Bencher) {
+/// `plan` on the scans of the first half of the sequence, their map already built, with
+/// `replan_period_s`.
+fn plan_with(bencher: Bencher, replan_period_s: f64) {
     let seq = sequence();
     let params = scout_planner::PlannerParams {
-        replan_period_s: 0.0,
+        replan_period_s,
         ..Default::default()
     };
     let mut p = Planner::new(&params, &scout_types::config::RobotParams::default());
@@ -233,6 +217,18 @@ fn search(bencher: Bencher) {
         let (rel, dist) = goal(*pose);
         black_box(p.plan(*pose, rel, dist, scan.stamp))
     });
+}
+
+/// A plan on every scan: a search each time (the default).
+#[divan::bench(sample_count = 400)]
+fn plan(bencher: Bencher) {
+    plan_with(bencher, 0.0);
+}
+
+/// With the follower at 0.5 s: most scans follow the last path instead of searching.
+#[divan::bench(sample_count = 400)]
+fn plan_following(bencher: Bencher) {
+    plan_with(bencher, 0.5);
 }
 
 #[divan::bench(sample_count = 400)]
