@@ -50,7 +50,7 @@ pub struct Stack {
     /// Every actor's task (through their watchers).
     tracker: TaskTracker,
     /// The first actor that stopped while the stack ran.
-    failure: watch::Receiver<Option<ActorFailure>>,
+    failure: watch::Receiver<Option<&'static str>>,
 }
 
 impl Stack {
@@ -64,10 +64,10 @@ impl Stack {
     ) -> Result<Stack, StackError> {
         let token = parent.child_token();
         let tracker = TaskTracker::new();
-        let sup = Supervisor::new(token.clone(), tracker.clone());
         let serial_gps = config.gps.source == GpsSource::Serial;
         let (gps_path, gps_baud) = (config.gps.serial_path.clone(), config.gps.serial_baud);
         let (bus, controls, tx) = channels(config, tokio::time::Instant::now());
+        let sup = Supervisor::new(token.clone(), tracker.clone(), tx.stopped_actor.clone());
         let (nmea_tx, nmea_rx) = mpsc::channel(NMEA_QUEUE);
         // Telemetry first: if its port is taken, nothing else has started yet.
         let telemetry = match telemetry {
@@ -188,7 +188,7 @@ impl Stack {
     /// The actor that stopped while the stack ran, if one did (the stack has then stopped
     /// itself).
     pub fn failure(&self) -> Option<ActorFailure> {
-        self.failure.borrow().clone()
+        self.failure.borrow().map(|actor| ActorFailure { actor })
     }
 
     /// Waits until an actor stops while the stack runs, and names it; never returns while
@@ -196,8 +196,8 @@ impl Stack {
     pub async fn failed(&self) -> ActorFailure {
         let mut failure = self.failure.clone();
         loop {
-            if let Some(f) = failure.borrow_and_update().clone() {
-                return f;
+            if let Some(actor) = *failure.borrow_and_update() {
+                return ActorFailure { actor };
             }
             if failure.changed().await.is_err() {
                 // The supervisor is gone with its stack: nothing more can fail.

@@ -40,15 +40,21 @@ pub(crate) struct Supervisor {
     /// The stack's tracker: the watchers run on it, and each waits for its actor's tasks
     /// at shutdown, so waiting for it waits for every task.
     tracker: TaskTracker,
-    failure: watch::Sender<Option<ActorFailure>>,
+    /// The bus's channel of the stopped actor's name: telemetry records it on its way out
+    /// (`/log` in Foxglove and the recording), so a replay shows why the run ended.
+    failure: watch::Sender<Option<&'static str>>,
 }
 
 impl Supervisor {
-    pub(crate) fn new(token: CancellationToken, tracker: TaskTracker) -> Self {
+    pub(crate) fn new(
+        token: CancellationToken,
+        tracker: TaskTracker,
+        failure: watch::Sender<Option<&'static str>>,
+    ) -> Self {
         Self {
             token,
             tracker,
-            failure: watch::Sender::new(None),
+            failure,
         }
     }
 
@@ -85,7 +91,7 @@ impl Supervisor {
                         failure.send_if_modified(|f| {
                             let first = f.is_none();
                             if first {
-                                *f = Some(ActorFailure { actor });
+                                *f = Some(actor);
                             }
                             first
                         });
@@ -97,8 +103,8 @@ impl Supervisor {
         });
     }
 
-    /// The first failure, as it happens.
-    pub(crate) fn subscribe(&self) -> watch::Receiver<Option<ActorFailure>> {
+    /// The first failure's actor, as it happens.
+    pub(crate) fn subscribe(&self) -> watch::Receiver<Option<&'static str>> {
         self.failure.subscribe()
     }
 }
@@ -111,7 +117,7 @@ mod tests {
     #[tokio::test(start_paused = true)]
     async fn an_actor_that_ends_stops_the_stack_and_is_named() {
         let (token, tracker) = (CancellationToken::new(), TaskTracker::new());
-        let sup = Supervisor::new(token.clone(), tracker.clone());
+        let sup = Supervisor::new(token.clone(), tracker.clone(), watch::Sender::new(None));
         let mut failure = sup.subscribe();
         sup.actor("laser driver", |t| {
             let token = token.clone();
@@ -126,20 +132,23 @@ mod tests {
         tokio::time::sleep(Duration::from_secs(1)).await;
         assert!(!token.is_cancelled(), "both alive");
         failure.changed().await.unwrap();
-        assert_eq!(*failure.borrow(), Some(ActorFailure { actor: "planner" }));
+        assert_eq!(*failure.borrow(), Some("planner"));
         assert!(token.is_cancelled(), "the stack stops");
         tracker.close();
         tokio::time::timeout(Duration::from_secs(1), tracker.wait())
             .await
             .expect("every task ended");
-        let text = failure.borrow().clone().unwrap().to_string();
+        let text = ActorFailure {
+            actor: failure.borrow().unwrap_or_default(),
+        }
+        .to_string();
         assert!(text.contains("the planner stopped"), "{text}");
     }
 
     #[tokio::test(start_paused = true)]
     async fn a_shutdown_is_no_failure_and_waits_for_every_task() {
         let (token, tracker) = (CancellationToken::new(), TaskTracker::new());
-        let sup = Supervisor::new(token.clone(), tracker.clone());
+        let sup = Supervisor::new(token.clone(), tracker.clone(), watch::Sender::new(None));
         let failure = sup.subscribe();
         let (done_tx, mut done_rx) = tokio::sync::mpsc::channel::<()>(1);
         sup.actor("arm link", |t| {

@@ -578,6 +578,19 @@ impl Task {
     }
 
     async fn shutdown(mut self, fox: Option<WebSocketServerHandle>) {
+        // A stack stopped by an actor that died: the last line of the log and of the
+        // recording says which, so a replay shows why the run ended.
+        let stopped = *self.bus.stopped_actor.borrow();
+        if let Some(actor) = stopped {
+            let e = LogEvent {
+                level: LogLevel::Error,
+                message: format!(
+                    "the {actor} stopped while the stack was running; the stack stopped with it"
+                ),
+            };
+            self.topics
+                .log_event(&e, unix_nanos(Stamp::now(), Stamp::now()));
+        }
         if let Some(rec) = self.recorder.take() {
             match rec.close() {
                 Ok(files) => {

@@ -379,6 +379,8 @@ pub struct LogEvent {
 pub enum LogLevel {
     Info,
     Warning,
+    /// The stack stopped because of a fault (an actor that died).
+    Error,
 }
 
 /// Applies commands to the stack's [`Controls`], counting every outcome.

@@ -417,6 +417,7 @@ impl Topics {
         let level = match e.level {
             LogLevel::Info => 2,
             LogLevel::Warning => 3,
+            LogLevel::Error => 4,
         };
         let msg = Log {
             timestamp: Some(timestamp(ns)),

@@ -265,3 +265,30 @@ async fn recordings_rotate_by_size_and_lose_nothing() {
     counters.sort_unstable();
     assert_eq!(counters, (1..=120).collect::<Vec<u16>>());
 }
+
+#[tokio::test(start_paused = true)]
+async fn an_actor_that_stopped_the_stack_is_the_recordings_last_log_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("run.mcap");
+    let mut opts = TelemetryOptions::local();
+    opts.record = Some(RecordTarget::File(file.clone()));
+    let s = Stack::start(opts);
+    for i in 1..=3u16 {
+        publish_cycle(&s, i);
+        tokio::time::sleep(Duration::from_millis(66)).await;
+    }
+    s.senders.stopped_actor.send_replace(Some("planner"));
+    s.stop().await;
+    let (_, messages) = read_counts(&file);
+    let logs: Vec<&mcap::Message> = messages
+        .iter()
+        .filter(|m| m.channel.topic == "/log")
+        .collect();
+    let last = logs.last().expect("a /log message");
+    let want = b"the planner stopped while the stack was running; the stack stopped with it";
+    assert!(
+        last.data.windows(want.len()).any(|w| w == want),
+        "last /log: {:?}",
+        String::from_utf8_lossy(&last.data)
+    );
+}

@@ -39,6 +39,8 @@ pub struct Bus {
     pub link_health: watch::Receiver<LinkHealth>,
     pub gps_health: watch::Receiver<GpsHealth>,
     pub telemetry_health: watch::Receiver<TelemetryHealth>,
+    /// The actor that stopped while the stack ran, which stopped the stack (its name).
+    pub stopped_actor: watch::Receiver<Option<&'static str>>,
     /// Raw NMEA sentences as received (for recording).
     pub nmea: Arc<broadcast::Sender<Arc<str>>>,
 }
@@ -87,6 +89,7 @@ pub struct Senders {
     pub link_health: watch::Sender<LinkHealth>,
     pub gps_health: watch::Sender<GpsHealth>,
     pub telemetry_health: watch::Sender<TelemetryHealth>,
+    pub stopped_actor: watch::Sender<Option<&'static str>>,
     pub nmea: Arc<broadcast::Sender<Arc<str>>>,
 }
 
@@ -116,6 +119,7 @@ pub fn channels(config: Config, now: crate::Stamp) -> (Bus, Controls, Senders) {
     let (kh_tx, kh_rx) = watch::channel(LinkHealth::default());
     let (gh_tx, gh_rx) = watch::channel(GpsHealth::default());
     let (th_tx, th_rx) = watch::channel(TelemetryHealth::default());
+    let (stopped_tx, stopped_rx) = watch::channel(None);
     let (nmea_tx, _) = broadcast::channel(256);
     let nmea = Arc::new(nmea_tx);
     (
@@ -137,6 +141,7 @@ pub fn channels(config: Config, now: crate::Stamp) -> (Bus, Controls, Senders) {
             link_health: kh_rx,
             gps_health: gh_rx,
             telemetry_health: th_rx,
+            stopped_actor: stopped_rx,
             nmea: nmea.clone(),
         },
         Controls {
@@ -159,6 +164,7 @@ pub fn channels(config: Config, now: crate::Stamp) -> (Bus, Controls, Senders) {
             link_health: kh_tx,
             gps_health: gh_tx,
             telemetry_health: th_tx,
+            stopped_actor: stopped_tx,
             nmea,
         },
     )
