@@ -242,8 +242,11 @@ pub async fn measure(config: Config, opts: LatencyOptions) -> Result<LatencyRepo
 mod tests {
     use super::*;
 
-    /// The whole benchmark for about 2 s (plus the warm-up): it measures something, and the
-    /// JSON has the documented keys. Timing values are not checked (debug build, loaded CI).
+    /// The whole benchmark for about 2 s (plus the warm-up): it runs the stack, accounts for
+    /// every scan it wrote, and the JSON has the documented keys. Timing values are not
+    /// checked (debug build, loaded CI), nor that any scan was answered: the board link
+    /// sends a drive frame only for a decision that changes the wheel speeds, and a robot
+    /// turning in place toward a plan behind it keeps them for many scans.
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
     async fn a_short_run_measures_and_reports_every_key() {
         let opts = LatencyOptions {
@@ -252,7 +255,8 @@ mod tests {
             ..LatencyOptions::default()
         };
         let r = measure(Config::default(), opts).await.unwrap();
-        assert!(r.samples > 0, "{r:?}");
+        assert!(r.scans > 0, "{r:?}");
+        assert_eq!(r.samples as u64 + r.unanswered + r.discarded, r.scans, "{r:?}");
         assert!(r.dashboard_messages > 0, "{r:?}");
         let v = serde_json::to_value(&r).unwrap();
         for key in [
