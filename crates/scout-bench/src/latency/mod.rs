@@ -256,7 +256,11 @@ mod tests {
         };
         let r = measure(Config::default(), opts).await.unwrap();
         assert!(r.scans > 0, "{r:?}");
-        assert_eq!(r.samples as u64 + r.unanswered + r.discarded, r.scans, "{r:?}");
+        assert_eq!(
+            r.samples as u64 + r.unanswered + r.discarded,
+            r.scans,
+            "{r:?}"
+        );
         assert!(r.dashboard_messages > 0, "{r:?}");
         let v = serde_json::to_value(&r).unwrap();
         for key in [
