@@ -88,6 +88,11 @@ impl Follow {
         }
     }
 
+    /// Forgets the last search: the next plan searches.
+    pub fn forget(&mut self) {
+        self.last = None;
+    }
+
     /// Remembers the plan a search made for `goal` with the robot at `from`: a path to
     /// follow, or the reason there was none.
     pub fn searched(&mut self, plan: &Plan, goal: [f64; 2], from: [f64; 2]) {

@@ -166,10 +166,10 @@ impl Planner {
     /// `DeadReckoning` gives it): follows the last path while it holds (see
     /// [`crate::follow`]), else searches.
     pub fn plan_to(&mut self, pose: OdomPose, goal_xy: [f64; 2], stamp: Stamp) -> Plan {
+        self.followed = false;
         if !(goal_xy[0].is_finite() && goal_xy[1].is_finite()) {
-            let plan = Plan::without_path(stamp, PlanState::NoGoal);
-            self.follow.searched(&plan, goal_xy, [pose.x, pose.y]);
-            return plan;
+            self.follow.forget();
+            return Plan::without_path(stamp, PlanState::NoGoal);
         }
         if usable(pose) {
             self.map.recentre(pose.x, pose.y);
@@ -181,7 +181,6 @@ impl Planner {
                 return plan;
             }
         }
-        self.followed = false;
         let plan = self.search(pose, goal_xy, stamp);
         self.follow.searched(&plan, goal_xy, [pose.x, pose.y]);
         plan
