@@ -9,36 +9,18 @@
 
 use divan::Bencher;
 use scout_laser::cli::decode_files;
-use scout_laser::cola::Dialect;
-use scout_laser::emulator::{ScanHeader, encode_scandata};
 use std::path::PathBuf;
+
+#[path = "../tests/common/mod.rs"]
+mod common;
 
 fn main() {
     divan::main();
 }
 
-/// About `mb` MB of CoLa A scans, each followed by a newline.
+/// About `mb` MB of a raw capture.
 fn raw_capture(mb: f64) -> Vec<u8> {
-    let ranges: Vec<u16> = (0..271).map(|i| 300 + (i as u16 * 37) % 3700).collect();
-    let mut out = Vec::new();
-    let mut i = 0u32;
-    while (out.len() as f64) < mb * 1e6 {
-        let h = ScanHeader {
-            serial: 0x0107_375C,
-            telegram_counter: i as u16,
-            scan_counter: i as u16,
-            time_since_start_us: 1000 * i,
-            time_of_transmission_us: 1000 * i + 200,
-            scan_frequency: 1500,
-            measurement_frequency: 0x36,
-            start_angle: -450_000,
-            step: 10_000,
-        };
-        encode_scandata(Dialect::A, "sSN", &h, &ranges, false, None, &mut out);
-        out.push(b'\n');
-        i += 1;
-    }
-    out
+    common::raw_capture(|bytes, _| bytes as f64 >= mb * 1e6)
 }
 
 /// 1.75 MB and 14 MB (8x).

@@ -5,31 +5,14 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap
 
 use scout_laser::cli::{decode_files, decode_files_limited};
-use scout_laser::cola::Dialect;
-use scout_laser::emulator::{ScanHeader, encode_scandata};
 use std::path::PathBuf;
+
+mod common;
 use std::time::{Duration, Instant};
 
-/// `n` CoLa A scans of 271 points, each followed by a newline (as a capture tool writes them).
-fn raw_capture(n: usize) -> Vec<u8> {
-    let ranges: Vec<u16> = (0..271).map(|i| 300 + (i as u16 * 37) % 3700).collect();
-    let mut out = Vec::new();
-    for i in 0..n {
-        let h = ScanHeader {
-            serial: 0x0107_375C,
-            telegram_counter: i as u16,
-            scan_counter: i as u16,
-            time_since_start_us: 1000 * i as u32,
-            time_of_transmission_us: 1000 * i as u32 + 200,
-            scan_frequency: 1500,
-            measurement_frequency: 0x36,
-            start_angle: -450_000,
-            step: 10_000,
-        };
-        encode_scandata(Dialect::A, "sSN", &h, &ranges, false, None, &mut out);
-        out.push(b'\n');
-    }
-    out
+/// `n` scans of a raw capture.
+fn raw_capture(n: u32) -> Vec<u8> {
+    common::raw_capture(|_, i| i >= n)
 }
 
 struct Temp(PathBuf);
