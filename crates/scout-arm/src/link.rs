@@ -126,6 +126,9 @@ impl Link {
                 }
                 r = self.receive(health, &mut events) => {
                     r?;
+                    if let Some(w) = self.session.bad_frame_warning(Instant::now()) {
+                        tracing::warn!(link = %self.target, "arm link: {w}");
+                    }
                     // Sensor frames before the hello are from a board we have not vetted yet.
                     while !events.is_empty() {
                         match events.remove(0) {

@@ -116,6 +116,13 @@ impl HostSession {
     /// The first timer due at `now`, in the order drive repeat, heartbeat, silence, bad-frame
     /// warning (one per call: send or log what it asks, then wait for the next deadline
     /// again). `Err` when no valid frame came for `arm.link_timeout_ms`.
+    /// The bad-frame warning due at `now`, if one is: `tick` gives it once the link is up;
+    /// the handshake asks for it here, so a board at the wrong baud rate is reported before
+    /// the handshake times out.
+    pub fn bad_frame_warning(&mut self, now: Stamp) -> Option<BadFrameWarning> {
+        self.bad_frames.take(now)
+    }
+
     pub fn tick(&mut self, now: Stamp) -> Result<Option<TimerAction>, ArmError> {
         let Some(t) = self.timers.as_mut() else {
             return Ok(None);
@@ -541,6 +548,23 @@ mod tests {
         let n = f.len();
         f[n - 2] ^= 0x01;
         f
+    }
+
+    #[test]
+    fn garbage_before_the_hello_is_warned_about_too() {
+        // A board at the wrong baud rate never says hello: the handshake asks for the
+        // warning, since `tick` has no timers yet.
+        let t0 = Stamp::now();
+        let mut s = HostSession::new(250);
+        let mut h = LinkHealth::default();
+        assert_eq!(s.tick(t0).unwrap(), None);
+        s.receive(&bad_crc(&sensors(0)), t0, &mut h, &mut Vec::new());
+        assert_eq!(h.frames_bad, 1);
+        let w = s
+            .bad_frame_warning(t0)
+            .expect("the first bad frame is warned about at once");
+        assert_eq!((w.count, w.since), (1, None));
+        assert!(s.bad_frame_warning(t0 + ms(100)).is_none(), "rate-limited");
     }
 
     #[test]
