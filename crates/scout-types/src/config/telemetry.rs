@@ -69,25 +69,28 @@ impl TelemetryConfig {
                 });
             }
         }
-        // Every WebSocket client holds a connection, so more clients than connections could
-        // never all connect.
-        for (key, value) in [
-            ("telemetry.max_clients", self.max_clients),
-            (
-                "telemetry.max_connections_per_ip",
-                self.max_connections_per_ip,
-            ),
-        ] {
-            if value > self.max_connections {
-                issues.push(ConfigIssue::Inconsistent {
-                    keys: format!("{key}, telemetry.max_connections"),
-                    message: format!(
-                        "{} ({value}) must be at most max_connections ({})",
-                        key.trim_start_matches("telemetry."),
-                        self.max_connections
-                    ),
-                });
-            }
+        // One client's share cannot exceed the whole. WebSocket clients hold their
+        // connections for good and are never displaced, so they must leave room for HTTP:
+        // with as many WebSockets as connections, a page load or an e-stop sent by POST
+        // could never get in.
+        if self.max_clients >= self.max_connections {
+            issues.push(ConfigIssue::Inconsistent {
+                keys: "telemetry.max_clients, telemetry.max_connections".into(),
+                message: format!(
+                    "max_clients ({}) must be below max_connections ({}), to leave room for \
+                     HTTP requests such as an e-stop",
+                    self.max_clients, self.max_connections
+                ),
+            });
+        }
+        if self.max_connections_per_ip > self.max_connections {
+            issues.push(ConfigIssue::Inconsistent {
+                keys: "telemetry.max_connections_per_ip, telemetry.max_connections".into(),
+                message: format!(
+                    "max_connections_per_ip ({}) must be at most max_connections ({})",
+                    self.max_connections_per_ip, self.max_connections
+                ),
+            });
         }
     }
 }
@@ -217,9 +220,13 @@ mod tests {
         assert!(
             issues[0]
                 .to_string()
-                .contains("max_clients (64) must be at most max_connections (16)"),
+                .contains("max_clients (64) must be below max_connections (16)"),
             "{}",
             issues[0]
         );
+        // As many WebSockets as connections would leave no room for an e-stop by HTTP.
+        let mut c = Config::default();
+        c.telemetry.max_connections = c.telemetry.max_clients;
+        assert_eq!(c.check().len(), 1, "{:?}", c.check());
     }
 }
