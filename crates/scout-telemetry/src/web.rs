@@ -162,9 +162,9 @@ impl AppState {
     }
 
     /// Counts a state that nobody is waiting for without building it, so `seq` (also in
-    /// `GET /api/state`) goes on counting the states produced. Returns its `seq`.
-    pub fn skip_state(&self) -> u64 {
-        self.inner.seq.fetch_add(1, Ordering::Relaxed) + 1
+    /// `GET /api/state`) goes on counting the states produced.
+    pub fn skip_state(&self) {
+        self.inner.seq.fetch_add(1, Ordering::Relaxed);
     }
 
     /// The `seq` of the latest state produced.
@@ -394,7 +394,7 @@ fn json_response(status: StatusCode, body: String) -> Response {
 }
 
 async fn api_state(State(app): State<AppState>) -> Response {
-    let seq = app.inner.seq.load(Ordering::Relaxed);
+    let seq = app.seq();
     json_response(StatusCode::OK, app.state_json(seq, Stamp::now()))
 }
 
