@@ -117,6 +117,35 @@ fn a_changed_parameter_says_how_many_decisions_changed_and_the_first() {
 }
 
 #[test]
+fn a_changed_laser_mask_marks_the_recorded_scans_anew() {
+    // The driver marked the recorded scans with the recorded mask; a mask given with `--set`
+    // must reach the cores, or trying a mask on a field log would show nothing.
+    let path = kept_run();
+    let p = path.to_str().unwrap();
+    let out = scout(&[
+        "replay",
+        p,
+        "--set",
+        "laser.mask=[{from_deg=-45.0,to_deg=45.0}]",
+        "--json",
+    ]);
+    assert!(
+        matches!(out.status.code(), Some(0 | 1)),
+        "{}",
+        text(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let avoidance = &v["report"]["avoidance"];
+    assert!(
+        avoidance["identical"].as_u64() < avoidance["replayed"].as_u64(),
+        "the fuzzy navigator saw the same scans: {v}"
+    );
+    // The recorded mask again (the default): the marks are the recorded ones.
+    let out = scout(&["replay", p, "--set", "laser.min_range_m=0.05", "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+}
+
+#[test]
 fn a_file_cut_short_or_damaged_is_refused_clearly() {
     let bytes = std::fs::read(kept_run()).unwrap();
     let dir = tempfile::tempdir().unwrap();

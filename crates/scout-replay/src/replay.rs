@@ -18,7 +18,7 @@ use scout_fuzzy::actor::{apply_config, evaluate, navigator_for};
 use scout_gps::actor::heading_of;
 use scout_gps::session::GpsSession;
 use scout_planner::actor::PlanTurn;
-use scout_types::config::Config;
+use scout_types::config::{BeamMask, Config};
 use scout_types::journal::Core;
 use scout_types::plan::Plan;
 use scout_types::{Behaviour, DecisionTrace, DriveCommand, GpsFix, Mission, Scan, Stamp};
@@ -189,6 +189,10 @@ struct Engine<'a> {
     gps: Option<GpsSession>,
     pending_fixes: VecDeque<GpsFix>,
     mission: Mission,
+    /// The laser mask of `--set` (`laser.min_range_m`, `laser.mask`), when it differs from
+    /// the recorded one: the driver marked the recorded scans with the recorded mask, so
+    /// they are marked anew as they are read. `None`: the recorded marks stand.
+    remask: Option<BeamMask>,
     scans: BTreeMap<u64, Arc<Scan>>,
     recorded_plans: BTreeMap<u64, Arc<Plan>>,
     /// What the replayed planner had in force for each recorded plan (`None`: none yet).
@@ -230,6 +234,7 @@ pub fn replay(
         gps: None,
         pending_fixes: VecDeque::new(),
         mission: Mission::default(),
+        remask: None,
         scans: BTreeMap::new(),
         recorded_plans: BTreeMap::new(),
         replayed_plans: BTreeMap::new(),
@@ -309,7 +314,11 @@ impl Engine<'_> {
         let clock = self.clock;
         match rec {
             Record::Scan { id, t, scan } => {
-                keep(&mut self.scans, *id, Arc::new(clock.scan(*t, scan.clone())));
+                let mut scan = clock.scan(*t, scan.clone());
+                if let Some(mask) = &self.remask {
+                    mask.apply(&mut scan);
+                }
+                keep(&mut self.scans, *id, Arc::new(scan));
             }
             Record::PlanValue { id, t, plan } => {
                 keep(
@@ -452,6 +461,11 @@ impl Engine<'_> {
 
     fn set_config(&mut self, core: Core, recorded: &Config) -> Result<(), ReplayError> {
         let c = self.config(recorded)?;
+        let (mask, recorded_mask) = (
+            BeamMask::from_config(&c.laser),
+            BeamMask::from_config(&recorded.laser),
+        );
+        self.remask = (mask != recorded_mask).then_some(mask);
         match core {
             Core::Fuzzy => match &mut self.fuzzy {
                 Some((nav, config)) => {
