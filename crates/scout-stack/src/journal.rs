@@ -10,6 +10,7 @@
 
 use scout_replay::wire::{ENCODING, Encoder, SCHEMA_NAME, TOPIC};
 use scout_telemetry::TelemetryError;
+use scout_telemetry::command::HealthBook;
 use scout_telemetry::record::Recorder;
 use scout_types::journal::{JournalReader, Numbered};
 use std::sync::Arc;
@@ -22,8 +23,9 @@ const PERIOD: Duration = Duration::from_millis(100);
 
 /// Where the journal goes.
 pub(crate) enum Sink {
-    /// The dashboard's context, which its recorder writes (and closes).
-    Shared(Arc<foxglove::Context>),
+    /// The dashboard's context, which its recorder writes (and closes), and its health, where
+    /// the writer counts the entries it lost.
+    Shared(Arc<foxglove::Context>, Arc<HealthBook>),
     /// A recorder of the writer's own.
     Own(Arc<foxglove::Context>, Recorder),
 }
@@ -31,7 +33,7 @@ pub(crate) enum Sink {
 impl std::fmt::Debug for Sink {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(match self {
-            Self::Shared(_) => "Sink::Shared",
+            Self::Shared(..) => "Sink::Shared",
             Self::Own(..) => "Sink::Own",
         })
     }
@@ -44,7 +46,7 @@ pub(crate) fn spawn(
     sink: Sink,
 ) -> Result<(), TelemetryError> {
     let ctx = match &sink {
-        Sink::Shared(c) | Sink::Own(c, _) => c.clone(),
+        Sink::Shared(c, _) | Sink::Own(c, _) => c.clone(),
     };
     let channel = foxglove::ChannelBuilder::new(TOPIC)
         .message_encoding(ENCODING)
@@ -62,9 +64,9 @@ pub(crate) fn spawn(
 async fn write(mut reader: JournalReader, sink: Sink, channel: Arc<foxglove::RawChannel>) {
     let mut encoder = Some(Encoder::new(reader.origin));
     let mut warned = 0u64;
-    let mut recorder = match sink {
-        Sink::Own(_, r) => Some(r),
-        Sink::Shared(_) => None,
+    let (mut recorder, health) = match sink {
+        Sink::Own(_, r) => (Some(r), None),
+        Sink::Shared(_, h) => (None, Some(h)),
     };
     let mut open = true;
     while open {
@@ -97,6 +99,9 @@ async fn write(mut reader: JournalReader, sink: Sink, channel: Arc<foxglove::Raw
         let dropped = reader.dropped();
         if dropped > warned {
             warned = dropped;
+            if let Some(h) = &health {
+                h.update(|h| h.journal_dropped = dropped);
+            }
             tracing::warn!(
                 dropped,
                 "the journal writer fell behind and lost entries: this recording cannot be \
@@ -143,4 +148,33 @@ fn log_batch(
         }
     }
     encoder
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use scout_types::Stamp;
+    use scout_types::health::TelemetryHealth;
+    use scout_types::journal::{Entry, Journal};
+    use tokio::sync::watch;
+
+    #[tokio::test(start_paused = true)]
+    async fn entries_lost_to_a_full_queue_are_counted_in_the_telemetry_health() {
+        let now = Stamp::now();
+        let (journal, reader) = Journal::channel(2, now);
+        let (tx, rx) = watch::channel(TelemetryHealth::default());
+        let health = Arc::new(HealthBook::new(tx));
+        let tracker = TaskTracker::new();
+        let ctx = foxglove::Context::new();
+        spawn(&tracker, reader, Sink::Shared(ctx, health)).unwrap();
+        // Five entries before the writer's first wake-up: a queue of two keeps two.
+        for _ in 0..5 {
+            journal.record(|| Entry::GpsStart { now });
+        }
+        tokio::time::sleep(PERIOD * 2).await;
+        assert_eq!(rx.borrow().journal_dropped, 3);
+        drop(journal);
+        tracker.close();
+        tracker.wait().await;
+    }
 }

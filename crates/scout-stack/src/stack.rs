@@ -117,7 +117,7 @@ impl Stack {
         let (journal, reader) = Journal::channel(journal::QUEUE, tokio::time::Instant::now());
         let sink = match (&telemetry, record) {
             (Some(t), _) if t.recording_path().is_some() => {
-                Some(journal_sink::Sink::Shared(t.context()))
+                Some(journal_sink::Sink::Shared(t.context(), t.health()))
             }
             (None, Some(r)) => {
                 let ctx = foxglove::Context::new();

@@ -45,6 +45,7 @@ pub struct TelemetryHandle {
     app: AppState,
     /// Where everything is logged (Foxglove clients and the recording).
     ctx: Arc<Context>,
+    health: Arc<HealthBook>,
 }
 
 impl TelemetryHandle {
@@ -113,6 +114,7 @@ impl TelemetryHandle {
             recording,
             app: app.clone(),
             ctx: ctx.clone(),
+            health: health.clone(),
         };
         if token_generated {
             tracing::warn!(
@@ -229,6 +231,12 @@ impl TelemetryHandle {
     /// Foxglove clients and the recording.
     pub fn context(&self) -> Arc<Context> {
         self.ctx.clone()
+    }
+
+    /// The telemetry health, for what else writes to this server's recording (the cores'
+    /// journal counts its losses there).
+    pub fn health(&self) -> Arc<HealthBook> {
+        self.health.clone()
     }
 
     /// The shared state behind the routes (for embedding the router elsewhere).

@@ -136,4 +136,7 @@ pub struct TelemetryHealth {
     /// Clients dropped for taking too long: a request header or a request (dashboard), a
     /// WebSocket client that took no message within the send timeout, a Foxglove handshake.
     pub timed_out: u64,
+    /// Entries of the cores' journal lost from the recording because its writer fell
+    /// behind: `scout replay` stops at the first loss.
+    pub journal_dropped: u64,
 }
