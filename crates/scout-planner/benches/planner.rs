@@ -231,8 +231,9 @@ fn plan_following(bencher: Bencher) {
     plan_with(bencher, 0.5);
 }
 
+/// The whole window rebuilt from scratch (the first plan, or a jump of the window).
 #[divan::bench(sample_count = 400)]
-fn cost_grid(bencher: Bencher) {
+fn cost_grid_full(bencher: Bencher) {
     let seq = sequence();
     let mut p = common::planner();
     for (scan, pose) in &seq[..seq.len() / 2] {
@@ -240,5 +241,25 @@ fn cost_grid(bencher: Bencher) {
     }
     let mut grid = p.grid().clone();
     let centre = p.map().index_of(0.0, 0.0).unwrap_or((0, 0));
-    bencher.bench_local(|| grid.build(p.map(), centre));
+    bencher.bench_local(|| {
+        grid.invalidate();
+        grid.build(p.map(), centre)
+    });
+}
+
+/// `observe` and then the cost window brought up to date at the new pose, scan by scan:
+/// what a plan's grid costs per scan (less `observe`, timed alone above).
+#[divan::bench(sample_count = 400)]
+fn observe_and_cost_grid(bencher: Bencher) {
+    let seq = sequence();
+    let mut p = common::planner();
+    let mut grid = p.grid().clone();
+    let mut k = 0usize;
+    bencher.bench_local(|| {
+        let (scan, pose) = &seq[k % seq.len()];
+        k += 1;
+        p.observe(scan, *pose);
+        let centre = p.map().index_of(pose.x, pose.y).unwrap_or((0, 0));
+        grid.build(p.map(), centre);
+    });
 }

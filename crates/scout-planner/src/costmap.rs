@@ -26,7 +26,7 @@ pub struct CostParams {
     pub unknown_cost: f64,
 }
 
-/// The window's distances and costs, rebuilt on every plan into the same buffers.
+/// The window's distances and costs, kept across plans and brought up to date on each.
 #[derive(Debug, Clone)]
 pub struct CostGrid {
     n: usize,
@@ -38,21 +38,68 @@ pub struct CostGrid {
     far2: u16,
     /// Per cell: the squared distance to the nearest obstacle cell, in cells², at most `far2`.
     dist2: Vec<u16>,
-    /// Per cell: whether it is unknown (1) while building; scratch otherwise.
+    /// Per cell: whether it is unknown (1).
     unknown: Vec<u8>,
-    /// Per cell of the window grown by the band on every side: the squared distance along
-    /// its row to the nearest obstacle cell. The band around the window is read too, so a
-    /// wall just outside the window still makes the cells beside it lethal (a search could
-    /// otherwise run along the window's border right under a wall it does not see).
+    /// Per row of the window grown by the band above and below, for the window's columns:
+    /// the squared distance along the row to the nearest obstacle cell. The rows and columns
+    /// of the band around the window are read too, so a wall just outside the window still
+    /// makes the cells beside it lethal (a search could otherwise run along the window's
+    /// border right under a wall it does not see).
     row2: Vec<u16>,
     /// Per cell: cost per metre (≥ 1), `f32::INFINITY` for lethal cells.
     cost: Vec<f32>,
     /// Cost per metre by squared distance, `0 ..= far2`, for a known cell.
     by_dist2: Vec<f32>,
-    /// Scratch: one map row.
+    /// Scratch: one map row, and its distances.
     row: Vec<i8>,
+    run: Vec<u16>,
+    /// Scratch, per grown row: the window columns `[from, to)` whose row distances the
+    /// build recomputed because cells of the map changed.
+    changed: Vec<(usize, usize)>,
     lethal2: u16,
     params: CostParams,
+    /// The map (its id) and its epoch at the last build; `None` before the first.
+    built: Option<(u64, u64)>,
+    /// What the last build recomputed.
+    last: BuildStats,
+}
+
+/// What one [`CostGrid::build`] recomputed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct BuildStats {
+    /// Whether it rebuilt the whole window (the first build, another map, a jump).
+    pub full: bool,
+    /// Cells whose distance it recomputed (the window has `side()²`).
+    pub cells: usize,
+}
+
+/// The empty span.
+const NONE: (usize, usize) = (0, 0);
+
+/// The smallest span holding both (either may be empty).
+fn union(a: (usize, usize), b: (usize, usize)) -> (usize, usize) {
+    if a.0 >= a.1 {
+        b
+    } else if b.0 >= b.1 {
+        a
+    } else {
+        (a.0.min(b.0), a.1.max(b.1))
+    }
+}
+
+/// Moves the contents of a row-major buffer so that `new[i] = old[i + k]`; what has no
+/// source keeps stale values (the caller recomputes it).
+fn shift<T: Copy>(buf: &mut [T], k: isize) {
+    let len = buf.len();
+    let a = k.unsigned_abs();
+    if a == 0 || a >= len {
+        return;
+    }
+    if k > 0 {
+        buf.copy_within(a.., 0);
+    } else {
+        buf.copy_within(..len - a, a);
+    }
 }
 
 impl CostGrid {
@@ -80,6 +127,7 @@ impl CostGrid {
                 }
             })
             .collect();
+        let m = n + 2 * band;
         Self {
             n,
             cell,
@@ -88,12 +136,16 @@ impl CostGrid {
             far2,
             dist2: vec![far2; n * n],
             unknown: vec![0; n * n],
-            row2: vec![far2; (n + 2 * band) * (n + 2 * band)],
+            row2: vec![far2; m * n],
             cost: vec![1.0; n * n],
             by_dist2,
-            row: vec![0; n + 2 * band],
+            row: vec![0; m],
+            run: vec![0; m],
+            changed: vec![NONE; m],
             lethal2,
             params,
+            built: None,
+            last: BuildStats::default(),
         }
     }
 
@@ -117,69 +169,227 @@ impl CostGrid {
         self.lethal2
     }
 
-    /// Rebuilds the window of `map` whose centre cell is global cell `centre`.
+    /// What the last build recomputed.
+    pub fn last_build(&self) -> BuildStats {
+        self.last
+    }
+
+    /// Makes the next build a full one (for benchmarks and tests of the full build).
+    pub fn invalidate(&mut self) {
+        self.built = None;
+    }
+
+    /// Brings the grid to the window of `map` whose centre cell is global cell `centre`.
+    ///
+    /// Every value is a function of the map's cells near it (a cell's distance, of the
+    /// occupied cells within the band; its cost, of that and of its own state), so after
+    /// the first build only what changed is recomputed, with exactly the full build's
+    /// result: the window's values move with it by whole cells and the cells that enter
+    /// are computed; the map's change stamps since the last build say which rows changed
+    /// where ([`LocalMap::changes_in_row`]): a change of occupancy recomputes the row
+    /// distances within the band of it, then the distances of the rows within the band of
+    /// those; a change of state only recomputes the costs of its cells.
     pub fn build(&mut self, map: &LocalMap, centre: (i64, i64)) {
         let n = self.n;
         let half = (n / 2) as i64;
-        self.origin = (centre.0 - half, centre.1 - half);
+        let origin = (centre.0 - half, centre.1 - half);
+        let (dx, dy) = (origin.0 - self.origin.0, origin.1 - self.origin.1);
+        let since = match self.built {
+            Some((id, epoch))
+                if id == map.id()
+                    && dx.unsigned_abs() < n as u64
+                    && dy.unsigned_abs() < n as u64 =>
+            {
+                epoch
+            }
+            _ => {
+                self.build_full(map, origin);
+                self.built = Some((map.id(), map.epoch()));
+                return;
+            }
+        };
+        self.built = Some((map.id(), map.epoch()));
+        self.origin = origin;
         let b = self.band;
         let m = n + 2 * b;
-        let band = self.band as u16;
-        let far = band + 1;
-        // Pass 1: along each row of the grown window, the distance to the nearest obstacle
-        // cell (capped); the unknown cells of the window itself.
+        if dx != 0 || dy != 0 {
+            let k = dy as isize * n as isize + dx as isize;
+            shift(&mut self.row2, k);
+            shift(&mut self.dist2, k);
+            shift(&mut self.unknown, k);
+            shift(&mut self.cost, k);
+        }
+        // The columns and (grown) rows that entered the window.
+        let cols = match dx {
+            0 => NONE,
+            d if d > 0 => (n - d as usize, n),
+            d => (0, d.unsigned_abs() as usize),
+        };
+        let rows = match dy {
+            0 => NONE,
+            d if d > 0 => (m - d as usize, m),
+            d => (0, d.unsigned_abs() as usize),
+        };
+        // The window's own rows that entered (they were rows of the band, or new).
+        let wrows = match dy {
+            0 => NONE,
+            d if d > 0 => (n - d as usize, n),
+            d => (0, d.unsigned_abs() as usize),
+        };
+        let mut cells = 0;
+        let (gx0, gx1) = (origin.0 - b as i64, origin.0 + (n + b) as i64);
+        let clip = |from: i64, to: i64| -> (usize, usize) {
+            let (from, to) = (from.clamp(0, n as i64), to.clamp(0, n as i64));
+            (from as usize, to as usize)
+        };
+        // Pass 1, and the states of the window's rows.
         for ey in 0..m {
-            map.read_row(
-                self.origin.1 + ey as i64 - b as i64,
-                self.origin.0 - b as i64,
-                &mut self.row,
-            );
-            let out = &mut self.row2[ey * m..(ey + 1) * m];
-            let mut d = far;
-            for (o, &l) in out.iter_mut().zip(&self.row) {
-                d = if CellState::of(l) == CellState::Occupied {
-                    0
-                } else {
-                    (d + 1).min(far)
-                };
-                *o = d;
+            let gy = origin.1 - b as i64 + ey as i64;
+            let window_row = (b..b + n).contains(&ey).then(|| ey - b);
+            if (rows.0..rows.1).contains(&ey) {
+                self.pass1(map, ey, (0, n));
+                self.changed[ey] = (0, n);
+                continue;
             }
-            if (b..b + n).contains(&ey) {
-                let y = ey - b;
-                let unknown = &mut self.unknown[y * n..(y + 1) * n];
-                for (u, &l) in unknown.iter_mut().zip(&self.row[b..b + n]) {
-                    *u = u8::from(CellState::of(l) == CellState::Unknown);
+            if cols.0 < cols.1 {
+                self.pass1(map, ey, cols);
+            }
+            let ch = map.changes_in_row(gy, gx0, gx1, since);
+            // A change of occupancy moves row distances up to the band away from it.
+            let occ = ch.occupied.map_or(NONE, |(f, t)| {
+                clip(f - origin.0 - b as i64, t - origin.0 + b as i64)
+            });
+            if occ.0 < occ.1 {
+                self.pass1(map, ey, occ);
+            }
+            self.changed[ey] = occ;
+            if let Some(y) = window_row.filter(|y| (wrows.0..wrows.1).contains(y)) {
+                // A row of the band before, with its row distances, but new to the window.
+                self.states(map, y, (0, n));
+            } else if let (Some(y), Some((f, t))) = (window_row, ch.state) {
+                let st = clip(f - origin.0, t - origin.0);
+                if st.0 < st.1 {
+                    self.states(map, y, st);
+                    self.costs(y, st);
                 }
             }
-            let mut d = far;
-            for o in out.iter_mut().rev() {
-                d = if *o == 0 { 0 } else { (d + 1).min(far) };
-                *o = (*o).min(d);
-            }
-            for o in out.iter_mut() {
-                *o *= *o;
-            }
         }
-        // Pass 2: the nearest over the rows within the band (window row y is grown row
-        // y + b, so the band's rows are y ..= y + 2b).
-        let far2 = self.far2;
+        // Pass 2 and the costs where row distances changed.
         for y in 0..n {
-            let out = &mut self.dist2[y * n..(y + 1) * n];
-            out.fill(far2);
-            for yy in y..=y + 2 * b {
-                let dy = yy.abs_diff(y + b) as u16;
-                let dy2 = dy * dy;
-                let src = &self.row2[yy * m + b..yy * m + b + n];
-                for (o, &r) in out.iter_mut().zip(src) {
-                    *o = (*o).min(r.saturating_add(dy2));
+            let span = self.changed[y..=y + 2 * b]
+                .iter()
+                .fold(NONE, |s, &c| union(s, c));
+            for s in [cols, span] {
+                if s.0 < s.1 {
+                    self.pass2(y, s);
+                    self.costs(y, s);
+                    cells += s.1 - s.0;
                 }
             }
-            for o in out.iter_mut() {
-                *o = (*o).min(far2);
+        }
+        self.last = BuildStats { full: false, cells };
+    }
+
+    /// Rebuilds the whole window at `origin`.
+    fn build_full(&mut self, map: &LocalMap, origin: (i64, i64)) {
+        let n = self.n;
+        self.origin = origin;
+        for ey in 0..n + 2 * self.band {
+            self.pass1(map, ey, (0, n));
+        }
+        for y in 0..n {
+            self.pass2(y, (0, n));
+            self.costs(y, (0, n));
+        }
+        self.last = BuildStats {
+            full: true,
+            cells: n * n,
+        };
+    }
+
+    /// Pass 1 on grown row `ey`, window columns `from .. to`: the squared distance along the
+    /// row to the nearest obstacle cell (capped), read from the map's row over the span and
+    /// the band beside it; for a row of the window, also the cells' states.
+    fn pass1(&mut self, map: &LocalMap, ey: usize, (from, to): (usize, usize)) {
+        let (n, b) = (self.n, self.band);
+        let len = to - from + 2 * b;
+        let row = &mut self.row[..len];
+        map.read_row(
+            self.origin.1 + ey as i64 - b as i64,
+            self.origin.0 + from as i64 - b as i64,
+            row,
+        );
+        let far = b as u16 + 1;
+        let run = &mut self.run[..len];
+        let mut d = far;
+        for (o, &l) in run.iter_mut().zip(row.iter()) {
+            d = if CellState::of(l) == CellState::Occupied {
+                0
+            } else {
+                (d + 1).min(far)
+            };
+            *o = d;
+        }
+        let mut d = far;
+        for o in run.iter_mut().rev() {
+            d = if *o == 0 { 0 } else { (d + 1).min(far) };
+            *o = (*o).min(d);
+        }
+        // Only the span's own cells are exact: beyond the band an obstacle is "far" anyway.
+        let out = &mut self.row2[ey * n + from..ey * n + to];
+        for (o, &r) in out.iter_mut().zip(&run[b..len - b]) {
+            *o = r * r;
+        }
+        if (b..b + n).contains(&ey) {
+            let y = ey - b;
+            let unknown = &mut self.unknown[y * n + from..y * n + to];
+            for (u, &l) in unknown.iter_mut().zip(&row[b..len - b]) {
+                *u = u8::from(CellState::of(l) == CellState::Unknown);
             }
         }
+    }
+
+    /// The states of window row `y`, columns `from .. to`.
+    fn states(&mut self, map: &LocalMap, y: usize, (from, to): (usize, usize)) {
+        let n = self.n;
+        let row = &mut self.row[..to - from];
+        map.read_row(self.origin.1 + y as i64, self.origin.0 + from as i64, row);
+        let unknown = &mut self.unknown[y * n + from..y * n + to];
+        for (u, &l) in unknown.iter_mut().zip(row.iter()) {
+            *u = u8::from(CellState::of(l) == CellState::Unknown);
+        }
+    }
+
+    /// Pass 2 on window row `y`, columns `from .. to`: the nearest over the rows within the
+    /// band (window row y is grown row y + b, so the band's rows are y ..= y + 2b).
+    fn pass2(&mut self, y: usize, (from, to): (usize, usize)) {
+        let (n, b) = (self.n, self.band);
+        let far2 = self.far2;
+        let out = &mut self.dist2[y * n + from..y * n + to];
+        out.fill(far2);
+        for yy in y..=y + 2 * b {
+            let dy = yy.abs_diff(y + b) as u16;
+            let dy2 = dy * dy;
+            let src = &self.row2[yy * n + from..yy * n + to];
+            for (o, &r) in out.iter_mut().zip(src) {
+                *o = (*o).min(r.saturating_add(dy2));
+            }
+        }
+        for o in out.iter_mut() {
+            *o = (*o).min(far2);
+        }
+    }
+
+    /// The costs of window row `y`, columns `from .. to`, from their distances and states.
+    fn costs(&mut self, y: usize, (from, to): (usize, usize)) {
+        let n = self.n;
         let unknown_cost = self.params.unknown_cost as f32;
-        for ((c, &d2), &u) in self.cost.iter_mut().zip(&self.dist2).zip(&self.unknown) {
+        let range = y * n + from..y * n + to;
+        for ((c, &d2), &u) in self.cost[range.clone()]
+            .iter_mut()
+            .zip(&self.dist2[range.clone()])
+            .zip(&self.unknown[range])
+        {
             let base = self.by_dist2[usize::from(d2)];
             *c = if u == 1 { base + unknown_cost } else { base };
         }

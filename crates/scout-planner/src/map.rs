@@ -12,8 +12,14 @@
 //! (a moving obstacle's ghost is gone after 15 beams through it), and a cell
 //! the scanner no longer sees keeps its value: there is no decay, so a dead end seen once
 //! stays known until the robot sees it again or it leaves the map.
+//!
+//! The map records where cells changed [`CellState`]: per stretch of [`CHUNK`] storage
+//! columns of a row, the update (a counter, [`LocalMap::epoch`]) that last turned a cell of
+//! it occupied or not, and the one that last changed any cell's state. The cost grid reads
+//! these to recompute only what an update changed ([`LocalMap::changes_in_row`]).
 
 use scout_types::Scan;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Added to a cell by a hit in it. One hit on an unknown cell makes it occupied.
 pub const L_HIT: i8 = 24;
@@ -35,6 +41,18 @@ pub const MAX_COORD_M: f64 = 1.0e6;
 /// A beam counts as a miss of an occupied cell only when it passes this close to the cell's
 /// centre, as a fraction of the cell side.
 const OCCUPIED_MISS_FRACTION: f64 = 0.25;
+/// Storage columns per change stamp. A beam update changes states in few places (the new
+/// obstacles, the edge of what was seen), so stamps per 16 cells of a row keep what the cost
+/// grid recomputes small while checking them costs a few dozen reads per row.
+pub const CHUNK: usize = 16;
+
+/// Each map gets its own identity, so that a cost grid never takes the change stamps of one
+/// map for those of another (or of a clone that has since gone its own way).
+static NEXT_ID: AtomicU64 = AtomicU64::new(1);
+
+fn next_id() -> u64 {
+    NEXT_ID.fetch_add(1, Ordering::Relaxed)
+}
 
 /// `s` after one step of ±1 from a value in `0..n`, wrapped back into `0..n`.
 #[inline]
@@ -70,7 +88,7 @@ impl CellState {
 }
 
 /// The rolling log-odds grid.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct LocalMap {
     cell: f64,
     /// Cells per side.
@@ -79,6 +97,48 @@ pub struct LocalMap {
     origin: (i64, i64),
     /// Torus storage, `n * n`.
     cells: Vec<i8>,
+    /// This map's identity (a clone gets a new one).
+    id: u64,
+    /// Counts the updates: every call that may change cells first advances it.
+    epoch: u64,
+    /// Stamps per storage row.
+    chunks: usize,
+    /// Per (storage row, chunk of [`CHUNK`] storage columns): the epoch that last turned a
+    /// cell of it occupied or not occupied.
+    occ_stamp: Vec<u64>,
+    /// Likewise for any change of a cell's [`CellState`] (so never older than `occ_stamp`).
+    state_stamp: Vec<u64>,
+}
+
+impl Clone for LocalMap {
+    fn clone(&self) -> Self {
+        Self {
+            cell: self.cell,
+            n: self.n,
+            origin: self.origin,
+            cells: self.cells.clone(),
+            id: next_id(),
+            epoch: self.epoch,
+            chunks: self.chunks,
+            occ_stamp: self.occ_stamp.clone(),
+            state_stamp: self.state_stamp.clone(),
+        }
+    }
+}
+
+/// Where a row changed since an epoch: the bounding global column ranges `[from, to)` of
+/// the chunks whose cells changed occupied-or-not, and of those whose cells changed state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RowChanges {
+    pub occupied: Option<(i64, i64)>,
+    pub state: Option<(i64, i64)>,
+}
+
+fn merge(span: &mut Option<(i64, i64)>, from: i64, to: i64) {
+    *span = Some(match *span {
+        Some((a, b)) => (a.min(from), b.max(to)),
+        None => (from, to),
+    });
 }
 
 impl LocalMap {
@@ -86,12 +146,97 @@ impl LocalMap {
     pub fn new(cell: f64, n: usize) -> Self {
         let n = n.max(4);
         let half = (n / 2) as i64;
+        let chunks = n.div_ceil(CHUNK);
         Self {
             cell,
             n,
             origin: (-half, -half),
             cells: vec![0; n * n],
+            id: next_id(),
+            epoch: 0,
+            chunks,
+            occ_stamp: vec![0; n * chunks],
+            state_stamp: vec![0; n * chunks],
         }
+    }
+
+    /// This map's identity: no two maps (a clone included) share one.
+    pub fn id(&self) -> u64 {
+        self.id
+    }
+
+    /// The update counter: a cell that changes state after this is read gets a higher stamp.
+    pub fn epoch(&self) -> u64 {
+        self.epoch
+    }
+
+    /// Where row `gy` changed state within the global columns `gx_from .. gx_to` since
+    /// `since` (an earlier [`epoch`](Self::epoch)), at chunk granularity: every cell that
+    /// changed lies in the spans returned (they may hold unchanged cells too). A cell
+    /// outside the window reads as unknown; it left the window by a recentring, which
+    /// cleared and stamped its slot, so its change is seen too.
+    pub fn changes_in_row(&self, gy: i64, gx_from: i64, gx_to: i64, since: u64) -> RowChanges {
+        let mut out = RowChanges::default();
+        if gx_from >= gx_to {
+            return out;
+        }
+        let n = self.n as i64;
+        let row = gy.rem_euclid(n) as usize * self.chunks;
+        let stamps = row..row + self.chunks;
+        if gx_to - gx_from >= n {
+            // The range covers every slot of the row (some twice): any change counts for all.
+            if self.state_stamp[stamps.clone()].iter().any(|&s| s > since) {
+                out.state = Some((gx_from, gx_to));
+            }
+            if self.occ_stamp[stamps].iter().any(|&s| s > since) {
+                out.occupied = Some((gx_from, gx_to));
+            }
+            return out;
+        }
+        let mut gx = gx_from;
+        let mut s = gx.rem_euclid(n) as usize;
+        while gx < gx_to {
+            let c = s / CHUNK;
+            let end = ((c + 1) * CHUNK).min(self.n);
+            let to = (gx + (end - s) as i64).min(gx_to);
+            let k = row + c;
+            if self.state_stamp[k] > since {
+                merge(&mut out.state, gx, to);
+                if self.occ_stamp[k] > since {
+                    merge(&mut out.occupied, gx, to);
+                }
+            }
+            gx = to;
+            s = if end == self.n { 0 } else { end };
+        }
+        out
+    }
+
+    /// Writes `v` into storage slot (`sx`, `sy`), stamping its chunk when the cell's state
+    /// changes.
+    #[inline]
+    fn write(&mut self, sx: usize, sy: usize, v: i8) {
+        let slot = sy * self.n + sx;
+        let old = self.cells[slot];
+        if old == v {
+            return;
+        }
+        self.cells[slot] = v;
+        let (was, now) = (CellState::of(old), CellState::of(v));
+        if was != now {
+            let k = sy * self.chunks + sx / CHUNK;
+            self.state_stamp[k] = self.epoch;
+            if (was == CellState::Occupied) != (now == CellState::Occupied) {
+                self.occ_stamp[k] = self.epoch;
+            }
+        }
+    }
+
+    /// The storage slot (column, row) of global cell (gx, gy).
+    #[inline]
+    fn slot_xy(&self, gx: i64, gy: i64) -> (usize, usize) {
+        let n = self.n as i64;
+        (gx.rem_euclid(n) as usize, gy.rem_euclid(n) as usize)
     }
 
     /// Cell side, m.
@@ -195,24 +340,26 @@ impl LocalMap {
 
     /// Sets the cell holding (x, y) to the clamp of `state` (for tests, tools and fixtures).
     pub fn set_at(&mut self, x: f64, y: f64, state: CellState) {
+        self.epoch += 1;
         if let Some((gx, gy)) = self.index_of(x, y)
             && self.contains(gx, gy)
         {
-            let slot = self.slot(gx, gy);
-            self.cells[slot] = match state {
+            let (sx, sy) = self.slot_xy(gx, gy);
+            let v = match state {
                 CellState::Free => L_MIN,
                 CellState::Unknown => 0,
                 CellState::Occupied => L_MAX,
             };
+            self.write(sx, sy, v);
         }
     }
 
     #[inline]
     fn add(&mut self, gx: i64, gy: i64, delta: i8) {
         if self.contains(gx, gy) {
-            let slot = self.slot(gx, gy);
-            let v = &mut self.cells[slot];
-            *v = v.saturating_add(delta).clamp(L_MIN, L_MAX);
+            let (sx, sy) = self.slot_xy(gx, gy);
+            let v = self.cells[sy * self.n + sx];
+            self.write(sx, sy, v.saturating_add(delta).clamp(L_MIN, L_MAX));
         }
     }
 
@@ -226,9 +373,15 @@ impl LocalMap {
         let half = (self.n / 2) as i64;
         let (nx, ny) = (cx - half, cy - half);
         let (ox, oy) = self.origin;
+        if (nx, ny) == (ox, oy) {
+            return;
+        }
+        self.epoch += 1;
         let n = self.n as i64;
         if (nx - ox).abs() >= n || (ny - oy).abs() >= n {
             self.cells.fill(0);
+            self.occ_stamp.fill(self.epoch);
+            self.state_stamp.fill(self.epoch);
             self.origin = (nx, ny);
             return;
         }
@@ -237,13 +390,15 @@ impl LocalMap {
         for gx in x_from..x_to {
             let col = gx.rem_euclid(n) as usize;
             for row in 0..self.n {
-                self.cells[row * self.n + col] = 0;
+                self.write(col, row, 0);
             }
         }
         let (y_from, y_to) = if ny > oy { (oy + n, ny + n) } else { (ny, oy) };
         for gy in y_from..y_to {
             let row = gy.rem_euclid(n) as usize;
-            self.cells[row * self.n..(row + 1) * self.n].fill(0);
+            for col in 0..self.n {
+                self.write(col, row, 0);
+            }
         }
         self.origin = (nx, ny);
     }
@@ -260,6 +415,7 @@ impl LocalMap {
         if !(range.is_finite() && range > 0.0 && dir[0].is_finite() && dir[1].is_finite()) {
             return;
         }
+        self.epoch += 1;
         let cell = self.cell;
         // Amanatides–Woo traversal: t is the distance along the beam.
         let step_x: i64 = if dir[0] >= 0.0 { 1 } else { -1 };
@@ -288,10 +444,13 @@ impl LocalMap {
                 break;
             }
             if t_enter < clear_until && self.contains(gx, gy) {
-                let slot = (sy * n + sx) as usize;
-                if self.cells[slot] <= 0 || self.passes_centre(gx, gy, from, dir) {
-                    let v = &mut self.cells[slot];
-                    *v = v.saturating_add(L_MISS).clamp(L_MIN, L_MAX);
+                let v = self.cells[(sy * n + sx) as usize];
+                if v <= 0 || self.passes_centre(gx, gy, from, dir) {
+                    self.write(
+                        sx as usize,
+                        sy as usize,
+                        v.saturating_add(L_MISS).clamp(L_MIN, L_MAX),
+                    );
                 }
             }
             if tx < ty {
@@ -376,14 +535,14 @@ impl LocalMap {
         if from >= to {
             return;
         }
-        let mut col = from.rem_euclid(n) as usize;
-        for gx in from..to {
-            out[(gx - gx0) as usize] = self.cells[row + col];
-            col += 1;
-            if col == self.n {
-                col = 0;
-            }
-        }
+        // At most two slices of the storage row: up to its end, then from its start.
+        let cells = &self.cells[row..row + self.n];
+        let dst = &mut out[(from - gx0) as usize..(to - gx0) as usize];
+        let col = from.rem_euclid(n) as usize;
+        let first = dst.len().min(self.n - col);
+        let (a, b) = dst.split_at_mut(first);
+        a.copy_from_slice(&cells[col..col + first]);
+        b.copy_from_slice(&cells[..b.len()]);
     }
 
     /// The map as a display image (see [`scout_types::plan::MapImage`] for the encoding).
