@@ -44,7 +44,11 @@ fn goal(pose: OdomPose) -> (f64, f64) {
 
 /// Drives `scans` steps through `world` along the robot's own plans; returns the scans and
 /// poses met, and the time of each `observe` + `plan`.
-fn drive(world: &common::World, scans: usize) -> (Vec<Step>, Vec<(Duration, usize)>) {
+/// Per scan: the time, the cells expanded, and the cells whose distance the cost window
+/// recomputed (0 when the plan followed the last path).
+type Timing = (Duration, usize, usize);
+
+fn drive(world: &common::World, scans: usize) -> (Vec<Step>, Vec<Timing>) {
     let mut p = common::planner();
     let mut pose = OdomPose::default();
     let mut seen = Vec::with_capacity(scans);
@@ -56,7 +60,12 @@ fn drive(world: &common::World, scans: usize) -> (Vec<Step>, Vec<(Duration, usiz
         let t0 = Instant::now();
         p.observe(&scan, pose);
         let plan = p.plan(pose, rel, dist, scan.stamp);
-        times.push((t0.elapsed(), p.expanded()));
+        let grid = if p.followed() {
+            0
+        } else {
+            p.grid().last_build().cells
+        };
+        times.push((t0.elapsed(), p.expanded(), grid));
         seen.push((scan, pose));
         if dist < 1.0 {
             break;
@@ -89,6 +98,7 @@ fn percentiles() {
         return;
     }
     let mut expanded: Vec<usize> = all.iter().map(|t| t.1).collect();
+    let recomputed = all.iter().map(|t| t.2).sum::<usize>() / all.len();
     let mut times: Vec<Duration> = all.iter().map(|t| t.0).collect();
     times.sort();
     expanded.sort();
@@ -97,7 +107,8 @@ fn percentiles() {
     let e = |p: f64| expanded[q(expanded.len(), p)];
     println!(
         "observe+plan over {} scans of 5 BARN-like worlds: p50 {:?}, p90 {:?}, p99 {:?}, \
-         max {:?}; cells expanded p50 {}, p99 {}, max {}",
+         max {:?}; cells expanded p50 {}, p99 {}, max {}; cost window: {} cells' distances \
+         recomputed per scan on average",
         times.len(),
         t(0.5),
         t(0.9),
@@ -105,7 +116,8 @@ fn percentiles() {
         t(1.0),
         e(0.5),
         e(0.99),
-        e(1.0)
+        e(1.0),
+        recomputed
     );
 }
 

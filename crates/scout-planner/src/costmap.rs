@@ -53,9 +53,13 @@ pub struct CostGrid {
     /// Scratch: one map row, and its distances.
     row: Vec<i8>,
     run: Vec<u16>,
-    /// Scratch, per grown row: the window columns `[from, to)` whose row distances the
-    /// build recomputed because cells of the map changed.
-    changed: Vec<(usize, usize)>,
+    /// Scratch, per grown row: the blocks of [`Self::block`] window columns whose row
+    /// distances the build recomputed because cells of the map changed (bit k: block k).
+    changed: Vec<u64>,
+    /// Scratch: the spans of a row whose cells changed state.
+    spans: Vec<(usize, usize)>,
+    /// Window columns per bit of `changed`: 8, or more for a window over 512 cells wide.
+    block: usize,
     lethal2: u16,
     params: CostParams,
     /// The map (its id) and its epoch at the last build; `None` before the first.
@@ -76,17 +80,6 @@ pub struct BuildStats {
 /// The empty span.
 const NONE: (usize, usize) = (0, 0);
 
-/// The smallest span holding both (either may be empty).
-fn union(a: (usize, usize), b: (usize, usize)) -> (usize, usize) {
-    if a.0 >= a.1 {
-        b
-    } else if b.0 >= b.1 {
-        a
-    } else {
-        (a.0.min(b.0), a.1.max(b.1))
-    }
-}
-
 /// Moves the contents of a row-major buffer so that `new[i] = old[i + k]`; what has no
 /// source keeps stale values (the caller recomputes it).
 fn shift<T: Copy>(buf: &mut [T], k: isize) {
@@ -99,6 +92,40 @@ fn shift<T: Copy>(buf: &mut [T], k: isize) {
         buf.copy_within(a.., 0);
     } else {
         buf.copy_within(..len - a, a);
+    }
+}
+
+/// The bits of the blocks of `w` columns that hold a column of `span` (at most 64 blocks).
+fn blocks((from, to): (usize, usize), w: usize) -> u64 {
+    if from >= to {
+        return 0;
+    }
+    let (a, z) = (from / w, (to - 1) / w);
+    let upto = |k: usize| {
+        if k >= 63 {
+            u64::MAX
+        } else {
+            (1u64 << (k + 1)) - 1
+        }
+    };
+    upto(z) & !(if a == 0 { 0 } else { upto(a - 1) })
+}
+
+/// Calls `f` with each run of set bits of `mask` as a span of columns (blocks of `w`,
+/// the last one cut at `n`).
+fn for_runs(mut mask: u64, w: usize, n: usize, mut f: impl FnMut((usize, usize))) {
+    while mask != 0 {
+        let a = mask.trailing_zeros() as usize;
+        let len = (mask >> a).trailing_ones() as usize;
+        let (from, to) = (a * w, ((a + len) * w).min(n));
+        if from < to {
+            f((from, to));
+        }
+        mask = if a + len >= 64 {
+            0
+        } else {
+            mask & !(((1u64 << len) - 1) << a)
+        };
     }
 }
 
@@ -141,7 +168,9 @@ impl CostGrid {
             by_dist2,
             row: vec![0; m],
             run: vec![0; m],
-            changed: vec![NONE; m],
+            changed: vec![0; m],
+            spans: Vec::with_capacity(64),
+            block: n.div_ceil(64).max(8),
             lethal2,
             params,
             built: None,
@@ -238,56 +267,69 @@ impl CostGrid {
         };
         let mut cells = 0;
         let (gx0, gx1) = (origin.0 - b as i64, origin.0 + (n + b) as i64);
-        let clip = |from: i64, to: i64| -> (usize, usize) {
-            let (from, to) = (from.clamp(0, n as i64), to.clamp(0, n as i64));
-            (from as usize, to as usize)
-        };
+        let (bw, all) = (self.block, self.blocks_of((0, n)));
         // Pass 1, and the states of the window's rows.
         for ey in 0..m {
             let gy = origin.1 - b as i64 + ey as i64;
             let window_row = (b..b + n).contains(&ey).then(|| ey - b);
             if (rows.0..rows.1).contains(&ey) {
                 self.pass1(map, ey, (0, n));
-                self.changed[ey] = (0, n);
+                self.changed[ey] = all;
                 continue;
             }
             if cols.0 < cols.1 {
                 self.pass1(map, ey, cols);
             }
-            let ch = map.changes_in_row(gy, gx0, gx1, since);
-            // A change of occupancy moves row distances up to the band away from it.
-            let occ = ch.occupied.map_or(NONE, |(f, t)| {
-                clip(f - origin.0 - b as i64, t - origin.0 + b as i64)
-            });
-            if occ.0 < occ.1 {
-                self.pass1(map, ey, occ);
-            }
-            self.changed[ey] = occ;
-            if let Some(y) = window_row.filter(|y| (wrows.0..wrows.1).contains(y)) {
+            let entered = window_row.filter(|y| (wrows.0..wrows.1).contains(y));
+            if let Some(y) = entered {
                 // A row of the band before, with its row distances, but new to the window.
                 self.states(map, y, (0, n));
-            } else if let (Some(y), Some((f, t))) = (window_row, ch.state) {
-                let st = clip(f - origin.0, t - origin.0);
-                if st.0 < st.1 {
-                    self.states(map, y, st);
-                    self.costs(y, st);
+            }
+            let mut occupied = 0u64;
+            let mut states = std::mem::take(&mut self.spans);
+            states.clear();
+            map.changes_in_row(gy, (gx0, gx1), since, |f, t, occ| {
+                let x = |g: i64| (g - origin.0).clamp(0, n as i64) as usize;
+                if occ {
+                    // A change of occupancy moves row distances up to the band away from it.
+                    let s = (x(f - b as i64), x(t + b as i64));
+                    occupied |= blocks(s, bw);
+                }
+                let s = (x(f), x(t));
+                if s.0 < s.1 {
+                    states.push(s);
+                }
+            });
+            self.changed[ey] = occupied;
+            for_runs(occupied, bw, n, |s| self.pass1(map, ey, s));
+            if let (Some(y), None) = (window_row, entered) {
+                for &s in &states {
+                    self.states(map, y, s);
+                    self.costs(y, s);
                 }
             }
+            self.spans = states;
         }
         // Pass 2 and the costs where row distances changed.
         for y in 0..n {
-            let span = self.changed[y..=y + 2 * b]
-                .iter()
-                .fold(NONE, |s, &c| union(s, c));
-            for s in [cols, span] {
-                if s.0 < s.1 {
-                    self.pass2(y, s);
-                    self.costs(y, s);
-                    cells += s.1 - s.0;
-                }
+            let mask = self.changed[y..=y + 2 * b].iter().fold(0, |a, &c| a | c);
+            if cols.0 < cols.1 {
+                self.pass2(y, cols);
+                self.costs(y, cols);
+                cells += cols.1 - cols.0;
             }
+            for_runs(mask, bw, n, |s| {
+                self.pass2(y, s);
+                self.costs(y, s);
+                cells += s.1 - s.0;
+            });
         }
         self.last = BuildStats { full: false, cells };
+    }
+
+    /// The blocks of `self.block` columns that hold a cell of `span`.
+    fn blocks_of(&self, span: (usize, usize)) -> u64 {
+        blocks(span, self.block)
     }
 
     /// Rebuilds the whole window at `origin`.
@@ -555,6 +597,23 @@ mod tests {
         assert!(at(34).is_finite() && at(34) > at(36));
         assert_eq!(at(40), 1.0, "free and beyond the band");
         assert_eq!(at(55), 2.0, "unknown");
+    }
+
+    #[test]
+    fn column_blocks_and_their_runs() {
+        let runs = |mask: u64, w: usize, n: usize| {
+            let mut out = Vec::new();
+            for_runs(mask, w, n, |s| out.push(s));
+            out
+        };
+        assert_eq!(blocks((3, 17), 8), 0b111);
+        assert_eq!(blocks((8, 16), 8), 0b10);
+        assert_eq!(blocks((5, 5), 8), 0);
+        assert_eq!(runs(blocks((3, 17), 8), 8, 20), vec![(0, 20)]);
+        assert_eq!(runs(0b1101, 8, 200), vec![(0, 8), (16, 32)]);
+        assert_eq!(blocks((0, 512), 8), u64::MAX);
+        assert_eq!(runs(u64::MAX, 8, 500), vec![(0, 500)]);
+        assert_eq!(runs(1 << 63 | 1, 8, 512), vec![(0, 8), (504, 512)]);
     }
 
     #[test]

@@ -126,21 +126,6 @@ impl Clone for LocalMap {
     }
 }
 
-/// Where a row changed since an epoch: the bounding global column ranges `[from, to)` of
-/// the chunks whose cells changed occupied-or-not, and of those whose cells changed state.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct RowChanges {
-    pub occupied: Option<(i64, i64)>,
-    pub state: Option<(i64, i64)>,
-}
-
-fn merge(span: &mut Option<(i64, i64)>, from: i64, to: i64) {
-    *span = Some(match *span {
-        Some((a, b)) => (a.min(from), b.max(to)),
-        None => (from, to),
-    });
-}
-
 impl LocalMap {
     /// An unknown map of `n × n` cells of `cell` m, centred on the odometry origin.
     pub fn new(cell: f64, n: usize) -> Self {
@@ -171,14 +156,20 @@ impl LocalMap {
     }
 
     /// Where row `gy` changed state within the global columns `gx_from .. gx_to` since
-    /// `since` (an earlier [`epoch`](Self::epoch)), at chunk granularity: every cell that
-    /// changed lies in the spans returned (they may hold unchanged cells too). A cell
-    /// outside the window reads as unknown; it left the window by a recentring, which
-    /// cleared and stamped its slot, so its change is seen too.
-    pub fn changes_in_row(&self, gy: i64, gx_from: i64, gx_to: i64, since: u64) -> RowChanges {
-        let mut out = RowChanges::default();
+    /// `since` (an earlier [`epoch`](Self::epoch)), at chunk granularity: calls
+    /// `changed(from, to, occupied)` for global column spans that hold every cell that
+    /// changed state (they may hold unchanged cells too), `occupied` when a cell of the span
+    /// turned occupied or not. A cell outside the window reads as unknown; it left the window
+    /// by a recentring, which cleared and stamped its slot, so its change is seen too.
+    pub fn changes_in_row(
+        &self,
+        gy: i64,
+        (gx_from, gx_to): (i64, i64),
+        since: u64,
+        mut changed: impl FnMut(i64, i64, bool),
+    ) {
         if gx_from >= gx_to {
-            return out;
+            return;
         }
         let n = self.n as i64;
         let row = gy.rem_euclid(n) as usize * self.chunks;
@@ -186,12 +177,10 @@ impl LocalMap {
         if gx_to - gx_from >= n {
             // The range covers every slot of the row (some twice): any change counts for all.
             if self.state_stamp[stamps.clone()].iter().any(|&s| s > since) {
-                out.state = Some((gx_from, gx_to));
+                let occupied = self.occ_stamp[stamps].iter().any(|&s| s > since);
+                changed(gx_from, gx_to, occupied);
             }
-            if self.occ_stamp[stamps].iter().any(|&s| s > since) {
-                out.occupied = Some((gx_from, gx_to));
-            }
-            return out;
+            return;
         }
         let mut gx = gx_from;
         let mut s = gx.rem_euclid(n) as usize;
@@ -200,16 +189,13 @@ impl LocalMap {
             let end = ((c + 1) * CHUNK).min(self.n);
             let to = (gx + (end - s) as i64).min(gx_to);
             let k = row + c;
+            // An occupancy change is a state change: its stamp is never newer.
             if self.state_stamp[k] > since {
-                merge(&mut out.state, gx, to);
-                if self.occ_stamp[k] > since {
-                    merge(&mut out.occupied, gx, to);
-                }
+                changed(gx, to, self.occ_stamp[k] > since);
             }
             gx = to;
             s = if end == self.n { 0 } else { end };
         }
-        out
     }
 
     /// Writes `v` into storage slot (`sx`, `sy`), stamping its chunk when the cell's state
