@@ -26,7 +26,7 @@ pub struct CostParams {
     pub unknown_cost: f64,
 }
 
-/// The window's distances and costs, rebuilt on every plan into the same buffers.
+/// The window's distances and costs, kept across plans and brought up to date on each.
 #[derive(Debug, Clone)]
 pub struct CostGrid {
     n: usize,
@@ -38,21 +38,95 @@ pub struct CostGrid {
     far2: u16,
     /// Per cell: the squared distance to the nearest obstacle cell, in cells², at most `far2`.
     dist2: Vec<u16>,
-    /// Per cell: whether it is unknown (1) while building; scratch otherwise.
+    /// Per cell: whether it is unknown (1).
     unknown: Vec<u8>,
-    /// Per cell of the window grown by the band on every side: the squared distance along
-    /// its row to the nearest obstacle cell. The band around the window is read too, so a
-    /// wall just outside the window still makes the cells beside it lethal (a search could
-    /// otherwise run along the window's border right under a wall it does not see).
+    /// Per row of the window grown by the band above and below, for the window's columns:
+    /// the squared distance along the row to the nearest obstacle cell. The rows and columns
+    /// of the band around the window are read too, so a wall just outside the window still
+    /// makes the cells beside it lethal (a search could otherwise run along the window's
+    /// border right under a wall it does not see).
     row2: Vec<u16>,
     /// Per cell: cost per metre (≥ 1), `f32::INFINITY` for lethal cells.
     cost: Vec<f32>,
     /// Cost per metre by squared distance, `0 ..= far2`, for a known cell.
     by_dist2: Vec<f32>,
-    /// Scratch: one map row.
+    /// Scratch: one map row, and its distances.
     row: Vec<i8>,
+    run: Vec<u16>,
+    /// Scratch, per grown row: the blocks of [`Self::block`] window columns whose row
+    /// distances the build recomputed because cells of the map changed (bit k: block k).
+    changed: Vec<u64>,
+    /// Scratch: the spans of a row whose cells changed state.
+    spans: Vec<(usize, usize)>,
+    /// Window columns per bit of `changed`: 8, or more for a window over 512 cells wide.
+    block: usize,
     lethal2: u16,
     params: CostParams,
+    /// The map (its id) and its epoch at the last build; `None` before the first.
+    built: Option<(u64, u64)>,
+    /// What the last build recomputed.
+    last: BuildStats,
+}
+
+/// What one [`CostGrid::build`] recomputed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct BuildStats {
+    /// Whether it rebuilt the whole window (the first build, another map, a jump).
+    pub full: bool,
+    /// Cells whose distance it recomputed (the window has `side()²`).
+    pub cells: usize,
+}
+
+/// The empty span.
+const NONE: (usize, usize) = (0, 0);
+
+/// Moves the contents of a row-major buffer so that `new[i] = old[i + k]`; what has no
+/// source keeps stale values (the caller recomputes it).
+fn shift<T: Copy>(buf: &mut [T], k: isize) {
+    let len = buf.len();
+    let a = k.unsigned_abs();
+    if a == 0 || a >= len {
+        return;
+    }
+    if k > 0 {
+        buf.copy_within(a.., 0);
+    } else {
+        buf.copy_within(..len - a, a);
+    }
+}
+
+/// The bits of the blocks of `w` columns that hold a column of `span` (at most 64 blocks).
+fn blocks((from, to): (usize, usize), w: usize) -> u64 {
+    if from >= to {
+        return 0;
+    }
+    let (a, z) = (from / w, (to - 1) / w);
+    let upto = |k: usize| {
+        if k >= 63 {
+            u64::MAX
+        } else {
+            (1u64 << (k + 1)) - 1
+        }
+    };
+    upto(z) & !(if a == 0 { 0 } else { upto(a - 1) })
+}
+
+/// Calls `f` with each run of set bits of `mask` as a span of columns (blocks of `w`,
+/// the last one cut at `n`).
+fn for_runs(mut mask: u64, w: usize, n: usize, mut f: impl FnMut((usize, usize))) {
+    while mask != 0 {
+        let a = mask.trailing_zeros() as usize;
+        let len = (mask >> a).trailing_ones() as usize;
+        let (from, to) = (a * w, ((a + len) * w).min(n));
+        if from < to {
+            f((from, to));
+        }
+        mask = if a + len >= 64 {
+            0
+        } else {
+            mask & !(((1u64 << len) - 1) << a)
+        };
+    }
 }
 
 impl CostGrid {
@@ -80,6 +154,7 @@ impl CostGrid {
                 }
             })
             .collect();
+        let m = n + 2 * band;
         Self {
             n,
             cell,
@@ -88,12 +163,18 @@ impl CostGrid {
             far2,
             dist2: vec![far2; n * n],
             unknown: vec![0; n * n],
-            row2: vec![far2; (n + 2 * band) * (n + 2 * band)],
+            row2: vec![far2; m * n],
             cost: vec![1.0; n * n],
             by_dist2,
-            row: vec![0; n + 2 * band],
+            row: vec![0; m],
+            run: vec![0; m],
+            changed: vec![0; m],
+            spans: Vec::with_capacity(64),
+            block: n.div_ceil(64).max(8),
             lethal2,
             params,
+            built: None,
+            last: BuildStats::default(),
         }
     }
 
@@ -117,69 +198,240 @@ impl CostGrid {
         self.lethal2
     }
 
-    /// Rebuilds the window of `map` whose centre cell is global cell `centre`.
+    /// What the last build recomputed.
+    pub fn last_build(&self) -> BuildStats {
+        self.last
+    }
+
+    /// Makes the next build a full one (for benchmarks and tests of the full build).
+    pub fn invalidate(&mut self) {
+        self.built = None;
+    }
+
+    /// Brings the grid to the window of `map` whose centre cell is global cell `centre`.
+    ///
+    /// Every value is a function of the map's cells near it (a cell's distance, of the
+    /// occupied cells within the band; its cost, of that and of its own state), so after
+    /// the first build only what changed is recomputed, with exactly the full build's
+    /// result: the window's values move with it by whole cells and the cells that enter
+    /// are computed; the map's change stamps since the last build say which rows changed
+    /// where ([`LocalMap::changes_in_row`]): a change of occupancy recomputes the row
+    /// distances within the band of it, then the distances of the rows within the band of
+    /// those; a change of state only recomputes the costs of its cells.
     pub fn build(&mut self, map: &LocalMap, centre: (i64, i64)) {
         let n = self.n;
         let half = (n / 2) as i64;
-        self.origin = (centre.0 - half, centre.1 - half);
+        let origin = (centre.0 - half, centre.1 - half);
+        let (dx, dy) = (origin.0 - self.origin.0, origin.1 - self.origin.1);
+        let since = match self.built {
+            Some((id, epoch))
+                if id == map.id()
+                    && dx.unsigned_abs() < n as u64
+                    && dy.unsigned_abs() < n as u64 =>
+            {
+                epoch
+            }
+            _ => {
+                self.build_full(map, origin);
+                self.built = Some((map.id(), map.epoch()));
+                return;
+            }
+        };
+        self.built = Some((map.id(), map.epoch()));
+        self.origin = origin;
         let b = self.band;
         let m = n + 2 * b;
-        let band = self.band as u16;
-        let far = band + 1;
-        // Pass 1: along each row of the grown window, the distance to the nearest obstacle
-        // cell (capped); the unknown cells of the window itself.
+        if dx != 0 || dy != 0 {
+            let k = dy as isize * n as isize + dx as isize;
+            shift(&mut self.row2, k);
+            shift(&mut self.dist2, k);
+            shift(&mut self.unknown, k);
+            shift(&mut self.cost, k);
+        }
+        // The columns and (grown) rows that entered the window.
+        let cols = match dx {
+            0 => NONE,
+            d if d > 0 => (n - d as usize, n),
+            d => (0, d.unsigned_abs() as usize),
+        };
+        let rows = match dy {
+            0 => NONE,
+            d if d > 0 => (m - d as usize, m),
+            d => (0, d.unsigned_abs() as usize),
+        };
+        // The window's own rows that entered (they were rows of the band, or new).
+        let wrows = match dy {
+            0 => NONE,
+            d if d > 0 => (n - d as usize, n),
+            d => (0, d.unsigned_abs() as usize),
+        };
+        let mut cells = 0;
+        let (gx0, gx1) = (origin.0 - b as i64, origin.0 + (n + b) as i64);
+        let (bw, all) = (self.block, self.blocks_of((0, n)));
+        // Pass 1, and the states of the window's rows.
         for ey in 0..m {
-            map.read_row(
-                self.origin.1 + ey as i64 - b as i64,
-                self.origin.0 - b as i64,
-                &mut self.row,
-            );
-            let out = &mut self.row2[ey * m..(ey + 1) * m];
-            let mut d = far;
-            for (o, &l) in out.iter_mut().zip(&self.row) {
-                d = if CellState::of(l) == CellState::Occupied {
-                    0
-                } else {
-                    (d + 1).min(far)
-                };
-                *o = d;
+            let gy = origin.1 - b as i64 + ey as i64;
+            let window_row = (b..b + n).contains(&ey).then(|| ey - b);
+            if (rows.0..rows.1).contains(&ey) {
+                self.pass1(map, ey, (0, n));
+                self.changed[ey] = all;
+                continue;
             }
-            if (b..b + n).contains(&ey) {
-                let y = ey - b;
-                let unknown = &mut self.unknown[y * n..(y + 1) * n];
-                for (u, &l) in unknown.iter_mut().zip(&self.row[b..b + n]) {
-                    *u = u8::from(CellState::of(l) == CellState::Unknown);
+            if cols.0 < cols.1 {
+                self.pass1(map, ey, cols);
+            }
+            let entered = window_row.filter(|y| (wrows.0..wrows.1).contains(y));
+            if let Some(y) = entered {
+                // A row of the band before, with its row distances, but new to the window.
+                self.states(map, y, (0, n));
+            }
+            let mut occupied = 0u64;
+            let mut states = std::mem::take(&mut self.spans);
+            states.clear();
+            map.changes_in_row(gy, (gx0, gx1), since, |f, t, occ| {
+                let x = |g: i64| (g - origin.0).clamp(0, n as i64) as usize;
+                if occ {
+                    // A change of occupancy moves row distances up to the band away from it.
+                    let s = (x(f - b as i64), x(t + b as i64));
+                    occupied |= blocks(s, bw);
+                }
+                let s = (x(f), x(t));
+                if s.0 < s.1 {
+                    states.push(s);
+                }
+            });
+            self.changed[ey] = occupied;
+            for_runs(occupied, bw, n, |s| self.pass1(map, ey, s));
+            if let (Some(y), None) = (window_row, entered) {
+                for &s in &states {
+                    self.states(map, y, s);
+                    self.costs(y, s);
                 }
             }
-            let mut d = far;
-            for o in out.iter_mut().rev() {
-                d = if *o == 0 { 0 } else { (d + 1).min(far) };
-                *o = (*o).min(d);
-            }
-            for o in out.iter_mut() {
-                *o *= *o;
-            }
+            self.spans = states;
         }
-        // Pass 2: the nearest over the rows within the band (window row y is grown row
-        // y + b, so the band's rows are y ..= y + 2b).
-        let far2 = self.far2;
+        // Pass 2 and the costs where row distances changed.
         for y in 0..n {
-            let out = &mut self.dist2[y * n..(y + 1) * n];
-            out.fill(far2);
-            for yy in y..=y + 2 * b {
-                let dy = yy.abs_diff(y + b) as u16;
-                let dy2 = dy * dy;
-                let src = &self.row2[yy * m + b..yy * m + b + n];
-                for (o, &r) in out.iter_mut().zip(src) {
-                    *o = (*o).min(r.saturating_add(dy2));
-                }
+            let mask = self.changed[y..=y + 2 * b].iter().fold(0, |a, &c| a | c);
+            if cols.0 < cols.1 {
+                self.pass2(y, cols);
+                self.costs(y, cols);
+                cells += cols.1 - cols.0;
             }
-            for o in out.iter_mut() {
-                *o = (*o).min(far2);
+            for_runs(mask, bw, n, |s| {
+                self.pass2(y, s);
+                self.costs(y, s);
+                cells += s.1 - s.0;
+            });
+        }
+        self.last = BuildStats { full: false, cells };
+    }
+
+    /// The blocks of `self.block` columns that hold a cell of `span`.
+    fn blocks_of(&self, span: (usize, usize)) -> u64 {
+        blocks(span, self.block)
+    }
+
+    /// Rebuilds the whole window at `origin`.
+    fn build_full(&mut self, map: &LocalMap, origin: (i64, i64)) {
+        let n = self.n;
+        self.origin = origin;
+        for ey in 0..n + 2 * self.band {
+            self.pass1(map, ey, (0, n));
+        }
+        for y in 0..n {
+            self.pass2(y, (0, n));
+            self.costs(y, (0, n));
+        }
+        self.last = BuildStats {
+            full: true,
+            cells: n * n,
+        };
+    }
+
+    /// Pass 1 on grown row `ey`, window columns `from .. to`: the squared distance along the
+    /// row to the nearest obstacle cell (capped), read from the map's row over the span and
+    /// the band beside it; for a row of the window, also the cells' states.
+    fn pass1(&mut self, map: &LocalMap, ey: usize, (from, to): (usize, usize)) {
+        let (n, b) = (self.n, self.band);
+        let len = to - from + 2 * b;
+        let row = &mut self.row[..len];
+        map.read_row(
+            self.origin.1 + ey as i64 - b as i64,
+            self.origin.0 + from as i64 - b as i64,
+            row,
+        );
+        let far = b as u16 + 1;
+        let run = &mut self.run[..len];
+        let mut d = far;
+        for (o, &l) in run.iter_mut().zip(row.iter()) {
+            d = if CellState::of(l) == CellState::Occupied {
+                0
+            } else {
+                (d + 1).min(far)
+            };
+            *o = d;
+        }
+        let mut d = far;
+        for o in run.iter_mut().rev() {
+            d = if *o == 0 { 0 } else { (d + 1).min(far) };
+            *o = (*o).min(d);
+        }
+        // Only the span's own cells are exact: beyond the band an obstacle is "far" anyway.
+        let out = &mut self.row2[ey * n + from..ey * n + to];
+        for (o, &r) in out.iter_mut().zip(&run[b..len - b]) {
+            *o = r * r;
+        }
+        if (b..b + n).contains(&ey) {
+            let y = ey - b;
+            let unknown = &mut self.unknown[y * n + from..y * n + to];
+            for (u, &l) in unknown.iter_mut().zip(&row[b..len - b]) {
+                *u = u8::from(CellState::of(l) == CellState::Unknown);
             }
         }
+    }
+
+    /// The states of window row `y`, columns `from .. to`.
+    fn states(&mut self, map: &LocalMap, y: usize, (from, to): (usize, usize)) {
+        let n = self.n;
+        let row = &mut self.row[..to - from];
+        map.read_row(self.origin.1 + y as i64, self.origin.0 + from as i64, row);
+        let unknown = &mut self.unknown[y * n + from..y * n + to];
+        for (u, &l) in unknown.iter_mut().zip(row.iter()) {
+            *u = u8::from(CellState::of(l) == CellState::Unknown);
+        }
+    }
+
+    /// Pass 2 on window row `y`, columns `from .. to`: the nearest over the rows within the
+    /// band (window row y is grown row y + b, so the band's rows are y ..= y + 2b).
+    fn pass2(&mut self, y: usize, (from, to): (usize, usize)) {
+        let (n, b) = (self.n, self.band);
+        let far2 = self.far2;
+        let out = &mut self.dist2[y * n + from..y * n + to];
+        out.fill(far2);
+        for yy in y..=y + 2 * b {
+            let dy = yy.abs_diff(y + b) as u16;
+            let dy2 = dy * dy;
+            let src = &self.row2[yy * n + from..yy * n + to];
+            for (o, &r) in out.iter_mut().zip(src) {
+                *o = (*o).min(r.saturating_add(dy2));
+            }
+        }
+        for o in out.iter_mut() {
+            *o = (*o).min(far2);
+        }
+    }
+
+    /// The costs of window row `y`, columns `from .. to`, from their distances and states.
+    fn costs(&mut self, y: usize, (from, to): (usize, usize)) {
+        let n = self.n;
         let unknown_cost = self.params.unknown_cost as f32;
-        for ((c, &d2), &u) in self.cost.iter_mut().zip(&self.dist2).zip(&self.unknown) {
+        let range = y * n + from..y * n + to;
+        for ((c, &d2), &u) in self.cost[range.clone()]
+            .iter_mut()
+            .zip(&self.dist2[range.clone()])
+            .zip(&self.unknown[range])
+        {
             let base = self.by_dist2[usize::from(d2)];
             *c = if u == 1 { base + unknown_cost } else { base };
         }
@@ -345,6 +597,23 @@ mod tests {
         assert!(at(34).is_finite() && at(34) > at(36));
         assert_eq!(at(40), 1.0, "free and beyond the band");
         assert_eq!(at(55), 2.0, "unknown");
+    }
+
+    #[test]
+    fn column_blocks_and_their_runs() {
+        let runs = |mask: u64, w: usize, n: usize| {
+            let mut out = Vec::new();
+            for_runs(mask, w, n, |s| out.push(s));
+            out
+        };
+        assert_eq!(blocks((3, 17), 8), 0b111);
+        assert_eq!(blocks((8, 16), 8), 0b10);
+        assert_eq!(blocks((5, 5), 8), 0);
+        assert_eq!(runs(blocks((3, 17), 8), 8, 20), vec![(0, 20)]);
+        assert_eq!(runs(0b1101, 8, 200), vec![(0, 8), (16, 32)]);
+        assert_eq!(blocks((0, 512), 8), u64::MAX);
+        assert_eq!(runs(u64::MAX, 8, 500), vec![(0, 500)]);
+        assert_eq!(runs(1 << 63 | 1, 8, 512), vec![(0, 8), (504, 512)]);
     }
 
     #[test]
