@@ -64,6 +64,7 @@ fn warmed(mode: NavMode) -> (Arbiter, ArbiterInputs, Stamp) {
             relative: Radians(scout_types::angle::wrap_pi(dy.atan2(dx) - pose.theta)),
             bearing_deg: 0.0,
             distance: Meters(dx.hypot(dy)),
+            leg: Default::default(),
         };
         if k == 90 {
             last = Some((input, now));
@@ -148,6 +149,7 @@ fn inputs(scan: Arc<Scan>, now: Stamp) -> ArbiterInputs {
                 relative: Radians::from_deg(20.0),
                 bearing_deg: 0.0,
                 distance: Meters(10.0),
+                leg: Default::default(),
             },
         },
         sensors: Some(Sensors {

@@ -4,7 +4,7 @@
 use crate::desire::{Desire, GoalView, Turns};
 use crate::escape::{EscapeLayer, EscapeState, Surroundings};
 use crate::geometry::{Footprint, Point, Pose, Sweep, SweepResult};
-use crate::goal::{Aim, GoalTracker};
+use crate::goal::{self, Aim, GoalTracker};
 use crate::guard::Guard;
 use crate::handover::{Handover, HandoverLayer, gamma_side, street_speed};
 pub use crate::inputs::ArbiterInputs;
@@ -161,7 +161,7 @@ impl Arbiter {
     /// Decides one drive command. Never panics, whatever the inputs.
     pub fn step(&mut self, inputs: &ArbiterInputs, now: Stamp) -> (DriveCommand, DecisionTrace) {
         self.sense(inputs, now);
-        let desire = self.decide(inputs, now);
+        let desire = goal::within_speed_limit(self.decide(inputs, now), &inputs.goal);
         let (shaped, behaviour, reason) = self.actuate(desire, now);
         let (stamp, provenance) = match inputs.avoidance {
             Some(a) if self.last_avoidance != Some(a.stamp) => {

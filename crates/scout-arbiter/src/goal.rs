@@ -29,6 +29,27 @@ pub enum Aim {
     Stop(Desire),
 }
 
+/// `desire` within the speed limit of the waypoint sought (a mission file's `speed_mps`): a
+/// faster forward motion is slowed on the same arc (ω scaled with v), so the path it steers
+/// stays the same. Backing off and turning in place are left alone.
+pub fn within_speed_limit(desire: Desire, goal: &GoalDirection) -> Desire {
+    let GoalState::Seeking { leg, .. } = &goal.state else {
+        return desire;
+    };
+    match leg.speed_limit_mps {
+        Some(limit) if limit.is_finite() && limit > 0.0 && desire.v > limit => {
+            let k = limit / desire.v;
+            Desire {
+                v: limit,
+                w: desire.w * k,
+                reason: format!("{}; waypoint speed limit {limit} m/s", desire.reason),
+                ..desire
+            }
+        }
+        _ => desire,
+    }
+}
+
 /// Remembers the last goal direction for the no-fix policy.
 #[derive(Debug, Clone, Default)]
 pub struct GoalTracker {
@@ -47,6 +68,10 @@ impl GoalTracker {
         match &goal.state {
             GoalState::Reached => Aim::Stop(Desire::stop(Behaviour::GoalReached, "goal reached")),
             GoalState::Idle => Aim::Stop(Desire::stop(Behaviour::Idle, "no goal set")),
+            GoalState::Paused { waypoint, left_s } => Aim::Stop(Desire::stop(
+                Behaviour::GoalReached,
+                format!("at waypoint {}: pausing, {left_s:.1} s left", waypoint + 1),
+            )),
             GoalState::Seeking {
                 waypoint,
                 relative,

@@ -528,6 +528,7 @@ fn no_progress_starts_an_escape_and_failed_escapes_are_bounded() {
             relative: scout_types::Radians(0.0),
             bearing_deg: 0.0,
             distance: scout_types::Meters(5.0),
+            leg: Default::default(),
         },
     };
     let (cmd, trace) = run(&mut arb, &mut inputs, &mut t, 5, ms(50));

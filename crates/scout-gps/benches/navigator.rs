@@ -45,6 +45,7 @@ fn navigator_step(bencher: Bencher, geodesy: Geodesy) {
         waypoints: (1..=10)
             .map(|i| offset(HOME, 30.0 * f64::from(i), 40.0))
             .collect(),
+        options: Vec::new(),
         revision: 1,
     };
     let now = Stamp::now();

@@ -70,7 +70,12 @@ impl GpsHandle {
         channels: GpsChannels,
         journal: Journal,
     ) -> Self {
-        let params = config.borrow().gps.clone();
+        let (params, mission_params) = {
+            let c = config.borrow();
+            (c.gps.clone(), c.mission.clone())
+        };
+        let mut session = GpsSession::new(&params);
+        session.set_mission_params(&mission_params);
         let actor = Actor {
             journal,
             token: token.clone(),
@@ -83,7 +88,7 @@ impl GpsHandle {
             goal_tx: channels.goal,
             health_tx: channels.health,
             nmea_broadcast: channels.nmea_broadcast,
-            session: GpsSession::new(&params),
+            session,
         };
         tracker.spawn(actor.run());
         Self { token }
@@ -140,6 +145,7 @@ impl Actor {
                     Ok(()) => {
                         let next = self.config.borrow_and_update().clone();
                         self.session.set_params(&next.gps);
+                        self.session.set_mission_params(&next.mission);
                         self.journal.record(|| Entry::Config { core: Core::Gps, config: next });
                         self.navigate();
                     }

@@ -12,7 +12,10 @@
 //! - [`acceptance`]: [`FixAcceptance`], the trust rules, hysteresis and jump rejection.
 //! - [`ingest`]: [`GpsIngest`], the three above plus `nmea::parse_str`, with the counters.
 //! - [`geodesy`]: bearing and distance on the WGS84 ellipsoid or a local east-north plane.
-//! - [`navigator`]: [`GoalNavigator`], the goal seeker over an ordered waypoint list.
+//! - [`navigator`]: [`GoalNavigator`], the goal seeker over an ordered waypoint list (each
+//!   waypoint's own arrival radius, speed limit and pause).
+//! - [`track`]: line tracking (`mission.track = "line"`): the L1 steering point on the line
+//!   between waypoints, the cross-track error, the route left.
 //! - [`check`]: `scout nmea check` and `scout nav goal` as library functions; [`LogCheck`], a
 //!   replay fed in chunks from a file or from gpsd.
 //! - [`session`]: [`GpsSession`], the actor's state and timing: ingestion and navigator, the
@@ -40,6 +43,7 @@ pub mod gpsd_source;
 pub mod ingest;
 pub mod navigator;
 pub mod session;
+pub mod track;
 
 pub use acceptance::{FixAcceptance, Rejection};
 pub use actor::{GpsChannels, GpsHandle, serial_source};

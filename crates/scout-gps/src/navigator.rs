@@ -6,8 +6,9 @@
 //! fix that grows old turns into [`GoalState::NoFix`] even when nothing else arrives).
 
 use crate::geodesy::{self, BearingDistance};
+use crate::track::LineTracker;
 use scout_types::angle::{bearing_to_robot_rad, true_heading_deg};
-use scout_types::config::GpsParams;
+use scout_types::config::{GpsParams, MissionParams};
 use scout_types::{
     GeoPoint, GoalDirection, GoalState, GpsFix, Heading, Meters, Mission, Radians, Stamp,
 };
@@ -28,6 +29,11 @@ pub struct GoalNavigator {
     revision: Option<u64>,
     waypoints: Vec<GeoPoint>,
     active: usize,
+    /// The mission as last seen (its waypoints' options), for the line tracking and pauses.
+    mission: Mission,
+    track: LineTracker,
+    /// Paused at this waypoint until then (its `pause_s`).
+    pause: Option<(usize, Stamp)>,
 }
 
 impl GoalNavigator {
@@ -37,7 +43,20 @@ impl GoalNavigator {
             revision: None,
             waypoints: Vec::new(),
             active: 0,
+            mission: Mission::default(),
+            track: LineTracker::new(&MissionParams::default()),
+            pause: None,
         }
+    }
+
+    /// Takes new `[mission]` parameters (line tracking); the mission progress is kept.
+    pub fn set_mission_params(&mut self, params: &MissionParams) {
+        self.track.set_params(params);
+    }
+
+    /// Where the mission's first leg starts (its first trusted fix), once it has had one.
+    pub fn mission_start(&self) -> Option<GeoPoint> {
+        self.track.start()
     }
 
     /// Takes new parameters (live config); the mission progress is kept.
@@ -65,12 +84,18 @@ impl GoalNavigator {
             self.revision = Some(mission.revision);
             self.waypoints.clone_from(&mission.waypoints);
             self.active = 0;
+            self.mission.clone_from(mission);
+            self.track.reset(mission);
+            self.pause = None;
         }
         if self.waypoints.is_empty() {
             return GoalDirection {
                 stamp: now,
                 state: GoalState::Idle,
             };
+        }
+        if let Some(paused) = self.paused(now) {
+            return paused;
         }
         if self.active >= self.waypoints.len() {
             return GoalDirection {
@@ -87,10 +112,24 @@ impl GoalNavigator {
             return self.no_fix(now);
         };
 
-        // Advance past every waypoint already within the arrival radius.
+        // Advance past every waypoint already within its arrival radius (pausing at one that
+        // asks for it).
         let mut to_goal = self.bearing_distance(position);
-        while to_goal.distance_m <= self.params.arrival_radius_m {
-            self.active += 1;
+        while to_goal.distance_m <= self.radius(self.active) {
+            if let Some(pause_s) = self
+                .mission
+                .options(self.active)
+                .pause_s
+                .filter(|s| *s > 0.0)
+            {
+                self.pause = Some((self.active, fix.stamp + Duration::from_secs_f64(pause_s)));
+                if let Some(paused) = self.paused(now) {
+                    return paused;
+                }
+                // A pause already over (an old fix): `paused` has moved on to the next one.
+            } else {
+                self.active += 1;
+            }
             if self.active >= self.waypoints.len() {
                 return GoalDirection {
                     stamp: fix.stamp,
@@ -115,15 +154,45 @@ impl GoalNavigator {
         let Some((true_heading, heading_stamp)) = true_heading else {
             return self.no_fix(now);
         };
+        let (bearing_deg, leg) = self
+            .track
+            .steer(&self.mission, self.active, position, to_goal);
         GoalDirection {
             stamp: fix.stamp.min(heading_stamp),
             state: GoalState::Seeking {
                 waypoint: self.active,
-                relative: Radians(bearing_to_robot_rad(to_goal.bearing_deg, true_heading)),
-                bearing_deg: to_goal.bearing_deg,
+                relative: Radians(bearing_to_robot_rad(bearing_deg, true_heading)),
+                bearing_deg,
                 distance: Meters(to_goal.distance_m),
+                leg,
             },
         }
+    }
+
+    /// The arrival radius of waypoint `i`: its own, else `gps.arrival_radius_m`.
+    fn radius(&self, i: usize) -> f64 {
+        self.mission
+            .options(i)
+            .radius_m
+            .unwrap_or(self.params.arrival_radius_m)
+    }
+
+    /// While a pause lasts, the state that says so; once it is over, the waypoint after it
+    /// becomes active.
+    fn paused(&mut self, now: Stamp) -> Option<GoalDirection> {
+        let (waypoint, until) = self.pause?;
+        if now < until {
+            return Some(GoalDirection {
+                stamp: now,
+                state: GoalState::Paused {
+                    waypoint,
+                    left_s: until.saturating_duration_since(now).as_secs_f64(),
+                },
+            });
+        }
+        self.pause = None;
+        self.active = self.active.max(waypoint + 1);
+        None
     }
 
     fn bearing_distance(&self, position: GeoPoint) -> BearingDistance {
@@ -188,6 +257,7 @@ mod tests {
     fn mission(points: &[GeoPoint], revision: u64) -> Mission {
         Mission {
             waypoints: points.to_vec(),
+            options: Vec::new(),
             revision,
         }
     }
@@ -199,6 +269,7 @@ mod tests {
                 relative,
                 bearing_deg,
                 distance,
+                ..
             } => (waypoint, relative.deg(), bearing_deg, distance.0),
             ref other => panic!("expected Seeking, got {other:?}"),
         }
@@ -468,5 +539,103 @@ mod tests {
         let r = ellipsoid_inverse(from, to);
         assert_eq!((bearing, distance), (r.bearing_deg, r.distance_m));
         assert!((distance - 5_551_759.400).abs() < 0.01);
+    }
+
+    #[test]
+    fn each_waypoint_has_its_own_radius_speed_limit_and_pause() {
+        use scout_types::WaypointOptions;
+        let t0 = Stamp::now();
+        let start = p(51.0, 7.0);
+        let a = offset(start, 0.0, 20.0);
+        let b = offset(start, 0.0, 40.0);
+        let m = Mission {
+            waypoints: vec![a, b],
+            options: vec![
+                WaypointOptions {
+                    radius_m: Some(4.0),
+                    speed_mps: Some(0.3),
+                    pause_s: Some(10.0),
+                },
+                WaypointOptions::default(),
+            ],
+            revision: 1,
+        };
+        let mut nav = GoalNavigator::new(&GpsParams::default());
+        let g = nav.step(Some(&fix(start, t0)), compass(0.0, t0), &m, t0);
+        let GoalState::Seeking { leg, .. } = g.state else {
+            panic!("{g:?}")
+        };
+        assert_eq!(leg.speed_limit_mps, Some(0.3));
+        assert!((leg.remaining_m - 40.0).abs() < 0.01, "{leg:?}");
+        // 3 m short of a is within its own 4 m radius (the default is 1.5 m): the pause.
+        let near = offset(a, 0.0, -3.0);
+        let g = nav.step(Some(&fix(near, t0)), compass(0.0, t0), &m, t0);
+        assert_eq!(
+            g.state,
+            GoalState::Paused {
+                waypoint: 0,
+                left_s: 10.0
+            }
+        );
+        // It lasts, fix or none, then the leg to b begins (without a's speed limit).
+        let t5 = t0 + Duration::from_secs(5);
+        assert!(matches!(
+            nav.step(None, None, &m, t5).state,
+            GoalState::Paused { waypoint: 0, left_s } if (left_s - 5.0).abs() < 1e-9
+        ));
+        let t10 = t0 + Duration::from_secs(10);
+        let g = nav.step(Some(&fix(near, t10)), compass(0.0, t10), &m, t10);
+        let GoalState::Seeking { waypoint, leg, .. } = g.state else {
+            panic!("{g:?}")
+        };
+        assert_eq!((waypoint, leg.speed_limit_mps), (1, None));
+        // b has the default radius: 3 m short is not there yet.
+        let g = nav.step(
+            Some(&fix(offset(b, 0.0, -3.0), t10)),
+            compass(0.0, t10),
+            &m,
+            t10,
+        );
+        assert!(
+            matches!(g.state, GoalState::Seeking { waypoint: 1, .. }),
+            "{g:?}"
+        );
+    }
+
+    #[test]
+    fn on_a_line_it_steers_back_to_the_line_not_at_the_waypoint() {
+        let now = Stamp::now();
+        let start = p(51.0, 7.0);
+        let a = offset(start, 0.0, 100.0);
+        let m = mission(&[a], 1);
+        let mut nav = GoalNavigator::new(&GpsParams::default());
+        // The first fix is where the line starts.
+        let (_, rel, _, _) = seeking(&nav.step(Some(&fix(start, now)), compass(0.0, now), &m, now));
+        assert!(rel.abs() < 0.01, "{rel}");
+        assert_eq!(nav.mission_start(), Some(start));
+        // Pushed 2 m east by an obstacle: back toward the line (left, CCW positive) at the
+        // L1 angle for the 3 m look-ahead, far more than the 1.2° to the waypoint itself.
+        let off = offset(start, 2.0, 50.0);
+        let g = nav.step(Some(&fix(off, now)), compass(0.0, now), &m, now);
+        let GoalState::Seeking { relative, leg, .. } = g.state else {
+            panic!("{g:?}")
+        };
+        let l1 = 2.0f64.atan2(5.0f64.sqrt()).to_degrees();
+        assert!(
+            (relative.deg() - l1).abs() < 0.1,
+            "{} vs {l1}",
+            relative.deg()
+        );
+        assert!((leg.xtrack_m.unwrap() - 2.0).abs() < 0.01, "{leg:?}");
+        // With track = "direct", straight at the waypoint.
+        nav.set_mission_params(&scout_types::config::MissionParams {
+            track: scout_types::config::TrackMode::Direct,
+            ..Default::default()
+        });
+        let (_, rel, _, _) = seeking(&nav.step(Some(&fix(off, now)), compass(0.0, now), &m, now));
+        assert!(
+            (rel - 2.0f64.atan2(50.0).to_degrees()).abs() < 0.05,
+            "{rel}"
+        );
     }
 }

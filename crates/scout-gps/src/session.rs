@@ -14,7 +14,7 @@
 
 use crate::ingest::{GpsIngest, IngestEvent};
 use crate::navigator::{GoalNavigator, HeadingReading};
-use scout_types::config::GpsParams;
+use scout_types::config::{GpsParams, MissionParams};
 use scout_types::health::GpsHealth;
 use scout_types::{GoalDirection, GpsFix, Mission, NmeaChunk, Stamp};
 use std::time::Duration;
@@ -58,6 +58,11 @@ impl GpsSession {
     pub fn set_params(&mut self, params: &GpsParams) {
         self.ingest.set_params(params);
         self.navigator.set_params(params);
+    }
+
+    /// New `[mission]` parameters (line tracking), for the navigator.
+    pub fn set_mission_params(&mut self, params: &MissionParams) {
+        self.navigator.set_mission_params(params);
     }
 
     /// When the actor must wake up even if no input comes.

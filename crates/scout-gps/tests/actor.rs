@@ -148,6 +148,7 @@ async fn fixes_become_trusted_and_steer_to_the_goal() {
     let goal = offset(HOME, 100.0, 0.0);
     r.mission.send_replace(Mission {
         waypoints: vec![goal],
+        options: Vec::new(),
         revision: 1,
     });
     r.sensors.send_replace(compass(0.0));
@@ -208,6 +209,7 @@ async fn a_silent_receiver_is_noticed_while_compass_frames_stream() {
     let r = rig();
     r.mission.send_replace(Mission {
         waypoints: vec![offset(HOME, 100.0, 0.0)],
+        options: Vec::new(),
         revision: 1,
     });
     for t in 0..5 {
@@ -244,6 +246,7 @@ async fn arrival_advances_and_a_new_mission_restarts() {
     let b = offset(HOME, 3.0, 3.0);
     r.mission.send_replace(Mission {
         waypoints: vec![a, b],
+        options: Vec::new(),
         revision: 7,
     });
     r.sensors.send_replace(compass(0.0));

@@ -470,10 +470,11 @@ impl Engine<'_> {
                 }
                 None => self.planner = Some(PlanTurn::new(&c)),
             },
-            Core::Gps => match &mut self.gps {
-                Some(s) => s.set_params(&c.gps),
-                None => self.gps = Some(GpsSession::new(&c.gps)),
-            },
+            Core::Gps => {
+                let s = self.gps.get_or_insert_with(|| GpsSession::new(&c.gps));
+                s.set_params(&c.gps);
+                s.set_mission_params(&c.mission);
+            }
         }
         Ok(())
     }

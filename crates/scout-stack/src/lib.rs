@@ -34,7 +34,7 @@ pub use error::StackError;
 pub use progress::Progress;
 pub use report::{Sample, SimReport, SimResult};
 pub use simulate::{
-    RunSpec, paused_runtime, run_world, run_world_recorded, run_world_traced, simulate,
+    RunSpec, paused_runtime, run_mission, run_world, run_world_recorded, run_world_traced, simulate,
 };
 pub use stack::{Devices, Recording, Stack};
 pub use supervise::ActorFailure;

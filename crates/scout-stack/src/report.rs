@@ -28,6 +28,13 @@ pub struct SimResult {
     /// one, m (`None`: no fix). The estimate's errors will be summed up the same way
     /// ([`ErrorSummary`]), so the two compare directly.
     pub raw_fix_error_m: Option<ErrorSummary>,
+    /// Cross-track error over the run: the true position against the line of the leg being
+    /// flown (from the start, then waypoint to waypoint), every physics step while a
+    /// waypoint is sought, m (`None`: never sought one).
+    pub xtrack_error_m: Option<ErrorSummary>,
+    /// The same as the navigator sees it on its fixes (`None` with `mission.track =
+    /// "direct"`): the steering's own share of `xtrack_error_m`, the receiver's error aside.
+    pub xtrack_nav_m: Option<ErrorSummary>,
 }
 
 impl SimResult {

@@ -14,12 +14,13 @@ use crate::pace::Pace;
 use crate::progress::ProgressLines;
 use crate::report::TIMELINE_CAP;
 use crate::{Devices, Progress, Recording, Sample, SimReport, SimResult, Stack, StackError};
-use scout_sim::errors::ErrorSummary;
+use scout_gps::track::cross_track;
+use scout_sim::errors::{ErrorStats, ErrorSummary};
 use scout_sim::record::Decimated;
 use scout_sim::{Fault, Outcome, Simulation, World};
 use scout_telemetry::TelemetryOptions;
-use scout_types::GoalState;
 use scout_types::config::Config;
+use scout_types::{GoalState, Mission};
 use std::time::Duration;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
@@ -50,6 +51,9 @@ pub struct RunSpec {
     /// dashboard): that goal is only the first; at a goal the robot waits for the next one,
     /// and only `token`, a collision or `config.sim.timeout_s` end the run.
     pub stop_at_goal: bool,
+    /// A mission to fly instead of the world's goal (`scout sim --mission`): its last
+    /// waypoint becomes the world's goal.
+    pub mission: Option<Mission>,
 }
 
 /// A current-thread runtime whose clock starts paused: the virtual time of [`simulate`].
@@ -100,7 +104,13 @@ pub(crate) async fn simulate_recording(
         progress,
         pace,
         stop_at_goal,
+        mission,
     } = spec;
+    // A mission's last waypoint is the goal the simulator's outcome is about.
+    let mut world = world;
+    if let Some(last) = mission.as_ref().and_then(|m| m.waypoints.last()) {
+        world.goal = world.datum.to_local(last.lat_deg, last.lon_deg);
+    }
     // The simulator halts the robot for good once the world's goal is reached. A run that
     // waits for further goals gives it none to reach, so the robot can drive on to the next.
     let mut sim_world = world.clone();
@@ -131,11 +141,22 @@ pub(crate) async fn simulate_recording(
     if let Some(t) = &stack.telemetry {
         println!("dashboard: {}", t.dashboard_url());
     }
-    let goal = world
-        .datum
-        .geo_point(world.goal)
-        .ok_or(StackError::GoalPosition)?;
-    stack.controls.set_waypoints(vec![goal]);
+    let mission = match mission {
+        Some(m) => m,
+        None => Mission {
+            waypoints: vec![
+                world
+                    .datum
+                    .geo_point(world.goal)
+                    .ok_or(StackError::GoalPosition)?,
+            ],
+            ..Mission::default()
+        },
+    };
+    let mut xtrack = CrossTrack::new(&world, &mission);
+    stack
+        .controls
+        .set_mission(mission.waypoints.clone(), mission.options.clone());
 
     let mut status = sim.status();
     let mut timeline = Decimated::new(caps.timeline);
@@ -153,6 +174,7 @@ pub(crate) async fn simulate_recording(
                 }
                 let s = status.borrow_and_update().clone();
                 let behaviour = stack.bus.drive.borrow().behaviour;
+                xtrack.sample(&s, &stack.bus.goal.borrow().state);
                 let sample = Sample::of(&s, behaviour);
                 if !timeline.push(sample) && s.outcome.is_some() {
                     // The step of the outcome is kept whatever the thinning.
@@ -216,6 +238,8 @@ pub(crate) async fn simulate_recording(
         distance_to_goal_m: round3(last.distance_to_goal),
         board_stops: last.board_stops,
         raw_fix_error_m: sim.raw_fix_error().map(round3_summary),
+        xtrack_error_m: xtrack.truth.summary().map(round3_summary),
+        xtrack_nav_m: xtrack.nav.summary().map(round3_summary),
     };
     Ok(SimReport {
         result,
@@ -223,6 +247,55 @@ pub(crate) async fn simulate_recording(
         timeline: timeline.into_vec(),
         status: last,
     })
+}
+
+/// The cross-track error of a run: the robot's true position against the line of the leg
+/// the stack is on (from the start for the first leg, then from waypoint to waypoint), at
+/// every physics step while it seeks a waypoint; and the same error as the navigator sees
+/// it (on its GPS fixes), to tell the steering from the receiver's error.
+#[derive(Debug)]
+struct CrossTrack {
+    /// The start and the waypoints in the world frame.
+    start: [f64; 2],
+    waypoints: Vec<[f64; 2]>,
+    truth: ErrorStats,
+    nav: ErrorStats,
+}
+
+impl CrossTrack {
+    fn new(world: &World, mission: &Mission) -> Self {
+        Self {
+            start: [world.start.x, world.start.y],
+            waypoints: mission
+                .waypoints
+                .iter()
+                .map(|p| {
+                    let v = world.datum.to_local(p.lat_deg, p.lon_deg);
+                    [v.x, v.y]
+                })
+                .collect(),
+            truth: ErrorStats::default(),
+            nav: ErrorStats::default(),
+        }
+    }
+
+    fn sample(&mut self, s: &scout_sim::SimStatus, goal: &GoalState) {
+        let GoalState::Seeking { waypoint, leg, .. } = goal else {
+            return;
+        };
+        let Some(&to) = self.waypoints.get(*waypoint) else {
+            return;
+        };
+        let from = match waypoint.checked_sub(1) {
+            Some(i) => self.waypoints.get(i).copied().unwrap_or(self.start),
+            None => self.start,
+        };
+        // The world frame is x east, y north, as the track module's plane.
+        self.truth.push(cross_track(from, to, [s.pose.x, s.pose.y]));
+        if let Some(x) = leg.xtrack_m {
+            self.nav.push(x);
+        }
+    }
 }
 
 /// Millimetres and milliseconds are the result's resolution.
@@ -272,6 +345,27 @@ pub fn run_world_recorded(
         timeout_s,
         Progress::Off,
         Some(record),
+        None,
+    )
+}
+
+/// [`run_world`] flying `mission` instead of the world's goal (as `scout sim --mission`).
+pub fn run_mission(
+    world: World,
+    config: Config,
+    seed: u64,
+    mission: Mission,
+    timeout_s: f64,
+) -> Result<SimReport, StackError> {
+    headless(
+        world,
+        config,
+        seed,
+        Vec::new(),
+        timeout_s,
+        Progress::Off,
+        None,
+        Some(mission),
     )
 }
 
@@ -285,9 +379,10 @@ pub fn run_world_traced(
     timeout_s: f64,
     progress: Progress,
 ) -> Result<SimReport, StackError> {
-    headless(world, config, seed, faults, timeout_s, progress, None)
+    headless(world, config, seed, faults, timeout_s, progress, None, None)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn headless(
     world: World,
     config: Config,
@@ -296,6 +391,7 @@ fn headless(
     timeout_s: f64,
     progress: Progress,
     record: Option<Recording>,
+    mission: Option<Mission>,
 ) -> Result<SimReport, StackError> {
     let mut config = config;
     config.sim.timeout_s = timeout_s;
@@ -311,6 +407,7 @@ fn headless(
             progress,
             pace: None,
             stop_at_goal: true,
+            mission,
         },
         CancellationToken::new(),
     ))
@@ -338,6 +435,7 @@ mod tests {
             progress: Progress::Off,
             pace: None,
             stop_at_goal: true,
+            mission: None,
         };
         let caps = RecordCaps {
             timeline: 64,

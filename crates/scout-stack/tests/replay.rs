@@ -157,6 +157,7 @@ fn a_run_with_a_dashboard_records_the_journal_in_its_recording() {
         progress: scout_stack::Progress::Off,
         pace: None,
         stop_at_goal: true,
+        mission: None,
     };
     let rt = scout_stack::paused_runtime().unwrap();
     rt.block_on(scout_stack::simulate(
@@ -194,6 +195,7 @@ fn a_rotated_recording_replays_from_its_files_in_order() {
         progress: scout_stack::Progress::Off,
         pace: None,
         stop_at_goal: true,
+        mission: None,
     };
     let rt = scout_stack::paused_runtime().unwrap();
     rt.block_on(scout_stack::simulate(

@@ -34,6 +34,7 @@ fn spec(stop_at_goal: bool) -> RunSpec {
         progress: Progress::Off,
         pace: None,
         stop_at_goal,
+        mission: None,
     }
 }
 

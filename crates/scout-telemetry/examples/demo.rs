@@ -135,6 +135,7 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
                     relative: Radians(rel),
                     bearing_deg: bearing,
                     distance: Meters(dist),
+                    leg: Default::default(),
                 };
                 behaviour = Behaviour::GoalSeeking;
                 reason = format!(

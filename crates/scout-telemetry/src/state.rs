@@ -13,6 +13,7 @@ use scout_types::plan::{Plan, PlanState};
 use scout_types::{
     Avoidance, Behaviour, DeadReckoning, DecisionTrace, DriveCommand, EStop, FixQuality, GeoPoint,
     GoalDirection, GoalState, GpsFix, Mission, Scan, Sensors, Stamp, Turn, Ultrasonic,
+    WaypointOptions,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
@@ -225,6 +226,86 @@ pub struct MissionState {
     pub revision: u64,
     /// Index of the active waypoint, when the navigator says.
     pub active: Option<usize>,
+    /// Each waypoint's radius, speed limit and pause (a mission file's), by index.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub options: Vec<WaypointOptions>,
+    /// How far along the mission is, while a waypoint is sought or paused at.
+    #[serde(default)]
+    pub progress: Option<ProgressView>,
+}
+
+/// The mission's progress (the dashboard's mission panel, Foxglove's `/scout/state`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProgressView {
+    /// The leg being driven, 1-based (leg 1 ends at waypoint 0), of `legs`.
+    pub leg: usize,
+    pub legs: usize,
+    /// Along the route to its end, m.
+    pub remaining_m: Option<f64>,
+    /// `remaining_m` at the leg's speed limit or `speed.v_max_mps`, plus the pauses still
+    /// ahead, s.
+    pub eta_s: Option<f64>,
+    /// Distance from the leg's line, m, positive right (`mission.track = "line"`).
+    pub xtrack_m: Option<f64>,
+    /// Farther from the line than `mission.max_xtrack_m`.
+    pub off_track: bool,
+    /// The active waypoint's speed limit, m/s.
+    pub speed_limit_mps: Option<f64>,
+    /// Seconds of pause left at the waypoint reached (`paused`).
+    pub pause_left_s: Option<f64>,
+}
+
+impl ProgressView {
+    /// The progress `state` says of `mission`, with the config's speed for the estimate.
+    pub fn of(state: &GoalState, mission: &Mission, config: &Config) -> Option<Self> {
+        let legs = mission.waypoints.len();
+        let pauses_after = |i: usize| -> f64 {
+            (i..legs)
+                .filter_map(|k| mission.options(k).pause_s)
+                .sum::<f64>()
+        };
+        match state {
+            GoalState::Seeking { waypoint, leg, .. } => {
+                let v = leg
+                    .speed_limit_mps
+                    .map_or(config.speed.v_max_mps, |l| l.min(config.speed.v_max_mps));
+                let eta = (v > 0.0).then(|| leg.remaining_m / v + pauses_after(*waypoint));
+                Some(Self {
+                    leg: waypoint + 1,
+                    legs,
+                    remaining_m: Some(leg.remaining_m),
+                    eta_s: eta,
+                    xtrack_m: leg.xtrack_m,
+                    off_track: leg
+                        .xtrack_m
+                        .is_some_and(|x| x.abs() > config.mission.max_xtrack_m),
+                    speed_limit_mps: leg.speed_limit_mps,
+                    pause_left_s: None,
+                })
+            }
+            GoalState::Paused { waypoint, left_s } => Some(Self {
+                leg: waypoint + 1,
+                legs,
+                remaining_m: None,
+                eta_s: None,
+                xtrack_m: None,
+                off_track: false,
+                speed_limit_mps: None,
+                pause_left_s: Some(*left_s),
+            }),
+            GoalState::NoFix { waypoint } => Some(Self {
+                leg: waypoint + 1,
+                legs,
+                remaining_m: None,
+                eta_s: None,
+                xtrack_m: None,
+                off_track: false,
+                speed_limit_mps: mission.options(*waypoint).speed_mps,
+                pause_left_s: None,
+            }),
+            GoalState::Idle | GoalState::Reached => None,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -269,14 +350,17 @@ impl StateMessage {
             rotate: a.rotate,
             dto_m: a.dto.map(|d| d.0),
         });
+        let progress = ProgressView::of(&snap.goal.state, &snap.mission, &snap.config);
         let (goal, goal_state, active) = match &snap.goal.state {
             GoalState::Idle => (None, "idle", None),
             GoalState::NoFix { waypoint } => (None, "no_fix", Some(*waypoint)),
+            GoalState::Paused { waypoint, .. } => (None, "paused", Some(*waypoint)),
             GoalState::Seeking {
                 waypoint,
                 relative,
                 bearing_deg,
                 distance,
+                ..
             } => (
                 Some(GoalView {
                     relative_deg: relative.deg(),
@@ -354,6 +438,8 @@ impl StateMessage {
                     .collect(),
                 revision: snap.mission.revision,
                 active,
+                options: snap.mission.options.clone(),
+                progress,
             },
             health: HealthState {
                 laser: snap.laser_health.clone(),
@@ -517,6 +603,7 @@ mod tests {
                 relative: Radians::from_deg(30.0),
                 bearing_deg: 60.0,
                 distance: Meters(12.0),
+                leg: Default::default(),
             },
         });
         let snap = BusSnapshot::take(&bus);

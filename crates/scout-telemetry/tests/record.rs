@@ -58,6 +58,7 @@ fn publish_cycle(s: &Stack, i: u16) {
             relative: Radians::from_deg(20.0),
             bearing_deg: 10.0,
             distance: scout_types::Meters(30.0 - f64::from(i) * 0.1),
+            leg: Default::default(),
         },
     });
     let behaviour = if i <= 10 {

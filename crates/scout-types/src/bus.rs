@@ -70,8 +70,18 @@ impl Controls {
 
     /// Replaces the mission (an empty list clears the goal).
     pub fn set_waypoints(&self, waypoints: Vec<crate::GeoPoint>) {
+        self.set_mission(waypoints, Vec::new());
+    }
+
+    /// A new mission whose waypoints carry options (radius, speed limit, pause), by index.
+    pub fn set_mission(
+        &self,
+        waypoints: Vec<crate::GeoPoint>,
+        options: Vec<crate::WaypointOptions>,
+    ) {
         self.mission.send_modify(|m| {
             m.waypoints = waypoints;
+            m.options = options;
             m.revision += 1;
         });
     }

@@ -265,14 +265,36 @@ pub enum GoalState {
     /// Steering to the active waypoint.
     Seeking {
         waypoint: usize,
-        /// Goal direction in the robot frame, CCW positive.
+        /// The direction to steer in the robot frame, CCW positive: toward the waypoint
+        /// (`mission.track = "direct"`), or toward the look-ahead point on the leg's line
+        /// (`"line"`).
         relative: Radians,
-        /// Bearing from true north, clockwise, [0, 360).
+        /// That direction's bearing from true north, clockwise, [0, 360).
         bearing_deg: f64,
+        /// Distance to the active waypoint itself.
         distance: Meters,
+        /// Where the robot stands on the route.
+        #[serde(default)]
+        leg: Leg,
     },
+    /// Arrived at `waypoint`, which asks for a pause: standing still for `left_s` more.
+    Paused { waypoint: usize, left_s: f64 },
     /// The last waypoint is within the arrival radius.
     Reached,
+}
+
+/// The robot on the route while it seeks a waypoint: the line tracking's figures, the
+/// progress the dashboard shows, and the speed limit the arbiter applies.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Leg {
+    /// Distance from the leg's line, m, positive when the robot is to the right of it
+    /// (looking along the leg); `None` with `mission.track = "direct"`.
+    pub xtrack_m: Option<f64>,
+    /// Along the route from the robot to its end (to the active waypoint, then the legs
+    /// after it), m.
+    pub remaining_m: f64,
+    /// The active waypoint's speed limit, m/s (`None`: the configured speeds).
+    pub speed_limit_mps: Option<f64>,
 }
 
 /// Output of the GPS navigator.
@@ -457,8 +479,33 @@ pub struct DeadReckoning {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Mission {
     pub waypoints: Vec<GeoPoint>,
+    /// What each waypoint asks besides its position (a mission file's radius, speed limit,
+    /// pause), by index; a waypoint past the end asks nothing.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub options: Vec<WaypointOptions>,
     /// Incremented on every change, so a navigator can tell a new mission from the old one.
     pub revision: u64,
+}
+
+impl Mission {
+    /// The options of waypoint `i` (none set for a waypoint without any).
+    pub fn options(&self, i: usize) -> WaypointOptions {
+        self.options.get(i).copied().unwrap_or_default()
+    }
+}
+
+/// What one waypoint asks besides its position; `None` = the configuration's value.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct WaypointOptions {
+    /// Arrival radius, m (instead of `gps.arrival_radius_m`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius_m: Option<f64>,
+    /// Speed limit on the leg to this waypoint, m/s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_mps: Option<f64>,
+    /// Standing still at the waypoint before the next leg, s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pause_s: Option<f64>,
 }
 
 /// The emergency-stop state. Carried on a `watch` channel, never a queue, so it can never be

@@ -85,6 +85,7 @@ pub fn seeking(relative_deg: f64, distance: f64, stamp: Stamp) -> GoalDirection 
             relative: Radians::from_deg(relative_deg),
             bearing_deg: 0.0,
             distance: Meters(distance),
+            leg: Default::default(),
         },
     }
 }
@@ -277,6 +278,7 @@ fn closed_loop_with(
                 relative: Radians(scout_types::angle::wrap_pi(dy.atan2(dx) - pose.theta)),
                 bearing_deg: 0.0,
                 distance: Meters(dist),
+                leg: Default::default(),
             }
         };
         if matches!(goal_state, GoalState::Reached) {

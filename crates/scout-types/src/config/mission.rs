@@ -1,13 +1,38 @@
-//! `[mission]`: what a goal or a mission may ask of the robot before someone confirms it. Read
-//! by the dashboard (it asks before sending a far goal).
+//! `[mission]`: how a mission is flown, and what a goal or a mission may ask of the robot
+//! before someone confirms it. Read by the GPS navigator (line tracking), the dashboard (it
+//! asks before sending a far goal) and `scout run --mission` (it refuses one without `--yes`).
 
 use super::ParamSpec;
 use serde::{Deserialize, Serialize};
 
-/// Limits on the goals a user sets.
+/// How the robot goes from one waypoint to the next.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackMode {
+    /// Along the line from the previous waypoint (the first leg: from where the mission
+    /// started) to the next, steering at a point `lookahead_m` ahead on it (as ArduPilot's
+    /// L1 controller): the robot drives the route that was planned, and rejoins it after an
+    /// avoidance manoeuvre instead of cutting straight to the waypoint.
+    #[default]
+    Line,
+    /// Straight at the active waypoint from wherever the robot is (the seed's navigator).
+    Direct,
+}
+
+/// Mission flying and the limits on the goals a user sets.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MissionParams {
+    /// Line tracking or straight at each waypoint.
+    pub track: TrackMode,
+    /// With `track = "line"`: the look-ahead distance along the line, m. The robot steers at
+    /// the point this far ahead of its projection on the line, so it closes a cross-track
+    /// error at an angle of atan(error / look-ahead): short is tight and twitchy (it chases
+    /// every GPS jitter), long is smooth and slow to converge.
+    pub lookahead_m: f64,
+    /// With `track = "line"`: farther than this from the line the robot counts as off track
+    /// (the dashboard says so; without obstacles it should never be), m.
+    pub max_xtrack_m: f64,
     /// A goal or mission farther than this from the robot asks for confirmation before it is
     /// sent, m. Catches a typo in a coordinate (a goal in another city) before the robot
     /// sets off toward it.
@@ -16,15 +41,38 @@ pub struct MissionParams {
 
 impl Default for MissionParams {
     fn default() -> Self {
-        Self { max_leg_m: 1000.0 }
+        Self {
+            track: TrackMode::Line,
+            lookahead_m: 3.0,
+            max_xtrack_m: 1.0,
+            max_leg_m: 1000.0,
+        }
     }
 }
 
-pub(super) const SPECS: &[ParamSpec] = &[ParamSpec {
-    key: "mission.max_leg_m",
-    min: 1.0,
-    max: 100_000.0,
-    unit: "m",
-    doc: "a goal farther than this from the robot asks for confirmation",
-    live: true,
-}];
+pub(super) const SPECS: &[ParamSpec] = &[
+    ParamSpec {
+        key: "mission.lookahead_m",
+        min: 0.5,
+        max: 50.0,
+        unit: "m",
+        doc: "line tracking: steer at the point this far ahead on the line",
+        live: true,
+    },
+    ParamSpec {
+        key: "mission.max_xtrack_m",
+        min: 0.05,
+        max: 100.0,
+        unit: "m",
+        doc: "line tracking: farther than this from the line counts as off track",
+        live: true,
+    },
+    ParamSpec {
+        key: "mission.max_leg_m",
+        min: 1.0,
+        max: 100_000.0,
+        unit: "m",
+        doc: "a goal farther than this from the robot asks for confirmation",
+        live: true,
+    },
+];

@@ -5,6 +5,8 @@
 //! # Layout
 //! - `run`: `scout run`, the stack (`scout-stack`) on the real devices, with pre-flight checks.
 //! - `sim`: `scout sim`, the stack against the simulated world.
+//! - `mission`: `--mission FILE` of both (the file through `scout-mission`, the first-leg
+//!   check against `mission.max_leg_m`).
 //! - `replay`: `scout replay`, a recording through the same cores again (`scout-replay`).
 //! - `bench`: `scout bench barn|latency` (the benchmarks live in `scout-bench`).
 //! - `config`: `scout config check|show` (layered loading lives in `scout-config`).
@@ -17,6 +19,7 @@
 pub mod arm;
 pub mod bench;
 pub mod config;
+pub mod mission;
 pub mod nav_avoid;
 pub mod nav_goal;
 pub mod nmea;

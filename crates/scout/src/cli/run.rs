@@ -30,6 +30,14 @@ pub struct RunArgs {
     /// A goal (repeat for waypoints, visited in order): LAT,LON in degrees
     #[arg(long = "goal", value_name = "LAT,LON", value_parser = parse_geo)]
     pub goals: Vec<GeoPoint>,
+    /// A mission file: GPX (route, waypoints or track), GeoJSON (LineString or Points) or a
+    /// TOML list; see docs/operations.md, "Planning a mission"
+    #[arg(long, value_name = "FILE", conflicts_with = "goals")]
+    pub mission: Option<std::path::PathBuf>,
+    /// Fly the --mission even when its first waypoint is farther than mission.max_leg_m
+    /// from the robot (without it, such a mission is refused)
+    #[arg(long)]
+    pub yes: bool,
     /// Dashboard address [default: telemetry.http_bind]
     #[arg(long, value_name = "ADDR")]
     pub http: Option<String>,
@@ -186,7 +194,11 @@ impl Preflight {
         };
         let m = bus.mission.borrow().clone();
         let goal = if m.waypoints.is_empty() {
-            Err("no goal set (--goal LAT,LON or the dashboard)".into())
+            Err(
+                "no goal set (--goal LAT,LON, --mission FILE once the GPS is trusted, or the \
+                 dashboard)"
+                    .into(),
+            )
         } else {
             Ok(format!("{} waypoint(s)", m.waypoints.len()))
         };
@@ -234,6 +246,15 @@ pub async fn run(
     config: Config,
     token: CancellationToken,
 ) -> anyhow::Result<ExitCode> {
+    // A bad file is refused before any device is opened.
+    let plan = match &args.mission {
+        Some(path) => {
+            let plan = super::mission::load(path, &config)?;
+            println!("{}", super::mission::describe(&plan, path));
+            Some(plan)
+        }
+        None => None,
+    };
     let devices = connectors(&config);
     let (laser_name, arm_name) = (devices.laser.describe(), devices.arm.describe());
     let telemetry = if args.headless {
@@ -264,6 +285,10 @@ pub async fn run(
     if !args.goals.is_empty() {
         stack.controls.set_waypoints(args.goals.clone());
     }
+    // The mission is set once its first leg is known to be within mission.max_leg_m of the
+    // robot's first trusted fix (at once with --yes).
+    let mut pending = plan;
+    let mut refused = None;
     println!("pre-flight checks (laser {laser_name}, board {arm_name}):");
     let mut last: Option<Preflight> = None;
     let mut last_print = tokio::time::Instant::now();
@@ -274,6 +299,31 @@ pub async fn run(
             _ = token.cancelled() => break,
             _ = stack.failed() => break,
             _ = tick.tick() => {}
+        }
+        if let Some(plan) = &pending {
+            let fix = stack.bus.fix.borrow().clone();
+            let position = fix.filter(|f| f.trusted).and_then(|f| f.position);
+            let config = stack.bus.config.borrow().clone();
+            let verdict = match position {
+                _ if args.yes => Some(Ok(None)),
+                Some(p) => Some(super::mission::check_first_leg(plan, p, &config).map(Some)),
+                None => None,
+            };
+            match verdict {
+                Some(Ok(d)) => {
+                    if let Some(d) = d {
+                        println!("mission: first waypoint {d:.0} m away");
+                    }
+                    let m = super::mission::mission(plan);
+                    stack.controls.set_mission(m.waypoints, m.options);
+                    pending = None;
+                }
+                Some(Err(why)) => {
+                    refused = Some(why);
+                    break;
+                }
+                None => {}
+            }
         }
         let p = Preflight::of(&stack, &laser_name, &arm_name);
         let changed = last.as_ref() != Some(&p);
@@ -298,6 +348,9 @@ pub async fn run(
     println!("stopping");
     stack.controls.set_estop(true);
     stack.shutdown(SHUTDOWN_DEADLINE).await;
+    if let Some(why) = refused {
+        anyhow::bail!("mission refused: {why}");
+    }
     match stack.failure() {
         Some(failure) => Err(anyhow::anyhow!(failure)),
         None => Ok(ExitCode::SUCCESS),

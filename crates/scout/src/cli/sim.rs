@@ -55,6 +55,14 @@ pub struct SimArgs {
     /// Write a picture of the world, the path driven and the goal
     #[arg(long, value_name = "FILE")]
     pub svg: Option<PathBuf>,
+    /// Fly this mission file (GPX, GeoJSON or TOML; docs/operations.md, "Planning a
+    /// mission") instead of the world's goal; its last waypoint becomes the goal
+    #[arg(long, value_name = "FILE")]
+    pub mission: Option<PathBuf>,
+    /// Fly the --mission even when its first waypoint is farther than mission.max_leg_m
+    /// from the robot's start
+    #[arg(long)]
+    pub yes: bool,
     /// Seed of every random model (noise, dropouts, GPS errors)
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -160,6 +168,28 @@ pub async fn run(
         eprintln!("error: --timeout {t} must be a positive number of seconds");
         return Ok(ExitCode::from(EXIT_BAD_INPUT));
     }
+    let mission = match &args.mission {
+        None => None,
+        Some(path) => {
+            let plan = match super::mission::load(path, &config) {
+                Ok(p) => p,
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    return Ok(ExitCode::from(EXIT_BAD_INPUT));
+                }
+            };
+            println!("{}", super::mission::describe(&plan, path));
+            let start = world.datum.geo_point(world.start.pos());
+            if let Some(start) = start
+                && !args.yes
+                && let Err(why) = super::mission::check_first_leg(&plan, start, &config)
+            {
+                eprintln!("error: mission refused: {why}");
+                return Ok(ExitCode::from(EXIT_BAD_INPUT));
+            }
+            Some(super::mission::mission(&plan))
+        }
+    };
     let fp = Footprint::from_config(&config.robot);
     if world.collides(&fp.at(&world.start)) {
         eprintln!(
@@ -227,6 +257,7 @@ pub async fn run(
         progress: Progress::of(true, args.trace_every),
         pace: (args.speed > 0.0).then_some(args.speed),
         stop_at_goal: end.at_goal,
+        mission,
     };
     let report = if args.speed == 1.0 {
         simulate(spec, token).await?
