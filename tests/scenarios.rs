@@ -13,7 +13,7 @@ mod replayed;
 use scout_sim::World;
 use scout_stack::SimReport;
 use scout_types::Behaviour;
-use scout_types::config::{Config, NavMode};
+use scout_types::config::{Config, NavMode, TrackMode};
 
 /// The defaults on exact wheels. With wheel slip (the simulator's default) the arbiter's
 /// dead reckoning, which the planner maps on, drifts from the truth until the pose estimator
@@ -242,4 +242,97 @@ wall = [ { points = [[-0.55, 2.0], [-0.55, 6.0], [0.55, 6.0], [0.55, 2.0]] } ]
 "#,
     );
     reaches_in_planner_mode(&w, 1..=2, 60.0);
+}
+
+/// Line tracking without the receiver's error (`sim.gps_noise = false`): the steering alone.
+fn exact_gps(track: TrackMode) -> Config {
+    let mut c = config();
+    c.sim.gps_noise = false;
+    c.mission.track = track;
+    c
+}
+
+/// The mean |x| of the path where `y` is in `ys` (the line of the mission is x = 0).
+fn mean_offset(r: &SimReport, ys: std::ops::Range<f64>) -> f64 {
+    let xs: Vec<f64> = r
+        .path
+        .iter()
+        .filter(|p| ys.contains(&p.y))
+        .map(|p| p.x.abs())
+        .collect();
+    assert!(xs.len() > 10, "{} samples in {ys:?}", xs.len());
+    xs.iter().sum::<f64>() / xs.len() as f64
+}
+
+#[test]
+fn after_avoiding_an_obstacle_the_robot_rejoins_the_line() {
+    // A hedge across the line from the start (0, 0) to the goal (0, 40), open on its east
+    // end: the robot passes it 2 m east of the line. Tracking the line it turns back onto
+    // it; aiming at the goal it closes the offset only as the goal comes near.
+    let w = world(
+        r#"
+name = "hedge-on-the-line"
+start = { x = 0.0, y = 0.0, heading_deg = 0.0 }
+goal = { x = 0.0, y = 40.0 }
+goal_radius = 1.0
+box = [ { x = -1.5, y = 10.0, w = 4.0, h = 0.6 } ]
+"#,
+    );
+    let line = run_with(w.clone(), exact_gps(TrackMode::Line), 1, 200.0);
+    let direct = run_with(w, exact_gps(TrackMode::Direct), 1, 200.0);
+    for r in [&line, &direct] {
+        assert_eq!(r.result.result, "reached", "{:?}", r.result);
+        let widest = r.path.iter().map(|p| p.x.abs()).fold(0.0, f64::max);
+        assert!(widest > 0.8, "the hedge was not driven round: {widest}");
+    }
+    let (l, d) = (
+        mean_offset(&line, 18.0..32.0),
+        mean_offset(&direct, 18.0..32.0),
+    );
+    assert!(
+        l < 0.25,
+        "line tracking: {l:.2} m off the line from 18 to 32 m"
+    );
+    assert!(l < 0.6 * d, "line {l:.2} m against direct {d:.2} m");
+    let x = line.result.xtrack_error_m.expect("a cross-track figure");
+    let nav = line.result.xtrack_nav_m.expect("the navigator's own");
+    assert!(x.max > 0.8 && x.rms < x.max, "{x:?}");
+    // Exact fixes: the navigator's error is the truth's (within the antenna's lever and the
+    // 5 Hz sampling).
+    assert!((nav.rms - x.rms).abs() < 0.1, "{nav:?} against {x:?}");
+    assert!(direct.result.xtrack_nav_m.is_none());
+}
+
+#[test]
+fn the_field_loop_mission_is_flown_on_its_lines() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../tests/missions/field_loop.gpx"
+    );
+    let bytes = std::fs::read(path).unwrap();
+    let c = exact_gps(TrackMode::Line);
+    let plan =
+        scout_mission::parse(&bytes, scout_mission::Format::Gpx, c.gps.arrival_radius_m).unwrap();
+    let mission = scout_types::Mission {
+        waypoints: plan.points(),
+        options: plan.options(),
+        revision: 0,
+    };
+    let r = scout_stack::run_mission(World::default_world(), c, 1, mission, 300.0).unwrap();
+    eprintln!("{:?}", r.result);
+    assert_eq!(r.result.result, "reached", "{:?}", r.result);
+    let x = r.result.xtrack_error_m.unwrap();
+    assert!(x.rms < 0.3, "{x:?}");
+    // The pause at the second waypoint: standing still for its 3 s, as GoalReached.
+    let paused = r.timeline.windows(2).filter(|w| {
+        w[0].behaviour == Behaviour::GoalReached && w[1].behaviour == Behaviour::GoalReached
+    });
+    let still_s = paused.map(|w| w[1].t - w[0].t).sum::<f64>();
+    assert!((2.5..4.0).contains(&still_s), "{still_s} s of pause");
+    // 77 m of legs, one at 0.3 m/s.
+    assert!(
+        r.result.path_m > 77.0 && r.result.path_m < 90.0,
+        "{:?}",
+        r.result
+    );
 }

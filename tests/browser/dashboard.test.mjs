@@ -4,7 +4,9 @@
 // drawn), every health counter is shown, the goal form starts at the robot's position and
 // asks before a far goal, a goal set through the form makes the robot turn toward it, a
 // refused parameter shows its error at the field, Space stops the robot whatever has focus
-// (Resume included), a 390 px phone screen has no horizontal overflow and its e-stop stays
+// (Resume included), a mission file is loaded (near: flown with its progress shown; far:
+// asked about; broken: refused with its place) and a click on the track view adds a
+// waypoint, a 390 px phone screen has no horizontal overflow and its e-stop stays
 // on screen and clickable, the status turns unknown when the connection is lost, and
 // screenshots are saved. Run through ./run.sh (it starts a server).
 import { chromium } from "playwright-core";
@@ -287,6 +289,51 @@ try {
   }
   const wpText = await page.evaluate(() => document.getElementById("wp-list").value);
   check(wpText === "", `Space typed nothing into the waypoint list (${JSON.stringify(wpText)})`);
+
+  // A mission file: read by the robot, shown, flown when near (its options kept), asked
+  // about when far; its progress is shown; a click on the track view adds a waypoint.
+  await page.click("#btn-resume");
+  await estopIs(false);
+  const here = await page.evaluate(() => window.scoutDebug.last.gps);
+  const north = (m) => here.lat + m / 111320;
+  const east = (m) => here.lon + m / (111320 * Math.cos((here.lat * Math.PI) / 180));
+  const missionToml = (dLat) => `name = "browser test"\n\n[[waypoint]]\nlat = ${north(dLat + 12).toFixed(8)}\nlon = ${here.lon.toFixed(8)}\n\n`
+    + `[[waypoint]]\nname = "b"\nlat = ${north(dLat + 12).toFixed(8)}\nlon = ${east(10).toFixed(8)}\npause_s = 5\n`;
+  const loads = await page.evaluate(() => window.scoutDebug.missionLoads);
+  await page.setInputFiles("#mission-file", { name: "near.toml", mimeType: "text/plain", buffer: Buffer.from(missionToml(0)) });
+  await page.waitForFunction((n) => window.scoutDebug.missionLoads > n, loads, { timeout: 5000 });
+  await page.waitForFunction(() => {
+    const m = window.scoutDebug.last.mission;
+    return m.waypoints.length === 2 && m.options && m.options[1] && m.options[1].pause_s === 5;
+  }, null, { timeout: 5000 }).then(() => check(true, "a near mission file is read and flown, its pause kept"),
+    (e) => check(false, `a near mission file is read and flown: ${e.message}`));
+  await page.waitForFunction(() => {
+    const p = window.scoutDebug.progress;
+    return p && p.leg === 1 && p.legs === 2 && p.remaining_m > 10 && p.eta_s > 0;
+  }, null, { timeout: 10000 }).then(() => check(true, "the mission's progress is shown (leg, route left, time left)"),
+    (e) => check(false, `the mission's progress is shown: ${e.message}`));
+  const progressText = await page.evaluate(() => document.getElementById("mission").textContent);
+  check(/leg 1\/2/.test(progressText) && /to go/.test(progressText), `progress on the page: “${progressText}”`);
+  const askedMission = await page.evaluate(() => window.scoutDebug.farAsked);
+  const revision = await page.evaluate(() => window.scoutDebug.last.mission.revision);
+  await page.setInputFiles("#mission-file", { name: "far.toml", mimeType: "text/plain", buffer: Buffer.from(missionToml(5000)) });
+  await page.waitForFunction((n) => window.scoutDebug.farAsked > n, askedMission, { timeout: 5000 }).catch(() => {});
+  const farMission = await page.evaluate(() => ({ visible: !document.getElementById("far-confirm").classList.contains("hidden"), text: document.getElementById("far-text").textContent }));
+  check(farMission.visible && /km from the robot/.test(farMission.text), `a far mission file asks first: “${farMission.text}”`);
+  await page.click("#far-cancel");
+  await page.waitForTimeout(300);
+  const keptRev = await page.evaluate(() => window.scoutDebug.last.mission.revision);
+  check(keptRev === revision, `a cancelled far mission is not flown (revision ${revision} → ${keptRev})`);
+  const errorsBefore = await page.evaluate(() => window.scoutDebug.errors);
+  await page.setInputFiles("#mission-file", { name: "bad.gpx", mimeType: "application/gpx+xml", buffer: Buffer.from('<gpx version="1.1" creator="t" xmlns="http://www.topografix.com/GPX/1/1"><rte><rtept lat="95" lon="7"/></rte></gpx>') });
+  await page.waitForFunction((n) => window.scoutDebug.errors > n, errorsBefore, { timeout: 5000 }).catch(() => {});
+  const badReply = await page.evaluate(() => window.scoutDebug.replies[window.scoutDebug.replies.length - 1]);
+  check(badReply.type === "error" && /rtept 1 of rte 1 \(line 1\)/.test(badReply.message), `a broken mission file is refused with its place: ${badReply.message}`);
+  const box = await page.locator("#track").boundingBox();
+  await page.mouse.click(box.x + box.width * 0.8, box.y + box.height * 0.3);
+  const clicked = await page.evaluate(() => ({ n: window.scoutDebug.trackClicks, list: document.getElementById("wp-list").value.split("\n").filter(Boolean) }));
+  check(clicked.n === 1 && clicked.list.length === 3 && clicked.list.every((l) => /^-?\d+\.\d+,-?\d+\.\d+$/.test(l)),
+    `a click on the track view adds a waypoint to the mission's list: ${JSON.stringify(clicked.list)}`);
 
   mkdirSync(dirname(shot), { recursive: true });
   await page.screenshot({ path: shot, fullPage: true });

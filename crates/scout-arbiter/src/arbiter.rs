@@ -253,6 +253,14 @@ impl Arbiter {
                 distance: Some(d),
                 ..
             }) => {
+                // With line tracking the planner is sent to the point steered at on the line.
+                let d = match &inputs.goal.state {
+                    scout_types::GoalState::Seeking { leg, .. } => leg
+                        .aim_m
+                        .filter(|a| a.is_finite())
+                        .map_or(*d, |a| a.min(*d)),
+                    _ => *d,
+                };
                 let p = self.odom.pose();
                 let heading = p.theta + relative;
                 Some([p.x + d * heading.cos(), p.y + d * heading.sin()])

@@ -131,6 +131,7 @@ impl LineTracker {
             xtrack_m: None,
             remaining_m: to_goal.distance_m + tail,
             speed_limit_mps: mission.options(active).speed_mps,
+            aim_m: None,
         };
         let Some(&to) = mission.waypoints.get(active) else {
             return (to_goal.bearing_deg, leg);
@@ -152,6 +153,7 @@ impl LineTracker {
         let a = aim(plane(from), [0.0, 0.0], robot, self.params.lookahead_m);
         leg.xtrack_m = Some(a.xtrack_m);
         let (de, dn) = (a.point[0] - robot[0], a.point[1] - robot[1]);
+        leg.aim_m = Some(de.hypot(dn));
         let bearing = if de.hypot(dn) < 1e-6 || a.point == [0.0, 0.0] {
             // At the waypoint's own point, the geodesic is the exact bearing.
             to_goal.bearing_deg

@@ -393,7 +393,15 @@ impl Task {
                 r = bus.goal.changed(), if open.goal => match r {
                     Ok(()) => {
                         let g = bus.goal.borrow_and_update().clone();
-                        self.topics.goal.log(&g, unix_nanos(g.stamp, now));
+                        let ns = unix_nanos(g.stamp, now);
+                        self.topics.goal.log(&g, ns);
+                        let progress = {
+                            let (m, c) = (bus.mission.borrow(), bus.config.borrow());
+                            crate::state::ProgressView::of(&g.state, &m, &c)
+                        };
+                        if let Some(p) = progress {
+                            self.topics.progress.log(&p, ns);
+                        }
                         directions_dirty = true;
                     }
                     Err(_) => open.goal = false,

@@ -24,6 +24,14 @@ pub enum Command {
     SetGoal(GeoPoint),
     /// Replace the mission (an empty list clears the goal).
     SetWaypoints(Vec<GeoPoint>),
+    /// A mission file's text (GPX, GeoJSON or TOML; the format from `name`, else the
+    /// content), read by `scout-mission`; with `apply` false only read and answered, so the
+    /// page can show it and ask before it is flown.
+    LoadMission {
+        name: String,
+        text: String,
+        apply: bool,
+    },
     /// Change one live parameter (validated against the config by [`plan`]).
     SetParam {
         key: String,
@@ -39,6 +47,7 @@ impl Command {
         match self {
             Self::SetGoal(_) => "set_goal",
             Self::SetWaypoints(_) => "set_waypoints",
+            Self::LoadMission { .. } => "load_mission",
             Self::SetParam { .. } => "set_param",
             Self::EStop => "estop",
             Self::Resume => "resume",
@@ -112,7 +121,7 @@ impl Ack {
     }
 }
 
-const COMMANDS: &str = "set_goal, set_waypoints, set_param, estop, resume";
+const COMMANDS: &str = "set_goal, set_waypoints, load_mission, set_param, estop, resume";
 
 /// Parses one JSON command. Returns the command and the client's optional `id` (echoed in
 /// the reply). Every field is checked: unknown fields are refused (a typo must not be
@@ -199,6 +208,42 @@ pub fn parse_command(text: &str) -> Result<(Command, Option<Value>), CommandErro
                 out.push(point(c, &format!("points[{i}]: "), lat, lon)?);
             }
             Command::SetWaypoints(out)
+        }
+        "load_mission" => {
+            only_fields(c, &obj, &["name", "text", "apply"])?;
+            let text = match obj.get("text") {
+                Some(Value::String(t)) => t.clone(),
+                _ => {
+                    return Err(CommandError::new(
+                        c,
+                        "invalid",
+                        "\"text\" must be the mission file's text (GPX, GeoJSON or TOML)",
+                    ));
+                }
+            };
+            let name = match obj.get("name") {
+                None | Some(Value::Null) => String::new(),
+                Some(Value::String(n)) => n.clone(),
+                Some(other) => {
+                    return Err(CommandError::new(
+                        c,
+                        "invalid",
+                        format!("\"name\" must be the file's name, got {other}"),
+                    ));
+                }
+            };
+            let apply = match obj.get("apply") {
+                None => true,
+                Some(Value::Bool(b)) => *b,
+                Some(other) => {
+                    return Err(CommandError::new(
+                        c,
+                        "invalid",
+                        format!("\"apply\" must be true or false, got {other}"),
+                    ));
+                }
+            };
+            Command::LoadMission { name, text, apply }
         }
         "set_param" => {
             only_fields(c, &obj, &["key", "value"])?;
@@ -303,6 +348,11 @@ fn point(cmd: Option<&str>, at: &str, lat: f64, lon: f64) -> Result<GeoPoint, Co
 #[derive(Debug, Clone, PartialEq)]
 pub enum Action {
     Mission(Vec<GeoPoint>),
+    /// A mission file read and validated: flown when `apply`, else only described.
+    MissionFile {
+        plan: Box<scout_mission::MissionPlan>,
+        apply: bool,
+    },
     /// The validated next config, and the key/value that made it.
     Config {
         next: Box<Config>,
@@ -318,6 +368,27 @@ pub fn plan(cmd: Command, config: &Config) -> Result<Action, CommandError> {
     Ok(match cmd {
         Command::SetGoal(p) => Action::Mission(vec![p]),
         Command::SetWaypoints(ps) => Action::Mission(ps),
+        Command::LoadMission { name, text, apply } => {
+            let format = scout_mission::Format::guess(&name, text.as_bytes());
+            let plan = scout_mission::parse(text.as_bytes(), format, config.gps.arrival_radius_m)
+                .map_err(|e| {
+                let kind = match e {
+                    scout_mission::MissionError::TooMany { .. }
+                    | scout_mission::MissionError::TooLarge { .. } => "too_large",
+                    _ => "invalid",
+                };
+                let file = if name.is_empty() {
+                    "mission"
+                } else {
+                    name.as_str()
+                };
+                CommandError::new(Some("load_mission"), kind, format!("{file}: {e}"))
+            })?;
+            Action::MissionFile {
+                plan: Box::new(plan),
+                apply,
+            }
+        }
         Command::SetParam { key, value } => {
             let next = config.with_param(&key, &value)?;
             let value = next.get_param(&key).unwrap_or(f64::NAN);
@@ -464,6 +535,28 @@ impl Commander {
                     let first = points.first().map(|p| json!([p.lat_deg, p.lon_deg]));
                     self.controls.set_waypoints(points);
                     return Ok(Ack::new(name, json!({"waypoints": n, "first": first})));
+                }
+                Action::MissionFile { plan, apply } => {
+                    let points: Vec<Value> = plan
+                        .waypoints
+                        .iter()
+                        .map(|w| json!([w.point.lat_deg, w.point.lon_deg]))
+                        .collect();
+                    let details = json!({
+                        "waypoints": points.len(),
+                        "points": points,
+                        "options": plan.options(),
+                        "names": plan.waypoints.iter().map(|w| w.name.clone()).collect::<Vec<_>>(),
+                        "name": plan.name,
+                        "format": plan.format.as_str(),
+                        "source": plan.source,
+                        "length_m": (plan.length_m() * 10.0).round() / 10.0,
+                        "applied": apply,
+                    });
+                    if apply {
+                        self.controls.set_mission(plan.points(), plan.options());
+                    }
+                    return Ok(Ack::new(name, details));
                 }
                 Action::EStop(engaged) => {
                     self.controls.set_estop(engaged);
@@ -668,5 +761,58 @@ mod tests {
         assert_eq!(h.commands_refused.total(), 2);
         assert_eq!(h.commands_refused.counts["out_of_range"], 1);
         assert_eq!(h.commands_refused.counts["parse"], 1);
+    }
+
+    #[tokio::test]
+    async fn a_mission_file_is_read_shown_and_then_flown() {
+        let (bus, controls, senders) = bus::channels(Config::default(), Stamp::now());
+        let health = Arc::new(HealthBook::new(senders.telemetry_health));
+        let cmdr = Commander::new(controls, health, None);
+        let toml = "[[waypoint]]\nlat = 48.0\nlon = 11.0\n\n[[waypoint]]\nname = \"gate\"\n\
+                    lat = 48.0005\nlon = 11.0\npause_s = 5\n";
+        let cmd = |apply: bool| {
+            json!({"cmd": "load_mission", "name": "m.toml", "text": toml, "apply": apply})
+                .to_string()
+        };
+        // A preview: described, nothing flown.
+        let r = cmdr.execute_text(&cmd(false), "test");
+        assert_eq!(r["type"], "ack", "{r}");
+        assert_eq!(r["waypoints"], 2);
+        assert_eq!(r["points"][1], json!([48.0005, 11.0]));
+        assert_eq!(r["options"][1]["pause_s"], 5.0);
+        assert_eq!(r["names"][1], "gate");
+        assert_eq!(r["applied"], false);
+        assert!(bus.mission.borrow().waypoints.is_empty());
+        // Applied: the mission with its options.
+        let r = cmdr.execute_text(&cmd(true), "test");
+        assert_eq!(r["applied"], true, "{r}");
+        let m = bus.mission.borrow().clone();
+        assert_eq!(m.waypoints.len(), 2);
+        assert_eq!(m.options(1).pause_s, Some(5.0));
+        // A broken file is refused with its place, and changes nothing.
+        let bad = json!({"cmd": "load_mission", "name": "m.toml",
+                         "text": "[[waypoint]]\nlat = 98\nlon = 1\n"})
+        .to_string();
+        let r = cmdr.execute_text(&bad, "test");
+        assert_eq!(
+            (r["type"].as_str(), r["kind"].as_str()),
+            (Some("error"), Some("invalid"))
+        );
+        let msg = r["message"].as_str().unwrap();
+        assert!(
+            msg.starts_with("m.toml: waypoint 1 (line 1): lat 98"),
+            "{msg}"
+        );
+        assert_eq!(bus.mission.borrow().revision, m.revision);
+        assert!(
+            err(r#"{"cmd":"load_mission","text":5}"#)
+                .message
+                .contains("mission file's text")
+        );
+        assert!(
+            err(r#"{"cmd":"load_mission","text":"","apply":"yes"}"#)
+                .message
+                .contains("true or false")
+        );
     }
 }

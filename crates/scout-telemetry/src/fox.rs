@@ -10,7 +10,7 @@
 //! - JSON for plots: `/steering`, `/ultrasonic`, `/currents`;
 //! - JSON of Scout's own messages, exactly as `scout_types` serialises them, so a replay reads
 //!   them back with `serde_json`: `/laser/scan`, `/sensors`, `/gps/fix`, `/nmea`, `/goal`,
-//!   `/avoidance`, `/decision`, `/drive`, `/plan`, `/mission`, `/estop`.
+//!   `/avoidance`, `/decision`, `/drive`, `/plan`, `/mission`, `/mission/progress`, `/estop`.
 //!
 //! Frames: `odom` is the odometry frame the arbiter dead-reckons and the planner maps in;
 //! `base_link` is the robot, placed in `odom` by each dead-reckoned pose; `laser` sits at
@@ -126,6 +126,8 @@ pub struct Topics {
     pub drive: JsonTopic,
     pub plan: JsonTopic,
     pub mission: JsonTopic,
+    /// The mission's progress (leg, route left, time left, cross-track error).
+    pub progress: JsonTopic,
     pub estop: JsonTopic,
 }
 
@@ -152,6 +154,7 @@ pub const TOPIC_NAMES: &[&str] = &[
     "/drive",
     "/plan",
     "/mission",
+    "/mission/progress",
     "/estop",
 ];
 
@@ -253,6 +256,12 @@ impl Topics {
                 "/mission",
                 "scout.Mission",
                 opaque("scout_types::Mission"),
+            )?,
+            progress: JsonTopic::new(
+                ctx,
+                "/mission/progress",
+                "scout.MissionProgress",
+                opaque("scout_telemetry::state::ProgressView"),
             )?,
             estop: JsonTopic::new(ctx, "/estop", "scout.EStop", opaque("scout_types::EStop"))?,
         })

@@ -153,6 +153,7 @@ async fn a_recording_has_every_channel_with_the_counts_published() {
         ("/gps", 10),
         ("/nmea", 10),
         ("/mission", 1),
+        ("/mission/progress", 30),
         ("/estop", 2),
     ];
     for (topic, n) in exact {

@@ -295,6 +295,10 @@ pub struct Leg {
     pub remaining_m: f64,
     /// The active waypoint's speed limit, m/s (`None`: the configured speeds).
     pub speed_limit_mps: Option<f64>,
+    /// Distance to the point steered at on the line, m (`None` with `"direct"`): where the
+    /// local planner is sent, so that its path, too, runs back onto the line.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub aim_m: Option<f64>,
 }
 
 /// Output of the GPS navigator.

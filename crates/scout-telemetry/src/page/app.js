@@ -11,7 +11,7 @@ const dbg = (window.scoutDebug = {
   maps: 0, mapDraws: 0, mapCells: 0, pathPoints: 0, planState: null,
   lines: { red: 0, blue: 0, yellow: 0, green: 0, magenta: 0 }, acks: 0, errors: 0, replies: [],
   connected: false, last: null, stale: true, sent: [], estopKeys: 0, graphTicks: [], farAsked: 0,
-  maxLegM: null,
+  maxLegM: null, missionPreviews: 0, missionLoads: 0, trackClicks: 0, progress: null,
 });
 
 let ws = null;
@@ -104,6 +104,7 @@ function onReply(msg) {
   const ul = $("replies");
   ul.prepend(li);
   while (ul.children.length > 30) ul.lastChild.remove();
+  if (msg.cmd === "load_mission") onMissionReply(msg);
   if (msg.cmd === "set_param") {
     const key = paramIds.get(msg.id);
     paramIds.delete(msg.id);
@@ -233,9 +234,28 @@ function updateStatus(s) {
   $("seq").textContent = s.seq;
   $("rate").textContent = (rateWindow.length / 2).toFixed(0);
   const m = s.mission || { waypoints: [] };
-  $("mission").textContent = m.waypoints.length
+  const pr = m.progress || null;
+  dbg.progress = pr;
+  let text = m.waypoints.length
     ? `mission: ${m.waypoints.length} waypoint(s), active #${m.active === null || m.active === undefined ? "–" : m.active + 1}, goal ${s.goal_state.replace(/_/g, " ")}`
     : "no goal set";
+  if (pr) {
+    text += ` · leg ${pr.leg}/${pr.legs}`;
+    if (pr.remaining_m !== null && pr.remaining_m !== undefined) text += ` · ${fmtDist(pr.remaining_m)} to go`;
+    if (pr.eta_s !== null && pr.eta_s !== undefined) text += ` · about ${fmtDuration(pr.eta_s)} left`;
+    if (pr.xtrack_m !== null && pr.xtrack_m !== undefined) text += ` · ${Math.abs(pr.xtrack_m).toFixed(1)} m ${pr.xtrack_m >= 0 ? "right" : "left"} of the line${pr.off_track ? " (off track)" : ""}`;
+    if (pr.speed_limit_mps) text += ` · limit ${pr.speed_limit_mps} m/s`;
+    if (pr.pause_left_s !== null && pr.pause_left_s !== undefined) text += ` · pausing, ${pr.pause_left_s.toFixed(0)} s left`;
+  }
+  $("mission").textContent = text;
+  $("mission").classList.toggle("off-track", !!(pr && pr.off_track));
+}
+
+function fmtDuration(s) {
+  if (!Number.isFinite(s)) return "–";
+  if (s < 60) return `${s.toFixed(0)} s`;
+  const m = Math.floor(s / 60), r = Math.round(s % 60);
+  return m < 60 ? `${m} min ${r} s` : `${Math.floor(m / 60)} h ${m % 60} min`;
 }
 
 function totalErrors(e) {
@@ -675,13 +695,17 @@ function drawTrack() {
   const en = (lat, lon) => [(lon - origin[1]) * rad * k * R, (lat - origin[0]) * rad * R];
   const xy = pts.map((p) => en(p[0], p[1]));
   const gxy = goals.map((g) => en(g[0], g[1]));
-  const all = xy.concat(gxy);
+  const preview = missionPreview ? missionPreview.points.map((g) => en(g[0], g[1])) : [];
+  const listed = listedWaypoints().map((g) => en(g[0], g[1]));
+  const all = xy.concat(gxy, preview, listed);
   if (world && world.obstacles) for (const poly of world.obstacles) for (const q of poly) all.push(q);
   let minX = -5, maxX = 5, minY = -5, maxY = 5;
   for (const [x, y] of all) { minX = Math.min(minX, x); maxX = Math.max(maxX, x); minY = Math.min(minY, y); maxY = Math.max(maxY, y); }
   const pad = 24, scale = Math.min((W - 2 * pad) / (maxX - minX), (H - 2 * pad) / (maxY - minY));
   const ox = W / 2 - ((minX + maxX) / 2) * scale, oy = H / 2 + ((minY + maxY) / 2) * scale;
   const S = ([x, y]) => [ox + x * scale, oy - y * scale];
+  // For a click: screen back to latitude and longitude.
+  trackView = { ox, oy, scale, origin, k, R, rad };
   // grid: a scale bar and north arrow
   const bar = niceStep(60 / scale);
   ctx.fillStyle = "#64748b";
@@ -707,6 +731,29 @@ function drawTrack() {
     ctx.beginPath();
     xy.forEach((p, i) => { const [x, y] = S(p); i ? ctx.lineTo(x, y) : ctx.moveTo(x, y); });
     ctx.stroke();
+  }
+  // The mission's legs (the lines the robot follows with mission.track = "line"), a file
+  // being confirmed (amber, dashed) and the list being edited (grey, dashed).
+  const polyline = (ps, colour, dash) => {
+    if (ps.length < 2) return;
+    ctx.save();
+    ctx.strokeStyle = colour;
+    ctx.lineWidth = 2;
+    if (dash) ctx.setLineDash(dash);
+    ctx.beginPath();
+    ps.forEach((p, i) => { const [x, y] = S(p); i ? ctx.lineTo(x, y) : ctx.moveTo(x, y); });
+    ctx.stroke();
+    ctx.restore();
+  };
+  polyline(gxy, "#16a34a", null);
+  polyline(preview, "#d97706", [6, 4]);
+  polyline(listed, "#64748b", [3, 3]);
+  for (const [ps, colour] of [[preview, "#d97706"], [listed, "#64748b"]]) {
+    for (const g of ps) {
+      const [x, y] = S(g);
+      ctx.strokeStyle = colour;
+      ctx.beginPath(); ctx.arc(x, y, 4, 0, 2 * Math.PI); ctx.stroke();
+    }
   }
   // waypoints, the active one filled
   const active = s && s.mission ? s.mission.active : null;
@@ -861,6 +908,60 @@ function fmtDist(m) {
 }
 
 let pendingGoal = null;
+// A mission file read by the robot and shown, waiting to be flown (or confirmed).
+let missionPreview = null;
+let trackView = null;
+
+// The waypoints typed (or clicked) into the list, as far as they parse.
+function listedWaypoints() {
+  const out = [];
+  for (const l of $("wp-list").value.split("\n").map((x) => x.trim()).filter(Boolean)) {
+    const parts = l.split(/[,;\s]+/).filter(Boolean).map(Number);
+    if (parts.length === 2 && parts.every(Number.isFinite)) out.push(parts);
+  }
+  return out;
+}
+
+// A mission file: the robot reads it (the same parser as `scout run --mission`) and answers
+// with its waypoints, which are shown; then it is flown, after a confirmation when its first
+// waypoint is far (sendGoal).
+$("mission-file").addEventListener("change", async (e) => {
+  const file = e.target.files && e.target.files[0];
+  if (!file) return;
+  const text = await file.text();
+  missionPreview = { name: file.name, text, points: [] };
+  send({ cmd: "load_mission", name: file.name, text, apply: false });
+  e.target.value = "";
+});
+
+function onMissionReply(msg) {
+  if (msg.type !== "ack") { missionPreview = null; return; }
+  if (msg.applied) { dbg.missionLoads++; missionPreview = null; return; }
+  if (!missionPreview) return;
+  dbg.missionPreviews++;
+  missionPreview.points = msg.points;
+  const { name, text } = missionPreview;
+  // Only the first leg is measured from the robot: the rest of a route is the file's own.
+  sendGoal({ cmd: "load_mission", name, text, apply: true }, msg.points.slice(0, 1));
+}
+
+// A click on the track view adds that point to the waypoint list (which starts as the
+// mission in force); "Send waypoints" flies the list.
+$("track").addEventListener("click", (e) => {
+  if (!trackView) return;
+  const c = $("track");
+  const r = c.getBoundingClientRect();
+  const px = ((e.clientX - r.left) * c.width) / r.width, py = ((e.clientY - r.top) * c.height) / r.height;
+  const { ox, oy, scale, origin, k, R, rad } = trackView;
+  const x = (px - ox) / scale, y = (oy - py) / scale;
+  const lat = origin[0] + y / (R * rad), lon = origin[1] + x / (R * rad * k);
+  const list = $("wp-list");
+  if (!list.value.trim() && state && state.mission) {
+    list.value = state.mission.waypoints.map(([a, b]) => `${a.toFixed(7)},${b.toFixed(7)}`).join("\n");
+  }
+  list.value = (list.value.trim() ? list.value.trim() + "\n" : "") + `${lat.toFixed(7)},${lon.toFixed(7)}`;
+  dbg.trackClicks++;
+});
 
 // Sends `cmd`, whose points are `points`, or first asks on the page when one of them is
 // farther than mission.max_leg_m from the robot (or the robot has no position to measure
@@ -899,7 +1000,7 @@ $("far-send").addEventListener("click", () => {
   hideFarConfirm();
   if (cmd) send(cmd);
 });
-$("far-cancel").addEventListener("click", hideFarConfirm);
+$("far-cancel").addEventListener("click", () => { hideFarConfirm(); missionPreview = null; });
 
 $("goal-form").addEventListener("submit", (e) => {
   e.preventDefault();
