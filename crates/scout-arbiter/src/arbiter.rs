@@ -4,7 +4,7 @@
 use crate::desire::{Desire, GoalView, Turns};
 use crate::escape::{EscapeLayer, EscapeState, Surroundings};
 use crate::geometry::{Footprint, Point, Pose, Sweep, SweepResult};
-use crate::goal::{Aim, GoalTracker};
+use crate::goal::{self, Aim, GoalTracker};
 use crate::guard::Guard;
 use crate::handover::{Handover, HandoverLayer, gamma_side, street_speed};
 pub use crate::inputs::ArbiterInputs;
@@ -161,7 +161,7 @@ impl Arbiter {
     /// Decides one drive command. Never panics, whatever the inputs.
     pub fn step(&mut self, inputs: &ArbiterInputs, now: Stamp) -> (DriveCommand, DecisionTrace) {
         self.sense(inputs, now);
-        let desire = self.decide(inputs, now);
+        let desire = goal::within_speed_limit(self.decide(inputs, now), &inputs.goal);
         let (shaped, behaviour, reason) = self.actuate(desire, now);
         let (stamp, provenance) = match inputs.avoidance {
             Some(a) if self.last_avoidance != Some(a.stamp) => {
@@ -253,6 +253,14 @@ impl Arbiter {
                 distance: Some(d),
                 ..
             }) => {
+                // With line tracking the planner is sent to the point steered at on the line.
+                let d = match &inputs.goal.state {
+                    scout_types::GoalState::Seeking { leg, .. } => leg
+                        .aim_m
+                        .filter(|a| a.is_finite())
+                        .map_or(*d, |a| a.min(*d)),
+                    _ => *d,
+                };
                 let p = self.odom.pose();
                 let heading = p.theta + relative;
                 Some([p.x + d * heading.cos(), p.y + d * heading.sin()])

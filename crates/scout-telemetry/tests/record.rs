@@ -58,6 +58,7 @@ fn publish_cycle(s: &Stack, i: u16) {
             relative: Radians::from_deg(20.0),
             bearing_deg: 10.0,
             distance: scout_types::Meters(30.0 - f64::from(i) * 0.1),
+            leg: Default::default(),
         },
     });
     let behaviour = if i <= 10 {
@@ -152,6 +153,7 @@ async fn a_recording_has_every_channel_with_the_counts_published() {
         ("/gps", 10),
         ("/nmea", 10),
         ("/mission", 1),
+        ("/mission/progress", 30),
         ("/estop", 2),
     ];
     for (topic, n) in exact {
