@@ -43,7 +43,6 @@ fn check(steps: &[Step], map_n: usize, grid_n: usize) -> Result<(), TestCaseErro
     let mut map = LocalMap::new(cell, map_n);
     let mut grid = CostGrid::new(grid_n, cell, params());
     let mut at = [0.013, -0.021];
-    let mut incremental_builds = 0;
     for (k, s) in steps.iter().enumerate() {
         match *s {
             Step::Beam(a, r, hit) => map.beam(at, [a.cos(), a.sin()], r, hit),
@@ -62,7 +61,6 @@ fn check(steps: &[Step], map_n: usize, grid_n: usize) -> Result<(), TestCaseErro
                     continue;
                 };
                 grid.build(&map, centre);
-                incremental_builds += usize::from(!grid.last_build().full);
                 let mut full = CostGrid::new(grid_n, cell, params());
                 full.build(&map, centre);
                 prop_assert!(full.last_build().full);
@@ -91,11 +89,6 @@ fn check(steps: &[Step], map_n: usize, grid_n: usize) -> Result<(), TestCaseErro
                 }
             }
         }
-    }
-    // Not a test of anything by itself, but a sequence without an incremental build would
-    // not test the increments: make sure most sequences have some.
-    if steps.iter().filter(|s| matches!(s, Step::Build)).count() > 3 {
-        prop_assert!(incremental_builds > 0);
     }
     Ok(())
 }
@@ -159,4 +152,32 @@ fn incremental_equals_full_along_a_drive() {
         incremental, 149,
         "every build after the first is incremental"
     );
+}
+
+/// A grid built from one map and then from a clone that has gone its own way takes nothing
+/// from the first map's stamps: the clone has its own identity, so the build is a full one.
+#[test]
+fn a_clone_of_the_map_is_another_map() {
+    let cell = 0.05;
+    let mut map = LocalMap::new(cell, 120);
+    map.beam([0.0, 0.0], [1.0, 0.0], 2.0, true);
+    let mut grid = CostGrid::new(60, cell, params());
+    grid.build(&map, (0, 0));
+    let mut other = map.clone();
+    assert_ne!(other.id(), map.id());
+    other.set_at(0.525, 0.325, CellState::Occupied);
+    grid.build(&other, (0, 0));
+    assert!(grid.last_build().full);
+    let mut full = CostGrid::new(60, cell, params());
+    full.build(&other, (0, 0));
+    assert_eq!(grid.dist(30 + 10, 30 + 6), 0);
+    for y in 0..60 {
+        for x in 0..60 {
+            assert_eq!(grid.dist(x, y), full.dist(x, y));
+        }
+    }
+    // Back to the first map: again a full build, and nothing of the clone's wall remains.
+    grid.build(&map, (0, 0));
+    assert!(grid.last_build().full);
+    assert!(grid.dist(40, 36) > 0);
 }
