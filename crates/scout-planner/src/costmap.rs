@@ -10,6 +10,10 @@
 //! is *lethal*: the robot's centre may not be there. Beyond it a soft band makes cells near
 //! obstacles dearer, falling quadratically to zero at its outer edge, so that a path keeps
 //! to the middle of a gap. Unknown cells cost extra but are allowed.
+//!
+//! The grid is kept from plan to plan: each build recomputes only what the map's changes
+//! and the window's move touched, with exactly the full build's result (see
+//! [`CostGrid::build`] and `docs/planner.md`, "Keeping the window up to date").
 
 use crate::map::{CellState, LocalMap};
 
