@@ -330,7 +330,7 @@ try {
   const badReply = await page.evaluate(() => window.scoutDebug.replies[window.scoutDebug.replies.length - 1]);
   check(badReply.type === "error" && /rtept 1 of rte 1 \(line 1\)/.test(badReply.message), `a broken mission file is refused with its place: ${badReply.message}`);
   const box = await page.locator("#track").boundingBox();
-  await page.mouse.click(box.x + box.width * 0.8, box.y + box.height * 0.3);
+  await page.locator("#track").click({ position: { x: box.width * 0.8, y: box.height * 0.3 } });
   const clicked = await page.evaluate(() => ({ n: window.scoutDebug.trackClicks, list: document.getElementById("wp-list").value.split("\n").filter(Boolean) }));
   check(clicked.n === 1 && clicked.list.length === 3 && clicked.list.every((l) => /^-?\d+\.\d+,-?\d+\.\d+$/.test(l)),
     `a click on the track view adds a waypoint to the mission's list: ${JSON.stringify(clicked.list)}`);

@@ -16,6 +16,10 @@ use crate::safety::{Ground, SafetyLayer, Situation};
 use crate::shaping::{Shaped, Shaper, mix};
 use crate::stale::stale_reason;
 use scout_types::config::{Config, NavMode};
+
+/// With line tracking, the local planner's goal lies at least this far along the direction
+/// steered at, m.
+const PLANNER_LEAD_M: f64 = 6.0;
 use scout_types::plan::OdomPose;
 use scout_types::{
     Avoidance, Behaviour, DeadReckoning, DecisionTrace, DriveCommand, MetersPerSecond, Provenance,
@@ -253,12 +257,14 @@ impl Arbiter {
                 distance: Some(d),
                 ..
             }) => {
-                // With line tracking the planner is sent to the point steered at on the line.
+                // With line tracking the planner is sent toward the point steered at on the
+                // line, at least PLANNER_LEAD_M away (a goal just ahead may sit in an
+                // obstacle on the line).
                 let d = match &inputs.goal.state {
                     scout_types::GoalState::Seeking { leg, .. } => leg
                         .aim_m
                         .filter(|a| a.is_finite())
-                        .map_or(*d, |a| a.min(*d)),
+                        .map_or(*d, |a| a.max(PLANNER_LEAD_M).min(*d)),
                     _ => *d,
                 };
                 let p = self.odom.pose();

@@ -122,3 +122,63 @@ impl GoalTracker {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use scout_types::{Leg, Meters, Radians};
+
+    fn seeking(limit: Option<f64>) -> GoalDirection {
+        GoalDirection {
+            stamp: Stamp::now(),
+            state: GoalState::Seeking {
+                waypoint: 0,
+                relative: Radians(0.0),
+                bearing_deg: 0.0,
+                distance: Meters(10.0),
+                leg: Leg {
+                    speed_limit_mps: limit,
+                    ..Leg::default()
+                },
+            },
+        }
+    }
+
+    fn desire(v: f64, w: f64) -> Desire {
+        Desire {
+            v,
+            w,
+            behaviour: Behaviour::GoalSeeking,
+            reason: "goal 0°".into(),
+        }
+    }
+
+    #[test]
+    fn a_waypoint_speed_limit_slows_on_the_same_arc() {
+        let d = within_speed_limit(desire(0.8, 0.4), &seeking(Some(0.4)));
+        assert_eq!((d.v, d.w), (0.4, 0.2));
+        assert!(
+            d.reason.ends_with("waypoint speed limit 0.4 m/s"),
+            "{}",
+            d.reason
+        );
+        // Slower already, backing off, turning in place, or no limit: unchanged.
+        for (v, w, limit) in [
+            (0.3, 0.1, Some(0.4)),
+            (-0.2, 0.0, Some(0.1)),
+            (0.0, 0.5, Some(0.1)),
+            (0.8, 0.4, None),
+        ] {
+            let d = within_speed_limit(desire(v, w), &seeking(limit));
+            assert_eq!((d.v, d.w), (v, w));
+        }
+        let paused = GoalDirection {
+            stamp: Stamp::now(),
+            state: GoalState::Paused {
+                waypoint: 0,
+                left_s: 1.0,
+            },
+        };
+        assert_eq!(within_speed_limit(desire(0.8, 0.0), &paused).v, 0.8);
+    }
+}
