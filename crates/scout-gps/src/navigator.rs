@@ -609,6 +609,10 @@ mod tests {
         let a = offset(start, 0.0, 100.0);
         let m = mission(&[a], 1);
         let mut nav = GoalNavigator::new(&GpsParams::default());
+        nav.set_mission_params(&scout_types::config::MissionParams {
+            track: scout_types::config::TrackMode::Line,
+            ..Default::default()
+        });
         // The first fix is where the line starts.
         let (_, rel, _, _) = seeking(&nav.step(Some(&fix(start, now)), compass(0.0, now), &m, now));
         assert!(rel.abs() < 0.01, "{rel}");

@@ -219,7 +219,10 @@ mod tests {
         let a = offset(home, 0.0, 50.0);
         let b = offset(home, 50.0, 50.0);
         let m = mission(vec![a, b]);
-        let mut t = LineTracker::new(&MissionParams::default());
+        let mut t = LineTracker::new(&MissionParams {
+            track: TrackMode::Line,
+            ..MissionParams::default()
+        });
         t.reset(&m);
         // The first fix is the start: on the line, steer straight at the waypoint.
         let to_a = geodesy::ellipsoid_inverse(home, a);

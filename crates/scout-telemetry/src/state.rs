@@ -81,7 +81,7 @@ pub struct StateMessage {
     pub avoidance: Option<AvoidanceState>,
     /// Present while steering to a waypoint.
     pub goal: Option<GoalView>,
-    /// `idle`, `no_fix`, `seeking` or `reached`.
+    /// `idle`, `no_fix`, `seeking`, `paused` (at a waypoint with a pause) or `reached`.
     pub goal_state: String,
     /// True heading, degrees clockwise from true north; `None` without a compass reading.
     pub heading_deg: Option<f64>,

@@ -12,10 +12,12 @@ pub enum TrackMode {
     /// Along the line from the previous waypoint (the first leg: from where the mission
     /// started) to the next, steering at a point `lookahead_m` ahead on it (as ArduPilot's
     /// L1 controller): the robot drives the route that was planned, and rejoins it after an
-    /// avoidance manoeuvre instead of cutting straight to the waypoint.
-    #[default]
+    /// avoidance manoeuvre instead of cutting straight to the waypoint. Not yet the default:
+    /// with the local planner it is trapped by an obstacle that stands across the line (a
+    /// cup, a pocket), which "direct" goes round (docs/benchmarks.md, "Missions").
     Line,
     /// Straight at the active waypoint from wherever the robot is (the seed's navigator).
+    #[default]
     Direct,
 }
 
@@ -42,7 +44,7 @@ pub struct MissionParams {
 impl Default for MissionParams {
     fn default() -> Self {
         Self {
-            track: TrackMode::Line,
+            track: TrackMode::Direct,
             lookahead_m: 3.0,
             max_xtrack_m: 1.0,
             max_leg_m: 1000.0,
