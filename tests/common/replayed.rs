@@ -6,7 +6,7 @@ use scout_stack::{SimReport, run_world_recorded};
 use scout_types::config::Config;
 
 /// [`scout_stack::run_world`], recorded to MCAP and replayed: panics unless every decision
-/// (and every avoidance output, plan, goal direction and fix) is identical to the recorded one.
+/// (and every avoidance output, plan, goal direction, fix and pose estimate) is identical to the recorded one.
 pub fn run_replayed(
     world: World,
     config: Config,
@@ -36,6 +36,7 @@ pub fn run_replayed(
         ("plans", replay.plans),
         ("goal directions", replay.goals),
         ("fixes", replay.fixes),
+        ("pose estimates", replay.poses),
     ] {
         assert_eq!(
             t.identical, t.replayed,

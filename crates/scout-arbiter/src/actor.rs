@@ -245,6 +245,7 @@ fn decision(
         cmd,
         trace,
         odometry,
+        pose: None,
     }))
 }
 

@@ -7,12 +7,13 @@
 //! the health, and each raw sentence on the recorder's broadcast.
 
 use crate::GpsError;
-use crate::navigator::HeadingReading;
+use crate::navigator::{HeadingReading, PoseReading};
 use crate::session::GpsSession;
 use scout_types::config::Config;
 use scout_types::health::{GpsHealth, GpsSourceHealth, LinkState};
 use scout_types::io::Backoff;
 use scout_types::journal::{Core, Entry, Journal};
+use scout_types::pose::PoseEstimate;
 use scout_types::timer::sleep_until;
 use scout_types::{GoalDirection, GoalState, GpsFix, Mission, NmeaChunk, Sensors, Stamp};
 use std::sync::Arc;
@@ -32,6 +33,8 @@ pub struct GpsChannels {
     pub source: Option<watch::Receiver<GpsSourceHealth>>,
     /// The sensor frames (for the compass heading).
     pub sensors: watch::Receiver<Option<Sensors>>,
+    /// The pose estimate the navigator steers on once there is one (`scout-pose`).
+    pub pose: watch::Receiver<Option<PoseEstimate>>,
     /// The waypoints to go to.
     pub mission: watch::Receiver<Mission>,
     /// Every judged fix.
@@ -78,6 +81,7 @@ impl GpsHandle {
             nmea_rx: channels.nmea,
             source_rx: channels.source,
             sensors_rx: channels.sensors,
+            pose_rx: channels.pose,
             mission_rx: channels.mission,
             fix_tx: channels.fix,
             goal_tx: channels.goal,
@@ -102,6 +106,7 @@ struct Actor {
     nmea_rx: mpsc::Receiver<NmeaChunk>,
     source_rx: Option<watch::Receiver<GpsSourceHealth>>,
     sensors_rx: watch::Receiver<Option<Sensors>>,
+    pose_rx: watch::Receiver<Option<PoseEstimate>>,
     mission_rx: watch::Receiver<Mission>,
     fix_tx: watch::Sender<Option<GpsFix>>,
     goal_tx: watch::Sender<GoalDirection>,
@@ -123,6 +128,7 @@ impl Actor {
         let (mut nmea_open, mut sensors_open, mut mission_open, mut config_open) =
             (true, true, true, true);
         let mut source_open = self.source_rx.is_some();
+        let mut pose_open = true;
         self.navigate();
         loop {
             tokio::select! {
@@ -148,6 +154,10 @@ impl Actor {
                 r = self.sensors_rx.changed(), if sensors_open => match r {
                     Ok(()) => self.navigate(),
                     Err(_) => sensors_open = false,
+                },
+                r = self.pose_rx.changed(), if pose_open => match r {
+                    Ok(()) => self.navigate(),
+                    Err(_) => pose_open = false,
                 },
                 r = self.mission_rx.changed(), if mission_open => match r {
                     Ok(()) => self.navigate(),
@@ -229,19 +239,43 @@ impl Actor {
     fn navigate(&mut self) {
         let now = Stamp::now();
         let sensors = *self.sensors_rx.borrow();
+        let pose = self.pose_rx.borrow_and_update().clone();
+        let outage_ellipse_m = self.config.borrow().pose.outage_ellipse_m;
+        let before = self.session.arrival();
         let goal = {
             let mission = self.mission_rx.borrow();
-            let goal = self
-                .session
-                .navigate(heading_of(sensors.as_ref()), &mission, now);
+            let reading = pose.as_ref().map(|estimate| PoseReading {
+                estimate,
+                outage_ellipse_m,
+            });
+            let goal =
+                self.session
+                    .navigate(heading_of(sensors.as_ref()), reading, &mission, now);
             self.journal.record(|| Entry::GpsNavigate {
                 now,
                 sensors,
+                pose,
                 mission: mission.clone(),
                 out: goal.clone(),
             });
             goal
         };
+        if let Some(a) = self.session.arrival()
+            && before != Some(a)
+        {
+            match a.accuracy_m {
+                Some(acc) => tracing::info!(
+                    waypoint = a.waypoint,
+                    "waypoint reached: {:.2} m from it by the estimate, 95 % within {acc:.2} m",
+                    a.distance_m
+                ),
+                None => tracing::info!(
+                    waypoint = a.waypoint,
+                    "waypoint reached: {:.2} m from it by the raw fix",
+                    a.distance_m
+                ),
+            }
+        }
         self.goal_tx.send_if_modified(|g| {
             // A new stamp alone matters only while seeking (the arbiter checks its age).
             let changed = g.state != goal.state

@@ -12,7 +12,8 @@
 //! - [`acceptance`]: [`FixAcceptance`], the trust rules, hysteresis and jump rejection.
 //! - [`ingest`]: [`GpsIngest`], the three above plus `nmea::parse_str`, with the counters.
 //! - [`geodesy`]: bearing and distance on the WGS84 ellipsoid or a local east-north plane.
-//! - [`navigator`]: [`GoalNavigator`], the goal seeker over an ordered waypoint list.
+//! - [`navigator`]: [`GoalNavigator`], the goal seeker over an ordered waypoint list, on the
+//!   pose estimate ([`PoseReading`]) or the raw fix.
 //! - [`check`]: `scout nmea check` and `scout nav goal` as library functions; [`LogCheck`], a
 //!   replay fed in chunks from a file or from gpsd.
 //! - [`session`]: [`GpsSession`], the actor's state and timing: ingestion and navigator, the
@@ -53,5 +54,5 @@ pub use framer::{FrameError, FrameErrorKind, Framed, NmeaFramer};
 pub use gpsd::GpsdClient;
 pub use gpsd_source::gpsd_source;
 pub use ingest::{GpsIngest, IngestEvent};
-pub use navigator::{GoalNavigator, HeadingReading};
+pub use navigator::{Arrival, GoalNavigator, HeadingReading, PoseReading};
 pub use session::GpsSession;

@@ -1,5 +1,5 @@
-//! The GPS goal navigator: from the trusted fix, the compass and the mission, the
-//! direction to the active waypoint in the robot frame.
+//! The GPS goal navigator: from the pose estimate (or, without one, the trusted fix and the
+//! compass) and the mission, the direction to the active waypoint in the robot frame.
 //!
 //! Sans-I/O: [`GoalNavigator::step`] takes the latest inputs and the time and returns a
 //! [`GoalDirection`]; the actor calls it whenever an input changes and on a tick (so that a
@@ -8,6 +8,7 @@
 use crate::geodesy::{self, BearingDistance};
 use scout_types::angle::{bearing_to_robot_rad, true_heading_deg};
 use scout_types::config::GpsParams;
+use scout_types::pose::{PoseEstimate, outage_allows};
 use scout_types::{
     GeoPoint, GoalDirection, GoalState, GpsFix, Heading, Meters, Mission, Radians, Stamp,
 };
@@ -28,6 +29,36 @@ pub struct GoalNavigator {
     revision: Option<u64>,
     waypoints: Vec<GeoPoint>,
     active: usize,
+    arrival: Option<Arrival>,
+}
+
+/// A pose estimate as the navigator steers on it, with the outage policy's limit
+/// (`pose.outage_ellipse_m`).
+#[derive(Debug, Clone, Copy)]
+pub struct PoseReading<'a> {
+    pub estimate: &'a PoseEstimate,
+    pub outage_ellipse_m: f64,
+}
+
+/// A waypoint reached.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Arrival {
+    pub waypoint: usize,
+    /// The distance to the waypoint the position said, m.
+    pub distance_m: f64,
+    /// The semi-major axis of the estimate's 95 % ellipse then, m (`None`: on a raw fix).
+    pub accuracy_m: Option<f64>,
+}
+
+/// Where the navigator's position and heading come from at one step.
+struct Source<'a> {
+    stamp: Stamp,
+    position: GeoPoint,
+    accuracy_m: Option<f64>,
+    /// The raw fix, when steering on it (its heading is the compass's or the fix's HDT).
+    fix: Option<&'a GpsFix>,
+    /// True bearing and its stamp, from the estimate.
+    heading: Option<(f64, Stamp)>,
 }
 
 impl GoalNavigator {
@@ -37,6 +68,7 @@ impl GoalNavigator {
             revision: None,
             waypoints: Vec::new(),
             active: 0,
+            arrival: None,
         }
     }
 
@@ -50,13 +82,33 @@ impl GoalNavigator {
         self.active
     }
 
-    /// One decision. `fix` is the latest fix (trusted or not), `heading` the latest compass
-    /// reading. A fix that is untrusted or older than `gps.max_fix_age_s`, or a compass reading
-    /// that old, gives [`GoalState::NoFix`]; arrival needs only the fix.
+    /// One decision on the raw fix alone ([`GoalNavigator::step_on`] without an estimate):
+    /// what `scout nav goal` and a stack without a pose estimate steer on.
     pub fn step(
         &mut self,
         fix: Option<&GpsFix>,
         heading: Option<HeadingReading>,
+        mission: &Mission,
+        now: Stamp,
+    ) -> GoalDirection {
+        self.step_on(fix, heading, None, mission, now)
+    }
+
+    /// One decision. With a pose estimate, position and heading come from it, and so does the
+    /// no-fix policy: the robot goes on while the estimate is younger than
+    /// `gps.max_fix_age_s` and its 95 % ellipse is below `pose.outage_ellipse_m`, with or
+    /// without a fix in force (an outage is dead-reckoned). Without one, `fix` is the latest
+    /// fix (trusted or not) and `heading` the latest compass reading; a fix that is untrusted
+    /// or older than `gps.max_fix_age_s`, or a compass reading that old, gives
+    /// [`GoalState::NoFix`]. Arrival needs only the position; with an estimate it also needs
+    /// the 95 % ellipse to be no wider than the arrival radius, so that the robot is where it
+    /// thinks (until then it waits, `NoFix`), and it keeps the accuracy reached
+    /// ([`GoalNavigator::arrival`]).
+    pub fn step_on(
+        &mut self,
+        fix: Option<&GpsFix>,
+        heading: Option<HeadingReading>,
+        pose: Option<PoseReading<'_>>,
         mission: &Mission,
         now: Stamp,
     ) -> GoalDirection {
@@ -65,6 +117,7 @@ impl GoalNavigator {
             self.revision = Some(mission.revision);
             self.waypoints.clone_from(&mission.waypoints);
             self.active = 0;
+            self.arrival = None;
         }
         if self.waypoints.is_empty() {
             return GoalDirection {
@@ -80,43 +133,85 @@ impl GoalNavigator {
         }
         let max_age = Duration::from_secs_f64(self.params.max_fix_age_s.max(0.0));
         let fresh = |stamp: Stamp| now.saturating_duration_since(stamp) <= max_age;
-        let Some((fix, position)) = fix
-            .filter(|f| f.trusted && fresh(f.stamp))
-            .and_then(|f| f.position.map(|p| (f, p)))
-        else {
-            return self.no_fix(now);
+        let source = match pose {
+            Some(p) => {
+                let e = p.estimate;
+                if !(fresh(e.stamp) && outage_allows(Some(e), p.outage_ellipse_m)) {
+                    return self.no_fix(now);
+                }
+                Source {
+                    stamp: e.stamp,
+                    position: e.position,
+                    accuracy_m: Some(e.ellipse.semi_major_m),
+                    fix: None,
+                    heading: Some((e.heading_deg, e.stamp)),
+                }
+            }
+            None => {
+                let Some((fix, position)) = fix
+                    .filter(|f| f.trusted && fresh(f.stamp))
+                    .and_then(|f| f.position.map(|p| (f, p)))
+                else {
+                    return self.no_fix(now);
+                };
+                Source {
+                    stamp: fix.stamp,
+                    position,
+                    accuracy_m: None,
+                    fix: Some(fix),
+                    heading: None,
+                }
+            }
         };
+        let position = source.position;
 
-        // Advance past every waypoint already within the arrival radius.
+        // Advance past every waypoint already within the arrival radius (and, with an
+        // estimate, known to be: its 95 % ellipse no wider than the radius).
+        let radius = self.params.arrival_radius_m;
         let mut to_goal = self.bearing_distance(position);
-        while to_goal.distance_m <= self.params.arrival_radius_m {
+        while to_goal.distance_m <= radius {
+            if source.accuracy_m.is_some_and(|a| a.is_nan() || a > radius) {
+                return self.no_fix(now);
+            }
+            self.arrival = Some(Arrival {
+                waypoint: self.active,
+                distance_m: to_goal.distance_m,
+                accuracy_m: source.accuracy_m,
+            });
             self.active += 1;
             if self.active >= self.waypoints.len() {
                 return GoalDirection {
-                    stamp: fix.stamp,
+                    stamp: source.stamp,
                     state: GoalState::Reached,
                 };
             }
             to_goal = self.bearing_distance(position);
         }
 
-        let compass = heading.filter(|h| fresh(h.stamp)).map(|h| {
-            (
-                true_heading_deg(
-                    h.heading.magnetic_deg,
-                    self.params.declination_deg,
-                    self.params.mount_offset_deg,
-                ),
-                h.stamp,
-            )
-        });
-        // A dual-antenna receiver's HDT is already true; it stands in for a failed compass.
-        let true_heading = compass.or_else(|| fix.true_heading_deg.map(|h| (h, fix.stamp)));
+        let true_heading = match (source.heading, source.fix) {
+            (Some(h), _) => Some(h),
+            (None, Some(fix)) => {
+                let compass = heading.filter(|h| fresh(h.stamp)).map(|h| {
+                    (
+                        true_heading_deg(
+                            h.heading.magnetic_deg,
+                            self.params.declination_deg,
+                            self.params.mount_offset_deg,
+                        ),
+                        h.stamp,
+                    )
+                });
+                // A dual-antenna receiver's HDT is already true; it stands in for a failed
+                // compass.
+                compass.or_else(|| fix.true_heading_deg.map(|h| (h, fix.stamp)))
+            }
+            (None, None) => None,
+        };
         let Some((true_heading, heading_stamp)) = true_heading else {
             return self.no_fix(now);
         };
         GoalDirection {
-            stamp: fix.stamp.min(heading_stamp),
+            stamp: source.stamp.min(heading_stamp),
             state: GoalState::Seeking {
                 waypoint: self.active,
                 relative: Radians(bearing_to_robot_rad(to_goal.bearing_deg, true_heading)),
@@ -124,6 +219,11 @@ impl GoalNavigator {
                 distance: Meters(to_goal.distance_m),
             },
         }
+    }
+
+    /// The last waypoint reached: how close the estimate said it was, and how sure.
+    pub fn arrival(&self) -> Option<Arrival> {
+        self.arrival
     }
 
     fn bearing_distance(&self, position: GeoPoint) -> BearingDistance {

@@ -13,7 +13,7 @@
 //! Every time is an argument; the actor ([`crate::actor`]) only moves messages.
 
 use crate::ingest::{GpsIngest, IngestEvent};
-use crate::navigator::{GoalNavigator, HeadingReading};
+use crate::navigator::{Arrival, GoalNavigator, HeadingReading, PoseReading};
 use scout_types::config::GpsParams;
 use scout_types::health::GpsHealth;
 use scout_types::{GoalDirection, GpsFix, Mission, NmeaChunk, Stamp};
@@ -122,15 +122,22 @@ impl GpsSession {
             .is_some_and(|f| f.trusted && now.saturating_duration_since(f.stamp) <= max_fix_age)
     }
 
-    /// The goal direction at `now` from the fix in force, the compass and the mission.
+    /// The goal direction at `now` from the pose estimate (or, without one, the fix in force
+    /// and the compass) and the mission.
     pub fn navigate(
         &mut self,
         heading: Option<HeadingReading>,
+        pose: Option<PoseReading<'_>>,
         mission: &Mission,
         now: Stamp,
     ) -> GoalDirection {
         self.navigator
-            .step(self.fix.as_ref(), heading, mission, now)
+            .step_on(self.fix.as_ref(), heading, pose, mission, now)
+    }
+
+    /// The last waypoint reached, with the accuracy reached.
+    pub fn arrival(&self) -> Option<Arrival> {
+        self.navigator.arrival()
     }
 }
 

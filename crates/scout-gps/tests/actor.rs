@@ -59,6 +59,7 @@ fn rig() -> Rig {
             nmea: nmea_rx,
             source: None,
             sensors: sensors_rx,
+            pose: watch::channel(None).1,
             mission: mission_rx,
             fix: fix_tx,
             goal: goal_tx,

@@ -209,6 +209,7 @@ async fn gpsd_going_away_mid_run_is_a_gps_outage_for_the_actor() {
             nmea: nmea_rx,
             source: Some(source),
             sensors: sensors_rx,
+            pose: watch::channel(None).1,
             mission: mission_rx,
             fix: fix_tx,
             goal: goal_tx,

@@ -5,6 +5,7 @@
 use crate::estimator::Estimator;
 use crate::params::EstimatorParams;
 use scout_types::config::Config;
+use scout_types::journal::{Core, Entry, Journal, PoseInput};
 use scout_types::pose::PoseEstimate;
 use scout_types::timer::sleep_until;
 use scout_types::{DriveCommand, GpsFix, Sensors, Stamp};
@@ -40,12 +41,25 @@ impl PoseHandle {
         config: watch::Receiver<Arc<Config>>,
         channels: PoseChannels,
     ) -> Self {
+        Self::spawn_journaled(tracker, token, config, channels, Journal::off())
+    }
+
+    /// [`PoseHandle::spawn`], recording every input the estimator takes (with the estimate
+    /// it gave) and every configuration in `journal`, so `scout replay` reruns the estimator.
+    pub fn spawn_journaled(
+        tracker: &TaskTracker,
+        token: CancellationToken,
+        config: watch::Receiver<Arc<Config>>,
+        channels: PoseChannels,
+        journal: Journal,
+    ) -> Self {
         let params = EstimatorParams::from_config(&config.borrow());
         let actor = Actor {
             token: token.clone(),
             config,
             channels,
             estimator: Estimator::new(params),
+            journal,
         };
         tracker.spawn(actor.run());
         Self { token }
@@ -62,67 +76,70 @@ struct Actor {
     config: watch::Receiver<Arc<Config>>,
     channels: PoseChannels,
     estimator: Estimator,
+    journal: Journal,
 }
 
 impl Actor {
     async fn run(mut self) {
+        let first = self.config.borrow_and_update().clone();
+        self.journal.record(|| Entry::Config {
+            core: Core::Pose,
+            config: first,
+        });
         let (mut drive_open, mut sensors_open, mut fix_open, mut config_open) =
             (true, true, true, true);
         loop {
             let deadline = self.estimator.next_deadline();
             let ch = &mut self.channels;
-            tokio::select! {
+            let input = tokio::select! {
                 biased;
                 () = self.token.cancelled() => break,
-                r = self.config.changed(), if config_open => match r {
-                    Ok(()) => {
-                        let params = EstimatorParams::from_config(&self.config.borrow_and_update());
-                        self.estimator.set_params(params);
+                r = self.config.changed(), if config_open => {
+                    match r {
+                        Ok(()) => {
+                            let next = self.config.borrow_and_update().clone();
+                            self.estimator.set_params(EstimatorParams::from_config(&next));
+                            self.journal.record(|| Entry::Config { core: Core::Pose, config: next });
+                        }
+                        Err(_) => config_open = false,
                     }
-                    Err(_) => config_open = false,
-                },
+                    continue;
+                }
                 r = ch.drive.changed(), if drive_open => match r {
-                    Ok(()) => {
-                        let cmd = *ch.drive.borrow_and_update();
-                        note("drive", self.estimator.drive(&cmd).err());
-                    }
-                    Err(_) => drive_open = false,
+                    Ok(()) => PoseInput::Drive(*ch.drive.borrow_and_update()),
+                    Err(_) => { drive_open = false; continue; }
                 },
                 r = ch.sensors.changed(), if sensors_open => match r {
-                    Ok(()) => {
-                        let frame = *ch.sensors.borrow_and_update();
-                        if let Some(s) = frame {
-                            note("sensors", self.estimator.sensors(&s).err());
-                        }
-                    }
-                    Err(_) => sensors_open = false,
+                    Ok(()) => match *ch.sensors.borrow_and_update() {
+                        Some(s) => PoseInput::Sensors(s),
+                        None => continue,
+                    },
+                    Err(_) => { sensors_open = false; continue; }
                 },
                 r = ch.fix.changed(), if fix_open => match r {
-                    Ok(()) => {
-                        let fix = ch.fix.borrow_and_update().clone();
-                        // Untrusted fixes are the acceptance stage's to count, not refusals.
-                        if let Some(fix) = fix.filter(|f| f.trusted) {
-                            note("fix", self.estimator.fix(&fix).err());
-                        }
-                    }
-                    Err(_) => fix_open = false,
+                    Ok(()) => match ch.fix.borrow_and_update().clone() {
+                        Some(f) => PoseInput::Fix(f),
+                        None => continue,
+                    },
+                    Err(_) => { fix_open = false; continue; }
                 },
-                () = sleep_until(deadline) => {
-                    self.estimator.tick(Stamp::now());
-                }
+                () = sleep_until(deadline) => PoseInput::Tick,
+            };
+            let now = Stamp::now();
+            let (estimate, refused) = self.estimator.take(&input, now);
+            if let Some(e) = refused {
+                // Counted in the estimate's counters; the log says which.
+                tracing::debug!(error = %e, "pose input refused");
             }
-            let estimate = self.estimator.estimate(Stamp::now());
+            self.journal.record(|| Entry::Pose {
+                now,
+                input,
+                out: estimate.clone(),
+            });
             if estimate.is_some() {
                 self.channels.pose.send_replace(estimate);
             }
         }
         tracing::debug!("pose actor stopped");
-    }
-}
-
-fn note(what: &str, err: Option<crate::PoseError>) {
-    if let Some(e) = err {
-        // Counted in the estimate's counters; the log says which.
-        tracing::debug!(input = what, error = %e, "pose input refused");
     }
 }

@@ -14,6 +14,7 @@ use scout_types::angle::wrap_deg_360;
 use scout_types::pose::{
     CHI2_2D_95, Ellipse, InputState, InputStates, Learned, PoseCounters, PoseEstimate,
 };
+use scout_types::journal::PoseInput;
 use scout_types::{DriveCommand, GpsFix, Sensors, Stamp};
 use std::time::Duration;
 
@@ -244,6 +245,28 @@ impl Estimator {
         let due = self.next_deadline().is_some_and(|d| d <= now);
         self.ticked = Some(self.ticked.map_or(now, |t| t.max(now)));
         due
+    }
+
+    /// One event of the pose actor, as the actor and `scout replay` both run it: `input`
+    /// taken at `now`, then the estimate at `now`. An untrusted fix is the acceptance stage's
+    /// to count and does not enter; a refused input is counted in the estimate's counters and
+    /// returned beside it.
+    pub fn take(
+        &mut self,
+        input: &PoseInput,
+        now: Stamp,
+    ) -> (Option<PoseEstimate>, Option<PoseError>) {
+        let refused = match input {
+            PoseInput::Drive(cmd) => self.drive(cmd).err(),
+            PoseInput::Sensors(s) => self.sensors(s).err(),
+            PoseInput::Fix(f) if f.trusted => self.fix(f).err(),
+            PoseInput::Fix(_) => None,
+            PoseInput::Tick => {
+                self.tick(now);
+                None
+            }
+        };
+        (self.estimate(now), refused)
     }
 
     /// How many inputs the late-input history holds.

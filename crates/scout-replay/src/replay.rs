@@ -11,15 +11,18 @@
 
 use crate::ReplayError;
 use crate::read::Journal;
-use crate::wire::{At, Clock, DecideRec, Record, ns};
+use crate::wire::{At, Clock, DecideRec, PoseInputRec, Record, ns};
 use scout_arbiter::{Arbiter, ArbiterInputs};
 use scout_fuzzy::Navigator;
 use scout_fuzzy::actor::{apply_config, evaluate, navigator_for};
+use scout_gps::PoseReading;
 use scout_gps::actor::heading_of;
 use scout_gps::session::GpsSession;
 use scout_planner::actor::PlanTurn;
+use scout_pose::{Estimator, EstimatorParams};
 use scout_types::config::Config;
-use scout_types::journal::Core;
+use scout_types::journal::{Core, PoseInput};
+use scout_types::pose::PoseEstimate;
 use scout_types::plan::Plan;
 use scout_types::{Behaviour, DecisionTrace, DriveCommand, GpsFix, Mission, Scan, Stamp};
 use serde::Serialize;
@@ -48,6 +51,8 @@ pub struct Report {
     pub goals: Tally,
     /// The fixes the GPS session produced.
     pub fixes: Tally,
+    /// The pose estimator's estimates.
+    pub poses: Tally,
     /// Seconds from the start of the run to the last decision replayed.
     pub replayed_s: f64,
     /// Where the recording lost entries (the replay stops there), if it did.
@@ -187,6 +192,9 @@ struct Engine<'a> {
     arbiter: Option<Arbiter>,
     planner: Option<PlanTurn>,
     gps: Option<GpsSession>,
+    /// `pose.outage_ellipse_m` of the GPS navigator's configuration.
+    outage_ellipse_m: f64,
+    pose: Option<Estimator>,
     pending_fixes: VecDeque<GpsFix>,
     mission: Mission,
     scans: BTreeMap<u64, Arc<Scan>>,
@@ -197,6 +205,7 @@ struct Engine<'a> {
     avoidance: Lineage<scout_types::Avoidance>,
     odometry: Lineage<scout_types::DeadReckoning>,
     goals: Lineage<scout_types::GoalDirection>,
+    poses: Lineage<PoseEstimate>,
     report: Report,
 }
 
@@ -228,6 +237,8 @@ pub fn replay(
         arbiter: None,
         planner: None,
         gps: None,
+        outage_ellipse_m: 0.0,
+        pose: None,
         pending_fixes: VecDeque::new(),
         mission: Mission::default(),
         scans: BTreeMap::new(),
@@ -237,6 +248,7 @@ pub fn replay(
         avoidance: Lineage::new(),
         odometry: Lineage::new(),
         goals: Lineage::new(),
+        poses: Lineage::new(),
         report: Report {
             decisions: 0,
             identical: 0,
@@ -245,6 +257,7 @@ pub fn replay(
             plans: Tally::default(),
             goals: Tally::default(),
             fixes: Tally::default(),
+            poses: Tally::default(),
             replayed_s: 0.0,
             incomplete: None,
         },
@@ -381,6 +394,7 @@ impl Engine<'_> {
                 self.last_plan = replayed;
             }
             Record::Decide(d) => self.decide(d)?,
+            Record::Pose { now, input, out, .. } => self.pose(*now, input, out.as_ref())?,
             Record::GpsStart { now, .. } => {
                 self.gps_session()?.start(clock.at(*now));
             }
@@ -411,6 +425,7 @@ impl Engine<'_> {
             Record::GpsNavigate {
                 now,
                 sensors,
+                pose,
                 mission,
                 out,
                 ..
@@ -420,8 +435,15 @@ impl Engine<'_> {
                 }
                 let sensors = sensors.as_ref().map(|s| clock.sensors(s));
                 let mission = self.mission.clone();
+                let pose = self.held_pose(pose.as_ref());
+                let outage_ellipse_m = self.outage_ellipse_m;
+                let reading = pose.as_ref().map(|estimate| PoseReading {
+                    estimate,
+                    outage_ellipse_m,
+                });
                 let replayed = self.gps_session()?.navigate(
                     heading_of(sensors.as_ref()),
+                    reading,
                     &mission,
                     clock.at(*now),
                 );
@@ -433,6 +455,44 @@ impl Engine<'_> {
             }
         }
         Ok(())
+    }
+
+    /// The pose estimator takes the recorded input (the drive commands and fixes as
+    /// recorded, not as replayed: a changed parameter reaches the estimate only through its
+    /// own section).
+    fn pose(
+        &mut self,
+        now: i64,
+        input: &PoseInputRec,
+        out: Option<&At<PoseEstimate>>,
+    ) -> Result<(), ReplayError> {
+        let clock = self.clock;
+        let input = match input {
+            PoseInputRec::Drive(c) => PoseInput::Drive(clock.cmd(c)),
+            PoseInputRec::Sensors(s) => PoseInput::Sensors(clock.sensors(s)),
+            PoseInputRec::Fix(f) => PoseInput::Fix(clock.fix(f)),
+            PoseInputRec::Tick => PoseInput::Tick,
+        };
+        let estimator = self
+            .pose
+            .as_mut()
+            .ok_or_else(|| Self::before_config("pose estimator"))?;
+        let (replayed, _) = estimator.take(&input, clock.at(now));
+        let same = match (&replayed, out) {
+            (Some(r), Some(o)) => key(self.t(r.stamp), r) == key(o.t, &o.v),
+            (None, None) => true,
+            _ => false,
+        };
+        self.report.poses.count(same);
+        if let (Some(r), Some(o)) = (replayed, out) {
+            self.poses.push(key(o.t, &o.v), r);
+        }
+        Ok(())
+    }
+
+    /// The replayed counterpart of a pose estimate a consumer held.
+    fn held_pose(&self, held: Option<&At<PoseEstimate>>) -> Option<PoseEstimate> {
+        held.map(|p| self.poses.replayed(&key(p.t, &p.v), self.clock.pose(p)))
     }
 
     fn gps_session(&mut self) -> Result<&mut GpsSession, ReplayError> {
@@ -470,10 +530,20 @@ impl Engine<'_> {
                 }
                 None => self.planner = Some(PlanTurn::new(&c)),
             },
-            Core::Gps => match &mut self.gps {
-                Some(s) => s.set_params(&c.gps),
-                None => self.gps = Some(GpsSession::new(&c.gps)),
-            },
+            Core::Pose => {
+                let params = EstimatorParams::from_config(&c);
+                match &mut self.pose {
+                    Some(p) => p.set_params(params),
+                    None => self.pose = Some(Estimator::new(params)),
+                }
+            }
+            Core::Gps => {
+                self.outage_ellipse_m = c.pose.outage_ellipse_m;
+                match &mut self.gps {
+                    Some(s) => s.set_params(&c.gps),
+                    None => self.gps = Some(GpsSession::new(&c.gps)),
+                }
+            }
         }
         Ok(())
     }

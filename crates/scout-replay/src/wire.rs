@@ -11,8 +11,9 @@
 
 use scout_types::config::Config;
 use scout_types::health::LinkState;
-use scout_types::journal::{Core, Entry, Numbered};
+use scout_types::journal::{Core, Entry, Numbered, PoseInput};
 use scout_types::plan::{OdomPose, Plan};
+use scout_types::pose::PoseEstimate;
 use scout_types::{
     Avoidance, DeadReckoning, DecisionTrace, DriveCommand, EStop, GoalDirection, GpsFix, Mission,
     NmeaChunk, Scan, Sensors, Stamp,
@@ -76,6 +77,19 @@ pub struct DecideRec {
     pub cmd: At<DriveCommand>,
     pub trace: At<DecisionTrace>,
     pub odometry: Dr,
+    /// The pose estimate the odometry frame followed.
+    #[serde(default)]
+    pub pose: Option<At<PoseEstimate>>,
+}
+
+/// What the pose estimator took at one event.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PoseInputRec {
+    Drive(At<DriveCommand>),
+    Sensors(At<Sensors>),
+    Fix(At<GpsFix>),
+    Tick,
 }
 
 /// One message of the journal.
@@ -136,9 +150,19 @@ pub enum Record {
         seq: u64,
         now: i64,
         sensors: Option<At<Sensors>>,
+        /// The pose estimate the navigator steered on.
+        #[serde(default)]
+        pose: Option<At<PoseEstimate>>,
         /// Only when it differs from the one written last.
         mission: Option<Mission>,
         out: At<GoalDirection>,
+    },
+    /// The pose estimator took an input and gave an estimate.
+    Pose {
+        seq: u64,
+        now: i64,
+        input: PoseInputRec,
+        out: Option<At<PoseEstimate>>,
     },
 }
 
@@ -154,7 +178,8 @@ impl Record {
             | Self::GpsChunk { seq, .. }
             | Self::GpsTick { seq, .. }
             | Self::GpsFix { seq, .. }
-            | Self::GpsNavigate { seq, .. } => Some(*seq),
+            | Self::GpsNavigate { seq, .. }
+            | Self::Pose { seq, .. } => Some(*seq),
             Self::Decide(d) => Some(d.seq),
         }
     }
@@ -286,6 +311,7 @@ impl Encoder {
                     cmd: self.at(d.cmd.stamp, d.cmd),
                     trace: self.at(d.trace.stamp, d.trace.clone()),
                     odometry: self.dr(d.odometry),
+                    pose: d.pose.map(|p| self.at(p.stamp, p)),
                 }))
             }
             Entry::GpsStart { now } => Record::GpsStart {
@@ -310,6 +336,7 @@ impl Encoder {
             Entry::GpsNavigate {
                 now,
                 sensors,
+                pose,
                 mission,
                 out: goal,
             } => {
@@ -321,10 +348,22 @@ impl Encoder {
                     seq,
                     now: self.t(now),
                     sensors: sensors.map(|s| self.at(s.stamp, s)),
+                    pose: pose.map(|p| self.at(p.stamp, p)),
                     mission,
                     out: self.at(goal.stamp, goal),
                 }
             }
+            Entry::Pose { now, input, out: p } => Record::Pose {
+                seq,
+                now: self.t(now),
+                input: match input {
+                    PoseInput::Drive(c) => PoseInputRec::Drive(self.at(c.stamp, c)),
+                    PoseInput::Sensors(s) => PoseInputRec::Sensors(self.at(s.stamp, s)),
+                    PoseInput::Fix(f) => PoseInputRec::Fix(self.at(f.stamp, f)),
+                    PoseInput::Tick => PoseInputRec::Tick,
+                },
+                out: p.map(|p| self.at(p.stamp, p)),
+            },
         };
         out.push(rec);
     }
@@ -398,6 +437,13 @@ impl Clock {
             stamp: self.at(d.t),
             at_scan: d.at_scan.map(|(t, p)| (self.at(t), p)),
             ..d.v
+        }
+    }
+
+    pub fn pose(&self, p: &At<PoseEstimate>) -> PoseEstimate {
+        PoseEstimate {
+            stamp: self.at(p.t),
+            ..p.v.clone()
         }
     }
 

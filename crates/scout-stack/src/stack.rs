@@ -3,6 +3,7 @@
 //! ```text
 //! laser ─Scan─► fuzzy ─Avoidance─► arbiter ─DriveCommand─► arm link ─► board
 //!   arm link ─Sensors─► arbiter, gps;  arm link ─NMEA─► gps ─GoalDirection─► arbiter
+//!   arbiter ─DriveCommand─►, arm link ─Sensors─►, gps ─GpsFix─► pose ─PoseEstimate─► gps, arbiter
 //!   telemetry reads the whole bus and writes Controls (mission, e-stop, config)
 //! ```
 //!
@@ -18,6 +19,7 @@ use scout_fuzzy::{FuzzyChannels, FuzzyHandle};
 use scout_gps::{GpsChannels, GpsHandle};
 use scout_laser::LaserHandle;
 use scout_planner::{PlannerChannels, PlannerHandle};
+use scout_pose::{PoseChannels, PoseHandle};
 use scout_telemetry::record::Recorder;
 use scout_telemetry::{RecordTarget, TelemetryHandle, TelemetryOptions};
 use scout_types::bus::{Bus, Controls, channels};
@@ -187,11 +189,26 @@ impl Stack {
                     nmea: nmea_rx,
                     source: gps_source,
                     sensors: bus.sensors.clone(),
+                    pose: bus.pose.clone(),
                     mission: bus.mission.clone(),
                     fix: tx.fix,
                     goal: tx.goal,
                     health: tx.gps_health,
                     nmea_broadcast: tx.nmea,
+                },
+                journal.clone(),
+            )
+        });
+        sup.actor("pose estimator", |t| {
+            PoseHandle::spawn_journaled(
+                t,
+                token.clone(),
+                bus.config.clone(),
+                PoseChannels {
+                    drive: bus.drive.clone(),
+                    sensors: bus.sensors.clone(),
+                    fix: bus.fix.clone(),
+                    pose: tx.pose,
                 },
                 journal.clone(),
             )

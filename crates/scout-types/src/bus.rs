@@ -14,6 +14,7 @@ use crate::config::Config;
 use crate::health::{GpsHealth, LaserHealth, LinkHealth, TelemetryHealth};
 use crate::msg::*;
 use crate::plan::{MapImage, Plan};
+use crate::pose::PoseEstimate;
 use std::sync::Arc;
 use tokio::sync::{broadcast, watch};
 
@@ -34,6 +35,9 @@ pub struct Bus {
     pub plan: watch::Receiver<Option<Arc<Plan>>>,
     /// The planner's rolling map as an image, at a low rate (for display and recording).
     pub map: watch::Receiver<Option<Arc<MapImage>>>,
+    /// The pose estimator's latest estimate: `None` until a trusted fix and a compass
+    /// reading have come.
+    pub pose: watch::Receiver<Option<PoseEstimate>>,
     pub estop: watch::Receiver<EStop>,
     pub mission: watch::Receiver<Mission>,
     pub laser_health: watch::Receiver<LaserHealth>,
@@ -90,6 +94,7 @@ pub struct Senders {
     pub odometry: watch::Sender<Option<DeadReckoning>>,
     pub plan: watch::Sender<Option<Arc<Plan>>>,
     pub map: watch::Sender<Option<Arc<MapImage>>>,
+    pub pose: watch::Sender<Option<PoseEstimate>>,
     pub laser_health: watch::Sender<LaserHealth>,
     pub link_health: watch::Sender<LinkHealth>,
     pub gps_health: watch::Sender<GpsHealth>,
@@ -124,6 +129,7 @@ pub fn channels(config: Config, now: crate::Stamp) -> (Bus, Controls, Senders) {
     let (odometry_tx, odometry_rx) = watch::channel(None);
     let (plan_tx, plan_rx) = watch::channel(None);
     let (map_tx, map_rx) = watch::channel(None);
+    let (pose_tx, pose_rx) = watch::channel(None);
     let (lh_tx, lh_rx) = watch::channel(LaserHealth::default());
     let (kh_tx, kh_rx) = watch::channel(LinkHealth::default());
     let (gh_tx, gh_rx) = watch::channel(GpsHealth::default());
@@ -145,6 +151,7 @@ pub fn channels(config: Config, now: crate::Stamp) -> (Bus, Controls, Senders) {
             odometry: odometry_rx,
             plan: plan_rx,
             map: map_rx,
+            pose: pose_rx,
             estop: estop_rx,
             mission: mission_rx,
             laser_health: lh_rx,
@@ -171,6 +178,7 @@ pub fn channels(config: Config, now: crate::Stamp) -> (Bus, Controls, Senders) {
             odometry: odometry_tx,
             plan: plan_tx,
             map: map_tx,
+            pose: pose_tx,
             laser_health: lh_tx,
             link_health: kh_tx,
             gps_health: gh_tx,

@@ -14,6 +14,7 @@
 use crate::config::Config;
 use crate::health::LinkState;
 use crate::plan::Plan;
+use crate::pose::PoseEstimate;
 use crate::{Avoidance, DeadReckoning, DecisionTrace, DriveCommand, EStop, GoalDirection};
 use crate::{GpsFix, Mission, NmeaChunk, Scan, Sensors, Stamp};
 use std::sync::Arc;
@@ -21,7 +22,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use tokio::sync::mpsc;
 
 /// The version of the journal's entries as recorded; a replay refuses any other.
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// The MCAP metadata record that says who wrote a recording: [`META_VERSION`] (the Scout
 /// version), [`META_SCHEMA`] ([`SCHEMA_VERSION`]) and [`META_PART`] (0 for a run's first file,
@@ -43,6 +44,20 @@ pub enum Core {
     Gps,
     Planner,
     Arbiter,
+    Pose,
+}
+
+/// What the pose actor handed its estimator at one event.
+#[derive(Debug, Clone)]
+pub enum PoseInput {
+    /// A drive command came (the wheel speeds in force from its stamp on).
+    Drive(DriveCommand),
+    /// A sensor frame came (compass and motor current).
+    Sensors(Sensors),
+    /// A judged fix came (only a trusted one enters the estimate).
+    Fix(GpsFix),
+    /// An input's staleness deadline passed.
+    Tick,
 }
 
 /// What the arbiter held at one decision and what it decided.
@@ -60,6 +75,8 @@ pub struct Decision {
     pub cmd: DriveCommand,
     pub trace: DecisionTrace,
     pub odometry: DeadReckoning,
+    /// The pose estimate the odometry frame followed, if there was one.
+    pub pose: Option<PoseEstimate>,
 }
 
 /// One event of one core.
@@ -94,8 +111,16 @@ pub enum Entry {
     GpsNavigate {
         now: Stamp,
         sensors: Option<Sensors>,
+        /// The pose estimate the navigator steered on, if there was one.
+        pose: Option<PoseEstimate>,
         mission: Mission,
         out: GoalDirection,
+    },
+    /// The pose estimator took an input at `now` and gave this estimate.
+    Pose {
+        now: Stamp,
+        input: PoseInput,
+        out: Option<PoseEstimate>,
     },
 }
 
