@@ -174,45 +174,86 @@ fn link_drop_stops_the_robot() {
     );
 }
 
+/// A configuration whose estimate grows uncertain fast once GPS is out (five times the
+/// default speed noise), so that the covariance policy's stop comes within seconds.
+fn fast_growing() -> Config {
+    let mut c = config();
+    c.pose.speed_noise = 0.25;
+    c
+}
+
 #[test]
-fn gps_outage_stops_as_configured() {
-    let c = config();
+fn gps_outage_is_dead_reckoned_until_the_ellipse_reaches_the_limit() {
+    let c = fast_growing();
     assert_eq!(c.arbiter.no_fix, NoFixPolicy::Stop);
-    let r = run_with(open_field(), c.clone(), 5, &["gps-outage@10+10"], 32.0);
+    let r = run_with(open_field(), c.clone(), 5, &["gps-outage@10+20"], 45.0);
     let tl = &r.timeline;
     assert!(at(tl, 9.9).speed > 0.2);
-    // Trust is withdrawn after gps.distrust_after_s; then the no-fix policy stops the robot.
-    let limit = 10.0 + c.gps.distrust_after_s + c.gps.max_fix_age_s + 1.0;
-    let stopped = window(tl, 10.0, 20.0)
-        .find(|s| s.wheels_stopped)
-        .expect("never stopped");
-    assert!(stopped.t <= limit, "stopped only at {:.2} s", stopped.t);
+    // The fix is distrusted after gps.distrust_after_s, but the estimate goes on: still
+    // driving a second past the point where the raw-fix navigator stopped.
+    let raw_stop = 10.0 + c.gps.distrust_after_s + c.gps.max_fix_age_s + 1.0;
+    assert!(at(tl, raw_stop).speed > 0.2, "{:?}", at(tl, raw_stop));
+    // Then the 95 % ellipse reaches pose.outage_ellipse_m and the no-fix policy stops it.
+    let stopped = window(tl, raw_stop, 30.0)
+        .find(|s| s.wheels_stopped && s.behaviour == Behaviour::NoFix)
+        .expect("never stopped for the outage");
     assert!(
-        window(tl, stopped.t + 0.5, 20.0)
-            .all(|s| s.speed.abs() < 1e-6 && s.behaviour == Behaviour::NoFix)
+        window(tl, stopped.t + 0.5, 30.0).all(|s| s.speed.abs() < 1e-6),
+        "moved while the estimate was unsure"
     );
     // With the fix back and trusted again, it goes on.
     assert!(
-        window(tl, 20.0, 32.0).any(|s| s.speed > 0.2),
+        window(tl, 30.0, 45.0).any(|s| s.speed > 0.2),
         "never drove on"
     );
 }
 
 #[test]
 fn gps_outage_keep_heading_drives_on_for_the_configured_time() {
-    let mut c = config();
+    let mut c = fast_growing();
     c.arbiter.no_fix = NoFixPolicy::KeepHeading;
     c.arbiter.no_fix_timeout_s = 4.0;
-    let r = run_with(open_field(), c.clone(), 6, &["gps-outage@10"], 30.0);
+    let r = run_with(open_field(), c.clone(), 6, &["gps-outage@10"], 40.0);
     let tl = &r.timeline;
-    // Still driving a moment after the fix is distrusted, stopped after the timeout.
+    // Still driving after the estimate's own policy would have stopped a robot without
+    // keep_heading (as the test above finds), stopped for good after the timeout.
     let lost = 10.0 + c.gps.distrust_after_s;
     assert!(at(tl, lost + 1.0).speed > 0.2, "{:?}", at(tl, lost + 1.0));
-    let end = lost + c.gps.max_fix_age_s + c.arbiter.no_fix_timeout_s + 1.5;
+    let stopped = window(tl, lost, 40.0)
+        .find(|s| s.wheels_stopped)
+        .expect("never stopped");
     assert!(
-        window(tl, end, 30.0).all(|s| s.speed.abs() < 1e-6),
-        "still moving after {end:.1} s"
+        stopped.t >= lost + c.arbiter.no_fix_timeout_s,
+        "stopped at {:.1} s",
+        stopped.t
     );
+    assert!(
+        window(tl, stopped.t + 1.0, 40.0).all(|s| s.speed.abs() < 1e-6),
+        "still moving after {:.1} s",
+        stopped.t
+    );
+}
+
+/// The outage: 30 s without GPS in the middle of the run. The estimate dead-reckons
+/// through most of it (with the defaults its 95 % ellipse reaches the 3 m limit after about
+/// 26 s, and the robot then waits for the fix to be trusted again), the run reaches its goal,
+/// and the position error stays within a generous bound of the receiver's own.
+#[test]
+fn a_30_s_gps_outage_is_dead_reckoned_to_the_goal() {
+    let r = run(open_field(), 3, &["gps-outage@20+30"], 150.0);
+    assert_eq!(r.result.result, "reached", "{:?}", r.result);
+    let tl = &r.timeline;
+    // Driving on for 20 s of the outage, never stopped for want of a fix.
+    assert!(
+        window(tl, 21.0, 40.0).all(|s| s.behaviour != Behaviour::NoFix),
+        "stopped for the outage"
+    );
+    let raw = r.result.raw_fix_error_m.expect("fixes");
+    let pose = r.result.pose_error_m.expect("an estimate");
+    assert!(pose.rms < raw.rms + 1.0, "pose {pose:?} raw {raw:?}");
+    assert!(pose.max < raw.max + 2.0, "pose {pose:?} raw {raw:?}");
+    let heading = r.result.heading_error_deg.expect("an estimate");
+    assert!(heading.p95 < 10.0, "{heading:?}");
 }
 
 #[test]
@@ -238,6 +279,11 @@ fn a_gps_jump_of_25_m_causes_no_sharp_turn() {
         .map(|s| s.turn_rate.abs().to_degrees())
         .fold(0.0, f64::max);
     assert!(fastest < 20.0, "turn rate {fastest:.1}°/s");
+    // The jumped fixes never reach the estimate (the acceptance stage and the gate stop
+    // them): its error stays that of the receiver's ordinary noise, well below the jump.
+    let pose = r.result.pose_error_m.expect("an estimate");
+    assert!(pose.max < 5.0, "{pose:?}");
+    assert!(pose.rms < 2.0, "{pose:?}");
 }
 
 #[test]

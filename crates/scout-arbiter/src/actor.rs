@@ -245,7 +245,6 @@ fn decision(
         cmd,
         trace,
         odometry,
-        pose: None,
     }))
 }
 

@@ -248,9 +248,9 @@ impl Actor {
                 estimate,
                 outage_ellipse_m,
             });
-            let goal =
-                self.session
-                    .navigate(heading_of(sensors.as_ref()), reading, &mission, now);
+            let goal = self
+                .session
+                .navigate(heading_of(sensors.as_ref()), reading, &mission, now);
             self.journal.record(|| Entry::GpsNavigate {
                 now,
                 sensors,

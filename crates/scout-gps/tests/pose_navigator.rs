@@ -4,9 +4,7 @@
 use scout_gps::geodesy::offset;
 use scout_gps::{GoalNavigator, PoseReading};
 use scout_types::config::GpsParams;
-use scout_types::pose::{
-    CHI2_2D_95, Ellipse, InputStates, Learned, PoseCounters, PoseEstimate,
-};
+use scout_types::pose::{CHI2_2D_95, Ellipse, InputStates, Learned, PoseCounters, PoseEstimate};
 use scout_types::{GeoPoint, GoalState, Mission, Stamp};
 use std::time::Duration;
 

@@ -11,10 +11,10 @@ use crate::history::{Change, History};
 use crate::input::{CompassInput, DriveInput, FixInput};
 use crate::params::EstimatorParams;
 use scout_types::angle::wrap_deg_360;
+use scout_types::journal::PoseInput;
 use scout_types::pose::{
     CHI2_2D_95, Ellipse, InputState, InputStates, Learned, PoseCounters, PoseEstimate,
 };
-use scout_types::journal::PoseInput;
 use scout_types::{DriveCommand, GpsFix, Sensors, Stamp};
 use std::time::Duration;
 

@@ -22,8 +22,8 @@ use scout_planner::actor::PlanTurn;
 use scout_pose::{Estimator, EstimatorParams};
 use scout_types::config::Config;
 use scout_types::journal::{Core, PoseInput};
-use scout_types::pose::PoseEstimate;
 use scout_types::plan::Plan;
+use scout_types::pose::PoseEstimate;
 use scout_types::{Behaviour, DecisionTrace, DriveCommand, GpsFix, Mission, Scan, Stamp};
 use serde::Serialize;
 use std::collections::{BTreeMap, VecDeque};
@@ -394,7 +394,9 @@ impl Engine<'_> {
                 self.last_plan = replayed;
             }
             Record::Decide(d) => self.decide(d)?,
-            Record::Pose { now, input, out, .. } => self.pose(*now, input, out.as_ref())?,
+            Record::Pose {
+                now, input, out, ..
+            } => self.pose(*now, input, out.as_ref())?,
             Record::GpsStart { now, .. } => {
                 self.gps_session()?.start(clock.at(*now));
             }

@@ -77,9 +77,6 @@ pub struct DecideRec {
     pub cmd: At<DriveCommand>,
     pub trace: At<DecisionTrace>,
     pub odometry: Dr,
-    /// The pose estimate the odometry frame followed.
-    #[serde(default)]
-    pub pose: Option<At<PoseEstimate>>,
 }
 
 /// What the pose estimator took at one event.
@@ -311,7 +308,6 @@ impl Encoder {
                     cmd: self.at(d.cmd.stamp, d.cmd),
                     trace: self.at(d.trace.stamp, d.trace.clone()),
                     odometry: self.dr(d.odometry),
-                    pose: d.pose.map(|p| self.at(p.stamp, p)),
                 }))
             }
             Entry::GpsStart { now } => Record::GpsStart {

@@ -3,16 +3,17 @@
 //! share.
 //!
 //! # Layout
-//! - `stack`: [`Stack`] starts every actor for a config and a pair of device connectors
-//!   (recording them with [`Stack::start_recording`]); [`Stack::shutdown`] is the one way to
-//!   stop them.
+//! - `stack`: [`Stack`] starts every actor (the pose estimator among them) for a config and a
+//!   pair of device connectors (recording them with [`Stack::start_recording`]);
+//!   [`Stack::shutdown`] is the one way to stop them.
 //! - `journal`: the journal writer, which records what the deciding cores consumed and
 //!   decided into the run's MCAP file (the dashboard's recording, or one of its own), for
 //!   `scout replay`.
 //! - `supervise`: every actor's tasks are watched; one that stops while the stack runs
 //!   stops the stack, named in an [`ActorFailure`] ([`Stack::failed`]).
 //! - `telemetry`: [`telemetry_options`], the dashboard options of `scout run` and `scout sim`.
-//! - `simulate`: [`simulate`] and [`run_world`], the stack against the simulated world.
+//! - `simulate`: [`simulate`] and [`run_world`], the stack against the simulated world, with
+//!   the estimate's and the raw compass's errors against the truth.
 //! - `report`: what a simulated run produced ([`SimReport`], [`SimResult`], [`Sample`]).
 //! - `progress`: the progress and trace lines a run prints as it goes ([`Progress`]).
 //! - `pace`: holds the paused clock back to a multiple of real time.

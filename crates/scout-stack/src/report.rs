@@ -25,9 +25,19 @@ pub struct SimResult {
     /// Stop commands the emulated board obeyed.
     pub board_stops: u64,
     /// The GPS receiver's own error over the run: each reported position against the true
-    /// one, m (`None`: no fix). The estimate's errors will be summed up the same way
-    /// ([`ErrorSummary`]), so the two compare directly.
+    /// one, m (`None`: no fix).
     pub raw_fix_error_m: Option<ErrorSummary>,
+    /// The pose estimate's position error: at every physics step (100 Hz) once there is an
+    /// estimate, the estimate moved on to that instant against the true position, m.
+    pub pose_error_m: Option<ErrorSummary>,
+    /// The pose estimate's heading error at the same steps, deg.
+    pub heading_error_deg: Option<ErrorSummary>,
+    /// The raw compass's heading error at the same steps (declination and mount offset
+    /// applied, no bias learned), deg: what the estimate is compared with.
+    pub raw_heading_error_deg: Option<ErrorSummary>,
+    /// Arriving: the semi-major axis of the estimate's 95 % ellipse, m (`None`: not arrived
+    /// by the stack, or no estimate).
+    pub arrival_accuracy_m: Option<f64>,
 }
 
 impl SimResult {

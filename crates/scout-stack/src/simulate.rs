@@ -14,12 +14,15 @@ use crate::pace::Pace;
 use crate::progress::ProgressLines;
 use crate::report::TIMELINE_CAP;
 use crate::{Devices, Progress, Recording, Sample, SimReport, SimResult, Stack, StackError};
-use scout_sim::errors::ErrorSummary;
+use scout_sim::errors::{ErrorStats, ErrorSummary};
+use scout_sim::geom::Pose;
 use scout_sim::record::Decimated;
 use scout_sim::{Fault, Outcome, Simulation, World};
 use scout_telemetry::TelemetryOptions;
-use scout_types::GoalState;
+use scout_types::angle::{true_heading_deg, wrap_deg_180, wrap_deg_360};
 use scout_types::config::Config;
+use scout_types::pose::PoseEstimate;
+use scout_types::{GoalState, Sensors, Stamp};
 use std::time::Duration;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
@@ -139,6 +142,7 @@ pub(crate) async fn simulate_recording(
 
     let mut status = sim.status();
     let mut timeline = Decimated::new(caps.timeline);
+    let mut errors = PoseErrors::new(&world, &stack.bus.config.borrow());
     let mut stack_arrived = false;
     let mut waiting = false;
     let mut lines = ProgressLines::new(progress);
@@ -152,6 +156,11 @@ pub(crate) async fn simulate_recording(
                     break true;
                 }
                 let s = status.borrow_and_update().clone();
+                errors.sample(
+                    &s.pose,
+                    stack.bus.pose.borrow().as_ref(),
+                    stack.bus.sensors.borrow().as_ref(),
+                );
                 let behaviour = stack.bus.drive.borrow().behaviour;
                 let sample = Sample::of(&s, behaviour);
                 if !timeline.push(sample) && s.outcome.is_some() {
@@ -216,6 +225,19 @@ pub(crate) async fn simulate_recording(
         distance_to_goal_m: round3(last.distance_to_goal),
         board_stops: last.board_stops,
         raw_fix_error_m: sim.raw_fix_error().map(round3_summary),
+        pose_error_m: errors.position.summary().map(round3_summary),
+        heading_error_deg: errors.heading.summary().map(round3_summary),
+        raw_heading_error_deg: errors.compass.summary().map(round3_summary),
+        arrival_accuracy_m: stack_arrived
+            .then(|| {
+                stack
+                    .bus
+                    .pose
+                    .borrow()
+                    .as_ref()
+                    .map(|e| round3(e.ellipse.semi_major_m))
+            })
+            .flatten(),
     };
     Ok(SimReport {
         result,
@@ -223,6 +245,48 @@ pub(crate) async fn simulate_recording(
         timeline: timeline.into_vec(),
         status: last,
     })
+}
+
+/// The pose estimate's and the raw compass's errors against the simulator's truth.
+struct PoseErrors {
+    datum: scout_sim::geo::Datum,
+    declination_deg: f64,
+    mount_offset_deg: f64,
+    position: ErrorStats,
+    heading: ErrorStats,
+    compass: ErrorStats,
+}
+
+/// An estimate is moved on to the physics step's instant by at most this, s.
+const ESTIMATE_LEAD_MAX_S: f64 = 0.2;
+
+impl PoseErrors {
+    fn new(world: &World, config: &Config) -> Self {
+        Self {
+            datum: world.datum,
+            declination_deg: config.gps.declination_deg,
+            mount_offset_deg: config.gps.mount_offset_deg,
+            position: ErrorStats::default(),
+            heading: ErrorStats::default(),
+            compass: ErrorStats::default(),
+        }
+    }
+
+    /// One physics step: the truth `pose` against the latest estimate and compass reading.
+    fn sample(&mut self, pose: &Pose, estimate: Option<&PoseEstimate>, sensors: Option<&Sensors>) {
+        let Some(e) = estimate else { return };
+        let e = e.moved_to(Stamp::now(), ESTIMATE_LEAD_MAX_S);
+        let at = self.datum.to_local(e.position.lat_deg, e.position.lon_deg);
+        self.position.push((at.x - pose.x).hypot(at.y - pose.y));
+        let truth = pose.heading_deg();
+        self.heading.push(wrap_deg_180(
+            wrap_deg_360(90.0 - e.yaw_rad.to_degrees()) - truth,
+        ));
+        if let Some(h) = sensors.and_then(|s| s.heading) {
+            let raw = true_heading_deg(h.magnetic_deg, self.declination_deg, self.mount_offset_deg);
+            self.compass.push(wrap_deg_180(raw - truth));
+        }
+    }
 }
 
 /// Millimetres and milliseconds are the result's resolution.

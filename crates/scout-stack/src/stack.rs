@@ -3,7 +3,7 @@
 //! ```text
 //! laser ─Scan─► fuzzy ─Avoidance─► arbiter ─DriveCommand─► arm link ─► board
 //!   arm link ─Sensors─► arbiter, gps;  arm link ─NMEA─► gps ─GoalDirection─► arbiter
-//!   arbiter ─DriveCommand─►, arm link ─Sensors─►, gps ─GpsFix─► pose ─PoseEstimate─► gps, arbiter
+//!   arbiter ─DriveCommand─►, arm link ─Sensors─►, gps ─GpsFix─► pose ─PoseEstimate─► gps
 //!   telemetry reads the whole bus and writes Controls (mission, e-stop, config)
 //! ```
 //!

@@ -75,8 +75,6 @@ pub struct Decision {
     pub cmd: DriveCommand,
     pub trace: DecisionTrace,
     pub odometry: DeadReckoning,
-    /// The pose estimate the odometry frame followed, if there was one.
-    pub pose: Option<PoseEstimate>,
 }
 
 /// One event of one core.

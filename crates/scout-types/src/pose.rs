@@ -52,6 +52,26 @@ pub struct PoseEstimate {
 }
 
 impl PoseEstimate {
+    /// This estimate moved on to `now` at its velocity and turn rate (position and heading
+    /// only; the covariance stays): where a consumer deciding at `now` is, when the newest
+    /// estimate is a few milliseconds old. Never moved back, and at most `max_s` on.
+    pub fn moved_to(&self, now: Stamp, max_s: f64) -> PoseEstimate {
+        let dt = now
+            .saturating_duration_since(self.stamp)
+            .as_secs_f64()
+            .min(max_s.max(0.0));
+        let mut e = self.clone();
+        if dt > 0.0 && self.velocity_mps.iter().all(|v| v.is_finite()) {
+            e.stamp = now;
+            e.east_north_m[0] += self.velocity_mps[0] * dt;
+            e.east_north_m[1] += self.velocity_mps[1] * dt;
+            if self.yaw_rate_rps.is_finite() {
+                e.yaw_rad = crate::angle::wrap_pi(self.yaw_rad + self.yaw_rate_rps * dt);
+            }
+        }
+        e
+    }
+
     /// The motion from `earlier` to this estimate, in `earlier`'s robot frame: metres ahead,
     /// metres to the left, and the turn (rad, counter-clockwise, (−π, π]). What an odometry
     /// frame is built from. Both estimates must come from one estimator (one origin).
@@ -237,6 +257,21 @@ mod tests {
             b.motion_since(&a)[2],
             2.0 * std::f64::consts::PI - 6.0
         ));
+    }
+
+    #[test]
+    fn moved_to_goes_on_at_the_velocity_and_turn_rate_for_at_most_max_s() {
+        let mut a = estimate([[0.01, 0.0], [0.0, 0.01]]);
+        a.velocity_mps = [0.0, 0.5];
+        a.yaw_rate_rps = 0.2;
+        let t = a.stamp + std::time::Duration::from_millis(100);
+        let b = a.moved_to(t, 1.0);
+        assert!(close(b.east_north_m[1], 0.05) && close(b.east_north_m[0], 0.0));
+        assert!(close(b.yaw_rad, 0.02));
+        assert_eq!(b.stamp, t);
+        // Capped, and never back.
+        assert!(close(a.moved_to(t, 0.04).east_north_m[1], 0.02));
+        assert!(close(b.moved_to(a.stamp, 1.0).east_north_m[1], 0.05));
     }
 
     fn estimate(cov: [[f64; 2]; 2]) -> PoseEstimate {
