@@ -10,6 +10,7 @@ use scout_types::bus::Bus;
 use scout_types::config::Config;
 use scout_types::health::{GpsHealth, LaserHealth, LinkHealth, TelemetryHealth};
 use scout_types::plan::{Plan, PlanState};
+use scout_types::pose::{PoseCounters, PoseEstimate};
 use scout_types::{
     Avoidance, Behaviour, DeadReckoning, DecisionTrace, DriveCommand, EStop, FixQuality, GeoPoint,
     GoalDirection, GoalState, GpsFix, Mission, Scan, Sensors, Stamp, Turn, Ultrasonic,
@@ -35,6 +36,7 @@ pub struct BusSnapshot {
     pub trace: DecisionTrace,
     pub odometry: Option<DeadReckoning>,
     pub plan: Option<Arc<Plan>>,
+    pub pose: Option<PoseEstimate>,
     pub estop: EStop,
     pub mission: Mission,
     pub laser_health: LaserHealth,
@@ -56,6 +58,7 @@ impl BusSnapshot {
             drive: *bus.drive.borrow(),
             trace: bus.trace.borrow().clone(),
             odometry: *bus.odometry.borrow(),
+            pose: bus.pose.borrow().clone(),
             plan: bus.plan.borrow().clone(),
             estop: *bus.estop.borrow(),
             mission: bus.mission.borrow().clone(),
@@ -106,6 +109,9 @@ pub struct StateMessage {
     pub odometry: Option<OdometryState>,
     /// The local planner's latest plan (`nav.mode = "planner"`).
     pub plan: Option<PlanView>,
+    /// The pose estimate (`scout_types::pose::PoseEstimate` as serde writes it): the track
+    /// the GPS navigator steers on, with its 95 % ellipse; `None` before the first trusted fix.
+    pub pose: Option<PoseEstimate>,
     pub estop: bool,
     pub mission: MissionState,
     pub health: HealthState,
@@ -233,6 +239,9 @@ pub struct HealthState {
     pub link: LinkHealth,
     pub gps: GpsHealth,
     pub telemetry: TelemetryHealth,
+    /// The pose estimator's counts: inputs used, left out by the innovation gate, resets,
+    /// too late, refused. `None` before the estimator has started.
+    pub pose: Option<PoseCounters>,
 }
 
 fn age(now: Stamp, then: Stamp) -> f64 {
@@ -344,6 +353,7 @@ impl StateMessage {
                 theta_deg: d.pose.theta.to_degrees(),
             }),
             plan: snap.plan.as_ref().map(|p| PlanView::new(p, now)),
+            pose: snap.pose.clone(),
             estop: snap.estop.engaged,
             mission: MissionState {
                 waypoints: snap
@@ -360,6 +370,7 @@ impl StateMessage {
                 link: snap.link_health.clone(),
                 gps: snap.gps_health.clone(),
                 telemetry: snap.telemetry_health.clone(),
+                pose: snap.pose.as_ref().map(|p| p.counters),
             },
             config_rev,
         }
@@ -494,6 +505,57 @@ mod tests {
             f64::from(0.15f32),
             "the raw range is kept"
         );
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn state_carries_the_pose_estimate_and_its_gate_counts() {
+        use scout_types::pose::{CHI2_2D_95, Ellipse, InputStates, Learned};
+        let now = Stamp::now();
+        let (bus, _controls, senders) = bus::channels(Config::default(), now);
+        let v =
+            serde_json::to_value(StateMessage::build(&BusSnapshot::take(&bus), 1, 0, now)).unwrap();
+        assert!(v["pose"].is_null() && v["health"]["pose"].is_null(), "{v}");
+        let p = scout_types::GeoPoint {
+            lat_deg: 51.0,
+            lon_deg: 7.0,
+        };
+        let cov = [[0.04, 0.0], [0.0, 0.09]];
+        senders.pose.send_replace(Some(PoseEstimate {
+            stamp: now,
+            origin: p,
+            position: p,
+            east_north_m: [0.0, 0.0],
+            yaw_rad: 0.0,
+            heading_deg: 90.0,
+            velocity_mps: [0.5, 0.0],
+            yaw_rate_rps: 0.0,
+            position_cov_m2: cov,
+            heading_var_rad2: 1e-4,
+            ellipse: Ellipse::from_covariance(cov, CHI2_2D_95),
+            learned: Learned {
+                speed_slip: 0.95,
+                turn_slip: 0.7,
+                compass_offset_deg: -2.0,
+                compass_per_amp_deg: 0.5,
+            },
+            inputs: InputStates::default(),
+            counters: PoseCounters {
+                gps_used: 40,
+                gps_gated: 3,
+                compass_gated: 1,
+                ..PoseCounters::default()
+            },
+        }));
+        let v =
+            serde_json::to_value(StateMessage::build(&BusSnapshot::take(&bus), 2, 0, now)).unwrap();
+        assert_eq!(v["pose"]["heading_deg"], 90.0);
+        assert!(
+            (v["pose"]["ellipse"]["semi_major_m"].as_f64().unwrap() - 0.3 * CHI2_2D_95.sqrt())
+                .abs()
+                < 1e-9
+        );
+        assert_eq!(v["health"]["pose"]["gps_gated"], 3);
+        assert_eq!(v["health"]["pose"]["compass_gated"], 1);
     }
 
     #[tokio::test(start_paused = true)]
