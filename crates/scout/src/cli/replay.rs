@@ -188,6 +188,7 @@ fn print(args: &ReplayArgs, sets: &[String], r: &Report, version: &str) -> std::
         ("plans", r.plans),
         ("goal directions", r.goals),
         ("GPS fixes", r.fixes),
+        ("pose estimates", r.poses),
     ];
     for (what, t) in cores {
         writeln!(out, "  {what}: {}, identical: {}", t.replayed, t.identical)?;
