@@ -289,8 +289,10 @@ box = [ { x = -1.5, y = 10.0, w = 4.0, h = 0.6 } ]
         mean_offset(&line, 18.0..32.0),
         mean_offset(&direct, 18.0..32.0),
     );
+    // The navigator steers on the pose estimate, whose heading the compass bias learning
+    // moves by a degree or two early in a run: 0.28 m here, against 0.2 m on raw fixes.
     assert!(
-        l < 0.25,
+        l < 0.35,
         "line tracking: {l:.2} m off the line from 18 to 32 m"
     );
     assert!(l < 0.6 * d, "line {l:.2} m against direct {d:.2} m");
@@ -322,7 +324,8 @@ fn the_field_loop_mission_is_flown_on_its_lines() {
     eprintln!("{:?}", r.result);
     assert_eq!(r.result.result, "reached", "{:?}", r.result);
     let x = r.result.xtrack_error_m.unwrap();
-    assert!(x.rms < 0.3, "{x:?}");
+    // On the pose estimate (see the hedge test above): 0.30 m, against 0.25 m on raw fixes.
+    assert!(x.rms < 0.35, "{x:?}");
     // The pause at the second waypoint: standing still for its 3 s, as GoalReached.
     let paused = r.timeline.windows(2).filter(|w| {
         w[0].behaviour == Behaviour::GoalReached && w[1].behaviour == Behaviour::GoalReached

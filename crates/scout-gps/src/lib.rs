@@ -13,7 +13,8 @@
 //! - [`ingest`]: [`GpsIngest`], the three above plus `nmea::parse_str`, with the counters.
 //! - [`geodesy`]: bearing and distance on the WGS84 ellipsoid or a local east-north plane.
 //! - [`navigator`]: [`GoalNavigator`], the goal seeker over an ordered waypoint list (each
-//!   waypoint's own arrival radius, speed limit and pause).
+//!   waypoint's own arrival radius, speed limit and pause), on the pose estimate
+//!   ([`PoseReading`]) or the raw fix.
 //! - [`track`]: line tracking (`mission.track = "line"`): the L1 steering point on the line
 //!   between waypoints, the cross-track error, the route left.
 //! - [`check`]: `scout nmea check` and `scout nav goal` as library functions; [`LogCheck`], a
@@ -57,5 +58,5 @@ pub use framer::{FrameError, FrameErrorKind, Framed, NmeaFramer};
 pub use gpsd::GpsdClient;
 pub use gpsd_source::gpsd_source;
 pub use ingest::{GpsIngest, IngestEvent};
-pub use navigator::{GoalNavigator, HeadingReading};
+pub use navigator::{Arrival, GoalNavigator, HeadingReading, PoseReading};
 pub use session::GpsSession;

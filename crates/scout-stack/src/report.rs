@@ -25,8 +25,7 @@ pub struct SimResult {
     /// Stop commands the emulated board obeyed.
     pub board_stops: u64,
     /// The GPS receiver's own error over the run: each reported position against the true
-    /// one, m (`None`: no fix). The estimate's errors will be summed up the same way
-    /// ([`ErrorSummary`]), so the two compare directly.
+    /// one, m (`None`: no fix).
     pub raw_fix_error_m: Option<ErrorSummary>,
     /// Cross-track error over the run: the true position against the line of the leg being
     /// flown (from the start, then waypoint to waypoint), every physics step while a
@@ -35,6 +34,17 @@ pub struct SimResult {
     /// The same as the navigator sees it on its fixes (`None` with `mission.track =
     /// "direct"`): the steering's own share of `xtrack_error_m`, the receiver's error aside.
     pub xtrack_nav_m: Option<ErrorSummary>,
+    /// The pose estimate's position error: at every physics step (100 Hz) once there is an
+    /// estimate, the estimate moved on to that instant against the true position, m.
+    pub pose_error_m: Option<ErrorSummary>,
+    /// The pose estimate's heading error at the same steps, deg.
+    pub heading_error_deg: Option<ErrorSummary>,
+    /// The raw compass's heading error at the same steps (declination and mount offset
+    /// applied, no bias learned), deg: what the estimate is compared with.
+    pub raw_heading_error_deg: Option<ErrorSummary>,
+    /// Arriving: the semi-major axis of the estimate's 95 % ellipse, m (`None`: not arrived
+    /// by the stack, or no estimate).
+    pub arrival_accuracy_m: Option<f64>,
 }
 
 impl SimResult {
