@@ -379,9 +379,13 @@ mod tests {
         );
     }
 
-    /// Timings of the default `[arm]`: repeat 50 ms, TTL 250 ms, silent after 500 ms.
+    /// Timings of the default `[arm]` with a 50 ms repeat (the board's sensor period, so the
+    /// tests can step both on one grid): TTL 250 ms, silent after 500 ms.
     fn timing() -> Timing {
-        Timing::of(&scout_types::config::ArmConfig::default())
+        Timing::of(&scout_types::config::ArmConfig {
+            drive_repeat_ms: 50,
+            ..Default::default()
+        })
     }
 
     fn hello() -> BoardToHost {
@@ -417,8 +421,8 @@ mod tests {
 
     #[test]
     fn timing_takes_the_repeat_from_the_config_within_the_ttl() {
-        let t = timing();
-        assert_eq!((t.ttl_ms, t.repeat, t.link_timeout), (250, ms(50), ms(500)));
+        let t = Timing::of(&scout_types::config::ArmConfig::default());
+        assert_eq!((t.ttl_ms, t.repeat, t.link_timeout), (250, ms(80), ms(500)));
         let slow = scout_types::config::ArmConfig {
             drive_repeat_ms: 100,
             ..Default::default()

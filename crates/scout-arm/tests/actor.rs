@@ -27,6 +27,11 @@ use tokio::time::{Instant, sleep};
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
+/// The default `arm.drive_repeat_ms` (80 ms), which these tests run with, ms.
+fn repeat_ms() -> u64 {
+    u64::from(Config::default().arm.drive_repeat_ms)
+}
+
 fn frame<M: scout_link::Message>(msg: &M) -> Vec<u8> {
     let mut buf = [0u8; MAX_FRAME_LEN];
     encode(msg, &mut buf).unwrap().to_vec()
@@ -168,9 +173,9 @@ async fn a_scripted_session_is_byte_exact() {
         .write(&[0x07, 0x02, 0x01, 0x3f, 0xc4, 0x4f, 0x24, 0x00]) // Heartbeat { protocol: 1 }
         .read(&frame(&hello))
         .write(&drive(1)) // the current command, at once
-        .write(&drive(2)) // repeated at 50 ms
-        .write(&drive(3)) // and at 100 ms
-        .write(&[0x06, 0x01, 0x52, 0xd0, 0x16, 0xa0, 0x00]) // Stop at shutdown (120 ms)
+        .write(&drive(2)) // repeated at 80 ms (`arm.drive_repeat_ms`)
+        .write(&drive(3)) // and at 160 ms
+        .write(&[0x06, 0x01, 0x52, 0xd0, 0x16, 0xa0, 0x00]) // Stop at shutdown (190 ms)
         .build();
     let (connector, plug) = ChannelConnector::new("mock");
     plug.send(Box::new(mock) as BoxDuplex).await.unwrap();
@@ -180,7 +185,7 @@ async fn a_scripted_session_is_byte_exact() {
         h.board.as_deref(),
         Some("ARM board firmware 1.4.2 (protocol 1)")
     );
-    sleep(Duration::from_millis(120)).await;
+    sleep(Duration::from_millis(190)).await;
     s.stop().await;
     let h = s.health.borrow().clone();
     assert_eq!(h.state, LinkState::Closed);
@@ -264,7 +269,7 @@ async fn repeat_times(b: &mut Board, t0: Instant, n: usize) -> Vec<Duration> {
 }
 
 #[tokio::test(start_paused = true)]
-async fn a_new_command_goes_out_at_once_and_then_every_50_ms() {
+async fn a_new_command_goes_out_at_once_and_then_every_repeat_period() {
     // Sensor frames every 50 ms and every 55 ms: the repeat keeps its own period either way.
     for period in [50, 55] {
         let (connector, mut b) = board(EmulatorOptions {
@@ -288,7 +293,7 @@ async fn a_new_command_goes_out_at_once_and_then_every_50_ms() {
         for (i, t) in times.iter().enumerate() {
             assert_eq!(
                 *t,
-                Duration::from_millis(50 * (i as u64 + 1)),
+                Duration::from_millis(repeat_ms() * (i as u64 + 1)),
                 "sensor period {period} ms: {times:?}"
             );
         }
@@ -401,7 +406,7 @@ async fn an_incompatible_hello_mid_connection_stops_the_board_and_refuses_it() {
 }
 
 #[tokio::test(start_paused = true)]
-async fn a_board_without_sensor_frames_still_gets_a_repeat_every_50_ms() {
+async fn a_board_without_sensor_frames_still_gets_a_repeat_every_period() {
     let (connector, mut b) = board(EmulatorOptions {
         sensor_period: Duration::from_secs(3600),
         ..EmulatorOptions::default()
@@ -418,10 +423,15 @@ async fn a_board_without_sensor_frames_still_gets_a_repeat_every_50_ms() {
     s.drive.send_replace(moving(0.4, 0.2));
     b.wheels.changed().await.unwrap();
     assert_eq!(Instant::now() - t0, Duration::ZERO, "sent at once");
-    // The same grid as with a talking board (the heartbeat answers keep the link alive).
-    let times = repeat_times(&mut b, t0, 6).await;
+    // The same grid as with a talking board: four repeats, within the 500 ms the link
+    // waits for the board's first answer to a heartbeat (due at 1 s).
+    let times = repeat_times(&mut b, t0, 4).await;
     for (i, t) in times.iter().enumerate() {
-        assert_eq!(*t, Duration::from_millis(50 * (i as u64 + 1)), "{times:?}");
+        assert_eq!(
+            *t,
+            Duration::from_millis(repeat_ms() * (i as u64 + 1)),
+            "{times:?}"
+        );
     }
     s.stop().await;
 }
@@ -735,8 +745,8 @@ async fn a_healthy_link_never_lets_the_watchdog_fire_and_a_stop_command_stops_at
         .unwrap();
     assert_eq!(Instant::now() - t0, Duration::ZERO, "stop sent at once");
     let h = s.health.borrow().clone();
-    // 10 s at one frame per 50 ms, plus the first and the stop.
-    assert!((200..=203).contains(&h.drive_frames_sent), "{h:?}");
+    // 10 s at one frame per 80 ms, plus the first and the stop.
+    assert!((125..=128).contains(&h.drive_frames_sent), "{h:?}");
     s.stop().await;
 }
 
@@ -759,9 +769,9 @@ async fn the_actor_sends_one_drive_frame_per_period_whether_the_board_talks_or_n
         }
         let h = s.health.borrow().clone();
         assert_eq!(h.state, LinkState::Connected);
-        // The first frame and one per 50 ms after it: 201 in 10 s, 20 a second.
+        // The first frame and one per 80 ms after it: 126 in 10 s, 12.5 a second.
         assert_eq!(
-            h.drive_frames_sent, 201,
+            h.drive_frames_sent, 126,
             "sensor period {sensor_period:?}: {h:?}"
         );
         s.stop().await;

@@ -1,5 +1,5 @@
 //! The drive rule, counted: a command goes out when it changes and again every
-//! `arm.drive_repeat_ms` (50 ms), nothing else. Over simulated minutes, with a board that
+//! `arm.drive_repeat_ms` (80 ms by default), nothing else. Over simulated minutes, with a board that
 //! streams sensor frames and NMEA and with one that only answers heartbeats, and with the
 //! arbiter publishing the same command again at 15 Hz, the host sends exactly one drive frame
 //! per period and never two within one.
@@ -103,6 +103,11 @@ fn run(talking: bool, cmd: &DriveCommand, seconds: u64) -> Run {
     Run { sent, board }
 }
 
+/// The default repeat period, ms.
+fn repeat_ms() -> u64 {
+    Timing::of(&ArmConfig::default()).repeat.as_millis() as u64
+}
+
 fn is_drive(m: &HostToBoard) -> bool {
     matches!(m, HostToBoard::Drive(_) | HostToBoard::Stop)
 }
@@ -111,11 +116,17 @@ fn is_drive(m: &HostToBoard) -> bool {
 fn check(r: &Run, seconds: u64) -> (usize, usize, usize) {
     let drives: Vec<_> = r.sent.iter().filter(|(_, m, _)| is_drive(m)).collect();
     let beats = r.sent.iter().filter(|(_, m, _)| !is_drive(m)).count();
-    // Exactly one drive frame at the start and one per 50 ms after it; never two within a
-    // period (so never a duplicate).
-    assert_eq!(drives.len() as u64, 1 + seconds * 20, "{:?}", &drives[..10]);
+    // Exactly one drive frame at the start and one per repeat period after it; never two
+    // within a period (so never a duplicate).
+    let period = repeat_ms();
+    assert_eq!(
+        drives.len() as u64,
+        1 + seconds * 1000 / period,
+        "{:?}",
+        &drives[..10]
+    );
     for w in drives.windows(2) {
-        assert_eq!(w[1].0 - w[0].0, 50, "{:?} then {:?}", w[0], w[1]);
+        assert_eq!(w[1].0 - w[0].0, period, "{:?} then {:?}", w[0], w[1]);
     }
     // A heartbeat a second, from 1 s on.
     assert_eq!(beats as u64, seconds);
@@ -123,7 +134,7 @@ fn check(r: &Run, seconds: u64) -> (usize, usize, usize) {
 }
 
 #[test]
-fn a_stopped_rover_gets_20_stops_a_second_whether_the_board_talks_or_not() {
+fn a_stopped_rover_gets_a_stop_each_period_whether_the_board_talks_or_not() {
     let stop = DriveCommand::stop(Stamp::now(), Behaviour::Idle);
     for talking in [true, false] {
         let r = run(talking, &stop, 60);
@@ -133,11 +144,11 @@ fn a_stopped_rover_gets_20_stops_a_second_whether_the_board_talks_or_not() {
                 .iter()
                 .all(|(_, m, _)| !matches!(m, HostToBoard::Drive(_)))
         );
-        // 7 bytes a Stop, 8 a heartbeat: 148 bytes/s on the wire.
+        // 7 bytes a Stop, 8 a heartbeat: at 80 ms, 95.5 bytes/s on the wire.
         assert_eq!(bytes, drives * 7);
         assert_eq!(
             (bytes + beats * 8) as u64,
-            60 * 148 + 7,
+            (1 + 60_000 / repeat_ms()) * 7 + 60 * 8,
             "talking {talking}"
         );
         assert_eq!(r.board.stats().stops, drives as u64);
@@ -145,7 +156,7 @@ fn a_stopped_rover_gets_20_stops_a_second_whether_the_board_talks_or_not() {
 }
 
 #[test]
-fn a_driven_rover_gets_20_drives_a_second_and_the_watchdog_never_fires() {
+fn a_driven_rover_gets_a_drive_each_period_and_the_watchdog_never_fires() {
     for talking in [true, false] {
         let r = run(talking, &command(0.3), 60);
         let (drives, _, bytes) = check(&r, 60);
@@ -156,9 +167,13 @@ fn a_driven_rover_gets_20_drives_a_second_and_the_watchdog_never_fires() {
             matches!(r.board.wheels().cause, WheelCause::Drive { seq } if seq == drives as u32)
         );
         // At 0.3 m/s a Drive frame is 14 bytes while its seq fits one varint byte (< 128),
-        // 15 up to 16383: 20 frames a second are 280 to 300 bytes/s.
+        // 15 up to 16383: at 80 ms, 12.5 frames a second are 175 to 188 bytes/s.
         let per_s = bytes as f64 / 60.0;
-        assert!((280.0..=300.0).contains(&per_s), "{per_s} bytes/s");
+        let frames_per_s = 1000.0 / repeat_ms() as f64;
+        assert!(
+            (14.0 * frames_per_s..=15.0 * frames_per_s).contains(&per_s),
+            "{per_s} bytes/s"
+        );
     }
 }
 
@@ -175,12 +190,13 @@ fn a_changed_command_goes_at_once_and_the_period_restarts_from_it() {
         host.drive(at(20), &command(0.3)),
         Some(HostToBoard::Drive(_))
     ));
-    assert_eq!(host.next_deadline(), Some(at(70)));
+    let due = 20 + repeat_ms();
+    assert_eq!(host.next_deadline(), Some(at(due)));
     // Published again unchanged at 40 ms: nothing.
     assert_eq!(host.drive(at(40), &command(0.3)), None);
-    assert_eq!(host.tick(at(69)).unwrap(), None);
+    assert_eq!(host.tick(at(due - 1)).unwrap(), None);
     assert!(matches!(
-        host.tick(at(70)).unwrap(),
+        host.tick(at(due)).unwrap(),
         Some(TimerAction::Drive(HostToBoard::Drive(_)))
     ));
 }

@@ -26,9 +26,12 @@ pub struct ArmConfig {
     pub drive_ttl_ms: u32,
     /// The drive repeat, ms: a drive command goes out when its wheel speeds change, and the
     /// command in force again each time this long has passed since the last drive frame,
-    /// whether the board's sensor frames come or not (at 50 ms: 20 frames a second, 140
-    /// bytes/s while stopped, about 300 while driving). Must be below drive_ttl_ms; at most
-    /// half of it lets a lost frame pass without a watchdog stop.
+    /// whether the board's sensor frames come or not. The repeat only matters when decisions
+    /// stop changing the wheels or stop coming: at 80 ms it stays just above the 15 Hz
+    /// decision period (67 ms), so while decisions flow it adds no frame between them, and
+    /// two frames in a row may still be lost within the default 250 ms TTL (at 50 ms: three,
+    /// for 15 more frames and wake-ups a second). Must be below drive_ttl_ms; at most half
+    /// of it lets a lost frame pass without a watchdog stop.
     pub drive_repeat_ms: u32,
     pub backoff_initial_s: f64,
     pub backoff_max_s: f64,
@@ -46,7 +49,7 @@ impl Default for ArmConfig {
             tcp_addr: "192.168.0.2:5000".into(),
             connect_timeout_s: 2.0,
             drive_ttl_ms: 250,
-            drive_repeat_ms: 50,
+            drive_repeat_ms: 80,
             backoff_initial_s: 0.2,
             backoff_max_s: 5.0,
             link_timeout_ms: 500,
