@@ -299,15 +299,15 @@ impl StallLayer {
     }
 
     /// The marks as obstacle points in the robot frame at `pose` (odometry frame): each
-    /// disc's centre and rim. None while the robot stands at the spot or backs away from it:
-    /// the newest mark touches the footprint until then, and a check of the back-off against
-    /// it would refuse every motion.
+    /// disc's centre and rim. Without the newest while the robot stands at the spot or backs
+    /// away from it: that mark touches the footprint until then, and a check of the back-off
+    /// against it would refuse every motion. The older ones stay, so the back-off cannot run
+    /// into the spot of an earlier stall.
     pub fn points(&self, pose: Pose, out: &mut Vec<Point>) {
-        if matches!(self.phase, Phase::Settling { .. } | Phase::Backing { .. }) {
-            return;
-        }
+        let responding = matches!(self.phase, Phase::Settling { .. } | Phase::Backing { .. });
+        let shown = self.marks.len() - usize::from(responding && !self.marks.is_empty());
         let inv = pose.inverse().transform();
-        for m in &self.marks {
+        for m in self.marks.iter().take(shown) {
             out.push(inv.apply(m.centre));
             for k in 0..RIM_POINTS {
                 let a = k as f64 * std::f64::consts::TAU / RIM_POINTS as f64;
@@ -459,6 +459,12 @@ mod tests {
         let goal = seeking();
         for n in 1..=3 {
             r.stall(&goal);
+            // While it responds, the guard sees every earlier mark, only not the newest; the
+            // third ends the mission instead, and then the guard sees all three.
+            let mut pts = Vec::new();
+            r.layer.points(r.odom.pose(), &mut pts);
+            let shown = if n < 3 { n - 1 } else { 3 };
+            assert_eq!(pts.len(), shown * (1 + RIM_POINTS), "stall {n}");
             if n < 3 {
                 r.respond(&goal);
             }
