@@ -225,6 +225,7 @@ fn run_one(
                 path_m: r.path_m,
                 min_clearance_m: r.min_clearance_m,
                 distance_to_goal_m: r.distance_to_goal_m,
+                stalls_detected: r.stalls.detected,
             }
         }
         Err(e) => {
@@ -239,6 +240,7 @@ fn run_one(
                 path_m: 0.0,
                 min_clearance_m: 0.0,
                 distance_to_goal_m: f64::NAN,
+                stalls_detected: 0,
             }
         }
     }

@@ -15,6 +15,9 @@ pub struct WorldResult {
     pub path_m: f64,
     pub min_clearance_m: f64,
     pub distance_to_goal_m: f64,
+    /// Stalls the stack's detector declared (docs/stall.md). A BARN world has no stumps, so
+    /// each is a false alarm or a real hold the laser missed.
+    pub stalls_detected: u32,
 }
 
 /// The summary.
@@ -27,6 +30,8 @@ pub struct BarnSummary {
     pub mean_time_s: Option<f64>,
     pub score: f64,
     pub score_4ot: f64,
+    /// Stalls detected over every world.
+    pub stalls_detected: u32,
     pub per_world: Vec<WorldResult>,
 }
 
@@ -49,6 +54,7 @@ impl BarnSummary {
                 .then(|| times.iter().sum::<f64>() / times.len() as f64),
             score: per_world.iter().map(|w| w.score).sum::<f64>() / n,
             score_4ot: per_world.iter().map(|w| w.score_4ot).sum::<f64>() / n,
+            stalls_detected: per_world.iter().map(|w| w.stalls_detected).sum(),
             per_world,
         }
     }
@@ -81,7 +87,7 @@ pub fn table(summary: &BarnSummary, elapsed_s: f64) -> String {
         ));
     }
     lines.push(format!(
-        "{} worlds in {:.1} s: success {:.3}, collision {:.3}, timeout {:.3}, mean time {}, score {:.3} (2·OT clip), {:.3} (4·OT clip)",
+        "{} worlds in {:.1} s: success {:.3}, collision {:.3}, timeout {:.3}, mean time {}, score {:.3} (2·OT clip), {:.3} (4·OT clip), {} stalls detected",
         summary.worlds,
         elapsed_s,
         summary.success,
@@ -91,7 +97,8 @@ pub fn table(summary: &BarnSummary, elapsed_s: f64) -> String {
             .mean_time_s
             .map_or("-".into(), |t| format!("{t:.1} s")),
         summary.score,
-        summary.score_4ot
+        summary.score_4ot,
+        summary.stalls_detected
     ));
     lines.join("\n")
 }
@@ -107,5 +114,30 @@ mod tests {
         assert_eq!(score(true, 20.0, 5.0, 2.0), 0.25);
         assert_eq!(score(true, 100.0, 5.0, 2.0), 0.125);
         assert_eq!(score(true, 10.0, 5.0, 4.0), 0.25);
+    }
+
+    #[test]
+    fn the_summary_counts_the_stalls_of_every_world() {
+        let world = |name: &str, result: &'static str, stalls| WorldResult {
+            world: name.into(),
+            result,
+            time_s: Some(10.0),
+            optimal_time_s: Some(5.0),
+            score: 0.5,
+            score_4ot: 0.25,
+            path_m: 10.0,
+            min_clearance_m: 0.2,
+            distance_to_goal_m: 0.1,
+            stalls_detected: stalls,
+        };
+        let s = BarnSummary::of(vec![
+            world("world_0", "reached", 1),
+            world("world_1", "timeout", 2),
+            world("world_2", "reached", 0),
+        ]);
+        assert_eq!(s.stalls_detected, 3);
+        assert!((s.success - 2.0 / 3.0).abs() < 1e-12);
+        let last = table(&s, 1.0);
+        assert!(last.ends_with("3 stalls detected"), "{last}");
     }
 }
