@@ -144,6 +144,7 @@ impl<C: Connector> Actor<C> {
                 }
             };
             tokio::select! {
+                biased;
                 _ = self.token.cancelled() => break,
                 _ = tokio::time::sleep(delay) => {}
             }
@@ -160,6 +161,7 @@ impl<C: Connector> Actor<C> {
     ) -> End {
         let connect = tokio::time::timeout(t.connect_timeout, self.connector.connect());
         let stream = tokio::select! {
+            biased;
             _ = self.token.cancelled() => return End::Cancelled,
             r = connect => match r {
                 Err(_) => return End::Failed(ArmError::ConnectTimeout { target: self.target.clone(), after: t.connect_timeout }),
@@ -191,6 +193,7 @@ impl<C: Connector> Actor<C> {
         backoff: &mut Backoff,
     ) -> End {
         let hs = tokio::select! {
+            biased;
             _ = self.token.cancelled() => return End::Cancelled,
             r = link.handshake(t.connect_timeout, &mut self.health) => r,
         };

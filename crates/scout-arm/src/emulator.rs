@@ -431,6 +431,7 @@ pub async fn serve_with(
         publish(wheels_tx, board.wheels());
         let deadline = board.watchdog_deadline_ms(now_ms());
         tokio::select! {
+            biased;
             r = rd.read(&mut buf) => match r {
                 Ok(0) => break Ok(()),
                 Ok(n) => {

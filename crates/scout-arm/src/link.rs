@@ -117,6 +117,7 @@ impl Link {
         let mut events = Vec::new();
         loop {
             tokio::select! {
+                biased;
                 _ = tokio::time::sleep_until(deadline) => {
                     return Err(ArmError::HandshakeTimeout { target: self.target.clone(), after: timeout });
                 }

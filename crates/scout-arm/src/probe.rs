@@ -70,6 +70,7 @@ impl Probe {
             let silent_since = self.health.last_frame.unwrap_or_else(Instant::now);
             let mut events = Vec::new();
             tokio::select! {
+                biased;
                 _ = tokio::time::sleep_until(self.next_heartbeat) => {
                     self.next_heartbeat += HEARTBEAT;
                     let hb = self.link.session.heartbeat();

@@ -417,6 +417,7 @@ pub fn serial_source(
             }
             health.set_state(LinkState::Backoff);
             tokio::select! {
+                biased;
                 () = token.cancelled() => break,
                 () = tokio::time::sleep(backoff.next_delay()) => {}
             }
@@ -446,6 +447,7 @@ pub async fn read_source<R: AsyncRead + Unpin>(
     let mut buf = vec![0u8; 4096];
     loop {
         let n = tokio::select! {
+            biased;
             () = token.cancelled() => return Ok(SourceEnd::Stopped),
             r = reader.read(&mut buf) => r?,
         };
@@ -457,6 +459,7 @@ pub async fn read_source<R: AsyncRead + Unpin>(
             bytes: buf.get(..n).unwrap_or_default().to_vec(),
         };
         tokio::select! {
+            biased;
             () = token.cancelled() => return Ok(SourceEnd::Stopped),
             r = nmea_tx.send(chunk) => if r.is_err() { return Ok(SourceEnd::Stopped) },
         }

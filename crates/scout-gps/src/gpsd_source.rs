@@ -61,6 +61,7 @@ async fn run(
     loop {
         health.set_state(LinkState::Connecting);
         let connected = tokio::select! {
+            biased;
             () = token.cancelled() => break,
             r = connector.connect() => r,
         };
@@ -88,6 +89,7 @@ async fn run(
         }
         health.set_state(LinkState::Backoff);
         tokio::select! {
+            biased;
             () = token.cancelled() => break,
             () = tokio::time::sleep(backoff.next_delay()) => {}
         }
@@ -130,6 +132,7 @@ async fn connection(
     let mut buf = vec![0u8; 4096];
     loop {
         let n = tokio::select! {
+            biased;
             () = token.cancelled() => return End::Stopped,
             r = stream.read(&mut buf) => match r {
                 Ok(n) => n,
@@ -180,6 +183,7 @@ async fn connection(
         // and drops a client that falls far behind (which then reconnects).
         let chunk = NmeaChunk { stamp, bytes };
         tokio::select! {
+            biased;
             () = token.cancelled() => return End::Stopped,
             r = nmea_tx.send(chunk) => if r.is_err() { return End::Stopped },
         }

@@ -97,6 +97,7 @@ impl<C: Connector> Actor<C> {
             self.health.state = LinkState::Connecting;
             self.publish();
             let connected = tokio::select! {
+                biased;
                 _ = self.token.cancelled() => break,
                 r = self.connector.connect() => r,
             };
@@ -135,6 +136,7 @@ impl<C: Connector> Actor<C> {
             self.publish();
             let delay = backoff.next_delay();
             tokio::select! {
+                biased;
                 _ = self.token.cancelled() => break,
                 _ = tokio::time::sleep(delay) => {}
             }
@@ -287,6 +289,7 @@ pub async fn probe_with(
             }
         }
         tokio::select! {
+            biased;
             r = stream.read(&mut buf) => match r? {
                 0 => return Err(LaserError::Closed),
                 n => session.feed(&buf[..n], Stamp::now(), &mut events),

@@ -469,6 +469,7 @@ pub async fn serve(
     let mut scans_open = true;
     loop {
         tokio::select! {
+            biased;
             r = stream.read(&mut buf) => match r? {
                 0 => return Ok(()),
                 n => emu.feed(&buf[..n], &mut out),
@@ -518,6 +519,7 @@ pub async fn serve_at_rate(
     loop {
         let fast = rate == Rate::AsFastAsPossible && emu.is_streaming();
         tokio::select! {
+            biased;
             r = stream.read(&mut buf) => match r? {
                 0 => return Ok(()),
                 n => emu.feed(&buf[..n], &mut out),

@@ -410,6 +410,7 @@ impl Runner {
                 let t2 = token.clone();
                 self.tracker.spawn(async move {
                     tokio::select! {
+                        biased;
                         _ = t2.cancelled() => {}
                         r = tim::serve(Box::new(ours), rx, tim::EmulatorOptions::default()) => {
                             if let Err(e) = r {

@@ -176,6 +176,7 @@ pub(crate) async fn simulate_recording(
     let pace = Pace::new(pace);
     let interrupted = loop {
         tokio::select! {
+            biased;
             _ = token.cancelled() => break true,
             _ = stack.failed() => break true,
             changed = status.changed() => {

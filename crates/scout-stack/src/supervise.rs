@@ -85,6 +85,7 @@ impl Supervisor {
         let (token, failure) = (self.token.clone(), self.failure.clone());
         self.tracker.spawn(async move {
             tokio::select! {
+                biased;
                 () = tasks.wait() => {
                     if !token.is_cancelled() {
                         tracing::error!("the {actor} stopped while the stack was running; stopping the stack");
