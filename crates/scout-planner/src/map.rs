@@ -17,6 +17,11 @@
 //! columns of a row, the update (a counter, [`LocalMap::epoch`]) that last turned a cell of
 //! it occupied or not, and the one that last changed any cell's state. The cost grid reads
 //! these to recompute only what an update changed ([`LocalMap::changes_in_row`]).
+//!
+//! It also counts, per block of 8 × 8 cells, the cells not at the free clamp. Around the
+//! scanner in open ground every cell is at the clamp, where a miss changes nothing, so a
+//! scan's beams cross that stretch without visiting its cells ([`LocalMap::free_sectors`]):
+//! the same cells change, to the same values, as with a cell-by-cell walk.
 
 use scout_types::Scan;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -45,6 +50,15 @@ const OCCUPIED_MISS_FRACTION: f64 = 0.25;
 /// obstacles, the edge of what was seen), so stamps per 16 cells of a row keep what the cost
 /// grid recomputes small while checking them costs a few dozen reads per row.
 pub const CHUNK: usize = 16;
+/// Cells per side of the blocks whose cells the map counts off the free clamp: a beam's walk
+/// skips the stretch near the scanner where every block is at the clamp (see
+/// [`LocalMap::free_sectors`]).
+const BLOCK: usize = 8;
+/// What the skipped stretch stays short of the nearest block off the clamp, m: far more than
+/// the rounding of a walk's distances, far less than a cell.
+const FREE_MARGIN_M: f64 = 1e-6;
+/// A scan skips only where some sector is open this far, m.
+const SKIP_WORTH_M: f64 = 0.5;
 
 /// Each map gets its own identity, so that a cost grid never takes the change stamps of one
 /// map for those of another (or of a clone that has since gone its own way).
@@ -52,6 +66,126 @@ static NEXT_ID: AtomicU64 = AtomicU64::new(1);
 
 fn next_id() -> u64 {
     NEXT_ID.fetch_add(1, Ordering::Relaxed)
+}
+
+/// Sectors of directions for [`LocalMap::free_sectors`]: equal steps of the pseudo-angle
+/// [`pseudo_angle`], not of the angle, which only costs their widths being a little uneven.
+pub const SECTORS: usize = 64;
+
+/// A number in `[0, 4)` that grows with the direction of (x, y) counter-clockwise from +x,
+/// as the angle does, without a trigonometric call.
+#[inline]
+fn pseudo_angle(x: f64, y: f64) -> f64 {
+    let p = if y >= 0.0 {
+        if x >= 0.0 {
+            y / (x + y)
+        } else {
+            1.0 + -x / (-x + y)
+        }
+    } else if x < 0.0 {
+        2.0 + -y / (-x - y)
+    } else {
+        3.0 + x / (x - y)
+    };
+    if p.is_finite() {
+        p.min(3.999_999_999)
+    } else {
+        0.0
+    }
+}
+
+/// The sector of direction (x, y).
+#[inline]
+pub fn sector_of(x: f64, y: f64) -> usize {
+    ((pseudo_angle(x, y) * (SECTORS / 4) as f64) as usize).min(SECTORS - 1)
+}
+
+/// The sectors that a rectangle (relative to the point the distances are from) reaches
+/// into, and its distance: `(first, last, distance)`, where `first > last` when the range
+/// wraps past the last sector to the first. `None` when it holds the point (every
+/// direction starts in it).
+#[derive(Debug, Clone, Copy)]
+struct Shade {
+    first: u8,
+    last: u8,
+    dist: f64,
+}
+
+impl Shade {
+    /// Of the rectangle `xs` × `ys`, grown by [`FREE_MARGIN_M`].
+    fn of(xs: [f64; 2], ys: [f64; 2]) -> Option<Self> {
+        let m = FREE_MARGIN_M;
+        let (x0, x1, y0, y1) = (xs[0] - m, xs[1] + m, ys[0] - m, ys[1] + m);
+        let dx = x0.max(-x1).max(0.0);
+        let dy = y0.max(-y1).max(0.0);
+        let dist = (dx * dx + dy * dy).sqrt();
+        if dist == 0.0 {
+            return None;
+        }
+        let c = [
+            sector_of(x0, y0),
+            sector_of(x1, y0),
+            sector_of(x0, y1),
+            sector_of(x1, y1),
+        ];
+        let (first, last) = if x0 > 0.0 && y0 < 0.0 && y1 >= 0.0 {
+            // Across the +x axis, where the pseudo-angle wraps from 4 to 0: the lower
+            // corners lie just below 4, the upper ones from 0.
+            (c[0].min(c[1]), c[2].max(c[3]))
+        } else {
+            // A convex shape without the point: its directions run between two corners.
+            (
+                c[0].min(c[1]).min(c[2]).min(c[3]),
+                c[0].max(c[1]).max(c[2]).max(c[3]),
+            )
+        };
+        Some(Self {
+            first: first as u8,
+            last: last as u8,
+            dist,
+        })
+    }
+
+    /// Lowers the free distance of its sectors to its distance.
+    #[inline]
+    fn cast(shade: Option<Self>, free: &mut [f64; SECTORS]) {
+        let Some(Self { first, last, dist }) = shade else {
+            free.fill(0.0);
+            return;
+        };
+        let lower = |range: &mut [f64]| {
+            for f in range {
+                *f = f.min(dist);
+            }
+        };
+        let (first, last) = (usize::from(first), usize::from(last));
+        if first <= last {
+            lower(&mut free[first..=last]);
+        } else {
+            lower(&mut free[first..]);
+            lower(&mut free[..=last]);
+        }
+    }
+}
+
+/// Rings of blocks [`LocalMap::free_sectors`] looks at, at most: beyond, a sector counts as
+/// closed.
+const RINGS: i64 = 16;
+
+/// The shades of the blocks around the one holding a point, by offset in blocks within
+/// [`RINGS`], wherever the point lies in its block: each is the shade of the rectangle that
+/// the block's cells can take relative to any such point, a block side grown on each side.
+fn block_shades(side: f64) -> Vec<Option<Shade>> {
+    let w = 2 * RINGS + 1;
+    (0..w * w)
+        .map(|k| {
+            let (dx, dy) = ((k % w - RINGS) as f64, (k / w - RINGS) as f64);
+            Shade::of(
+                [(dx - 1.0) * side, (dx + 1.0) * side],
+                [(dy - 1.0) * side, (dy + 1.0) * side],
+            )
+        })
+        .collect()
 }
 
 /// `s` after one step of ±1 from a value in `0..n`, wrapped back into `0..n`.
@@ -112,6 +246,13 @@ pub struct LocalMap {
     /// scanner looks over), centre and radius in the odometry frame: held occupied whatever
     /// the beams say, at most [`PINNED_MAX`].
     pinned: Vec<([f64; 2], f64)>,
+    /// Per storage block of [`BLOCK`]² cells: how many of its cells are not at [`L_MIN`].
+    /// Empty where the side is not a whole number of blocks (then no beam skips).
+    off_clamp: Vec<u16>,
+    /// [`block_shades`] for this map's block side.
+    shades: Vec<Option<Shade>>,
+    /// Blocks per side.
+    blocks: usize,
 }
 
 /// Lethal discs a map holds at most (the oldest goes first).
@@ -130,6 +271,9 @@ impl Clone for LocalMap {
             occ_stamp: self.occ_stamp.clone(),
             state_stamp: self.state_stamp.clone(),
             pinned: self.pinned.clone(),
+            off_clamp: self.off_clamp.clone(),
+            shades: self.shades.clone(),
+            blocks: self.blocks,
         }
     }
 }
@@ -151,6 +295,13 @@ impl LocalMap {
             occ_stamp: vec![0; n * chunks],
             state_stamp: vec![0; n * chunks],
             pinned: Vec::new(),
+            off_clamp: if n.is_multiple_of(BLOCK) {
+                vec![(BLOCK * BLOCK) as u16; (n / BLOCK) * (n / BLOCK)]
+            } else {
+                Vec::new()
+            },
+            shades: block_shades(cell * BLOCK as f64),
+            blocks: n / BLOCK,
         }
     }
 
@@ -217,6 +368,14 @@ impl LocalMap {
             return;
         }
         self.cells[slot] = v;
+        if (old == L_MIN) != (v == L_MIN) && !self.off_clamp.is_empty() {
+            let k = (sy / BLOCK) * self.blocks + sx / BLOCK;
+            if v == L_MIN {
+                self.off_clamp[k] -= 1;
+            } else {
+                self.off_clamp[k] += 1;
+            }
+        }
         let (was, now) = (CellState::of(old), CellState::of(v));
         if was != now {
             let k = sy * self.chunks + sx / CHUNK;
@@ -427,6 +586,7 @@ impl LocalMap {
         let n = self.n as i64;
         if (nx - ox).abs() >= n || (ny - oy).abs() >= n {
             self.cells.fill(0);
+            self.off_clamp.fill((BLOCK * BLOCK) as u16);
             self.occ_stamp.fill(self.epoch);
             self.state_stamp.fill(self.epoch);
             self.origin = (nx, ny);
@@ -458,6 +618,17 @@ impl LocalMap {
     /// short of the hit: range noise and the beam's width would otherwise wear off the
     /// front of every obstacle.
     pub fn beam(&mut self, from: [f64; 2], dir: [f64; 2], range: f64, hit: bool) {
+        self.walk(from, dir, range, hit, 0.0);
+    }
+
+    /// [`beam`](Self::beam), told that every cell within `free` m of `from` along `dir` is at
+    /// the free clamp ([`free_sectors`](Self::free_sectors)): a miss leaves such a cell as it is, so the
+    /// walk crosses that stretch without looking at its cells. It still adds up the same
+    /// distances to the cell edges, one axis at a time: the walk crosses the edges in the
+    /// order of their distances, so the edges nearer than the stretch's end are exactly the
+    /// ones it would have crossed by then, and it goes on from there as the cell-by-cell
+    /// walk would.
+    fn walk(&mut self, from: [f64; 2], dir: [f64; 2], range: f64, hit: bool, free: f64) {
         let Some((mut gx, mut gy)) = self.index_of(from[0], from[1]) else {
             return;
         };
@@ -484,11 +655,35 @@ impl LocalMap {
         let mut t_enter = 0.0;
         // A bound on the cells a beam can cross, whatever the floats do.
         let max_steps = 2 * (range / cell) as usize + 4;
+        let mut steps = 0;
+        let skip_to = free.min(clear_until);
+        if skip_to > 0.0 {
+            // The edges nearer than `skip_to` along each axis, and the last one of each.
+            let (mut nx, mut last_x, mut x) = (0usize, 0.0, tx);
+            while x < skip_to && nx <= max_steps {
+                last_x = x;
+                x += dtx;
+                nx += 1;
+            }
+            let (mut ny, mut last_y, mut y) = (0usize, 0.0, ty);
+            while y < skip_to && ny <= max_steps {
+                last_y = y;
+                y += dty;
+                ny += 1;
+            }
+            if nx + ny <= max_steps && nx + ny > 0 {
+                (tx, ty) = (x, y);
+                gx += nx as i64 * step_x;
+                gy += ny as i64 * step_y;
+                t_enter = f64::max(last_x, last_y);
+                steps = nx + ny;
+            }
+        }
         // The storage slot follows the cell by whole steps, wrapping round the torus, so
         // the walk does no division per cell (`slot` takes two).
         let n = self.n as i64;
         let (mut sx, mut sy) = (gx.rem_euclid(n), gy.rem_euclid(n));
-        for _ in 0..max_steps {
+        for _ in steps..max_steps {
             if t_enter >= range {
                 break;
             }
@@ -538,6 +733,62 @@ impl LocalMap {
         (c[0] * dir[1] - c[1] * dir[0]).abs() < OCCUPIED_MISS_FRACTION * self.cell
     }
 
+    /// How far from `at` every cell is at the free clamp [`L_MIN`], m, per sector of
+    /// directions ([`sector_of`]), up to about `limit`: the distance to the nearest block of
+    /// [`BLOCK`]² cells in that sector that holds a cell off the clamp or lies partly outside
+    /// the window (outside, cells are unknown). Each block counts as grown by
+    /// [`FREE_MARGIN_M`], far more than the rounding of a walk's distances, so a walk that
+    /// passes a block's corner in one sector sees the block in it too. Found ring by ring of
+    /// blocks around `at`, so it reads only the blocks nearer than the answers. All 0 where
+    /// the map keeps no counts.
+    pub fn free_sectors(&self, at: [f64; 2], limit: f64) -> [f64; SECTORS] {
+        let mut free = [0.0; SECTORS];
+        let Some((cx, cy)) = self.index_of(at[0], at[1]) else {
+            return free;
+        };
+        if self.off_clamp.is_empty() || limit.is_nan() || limit <= 0.0 {
+            return free;
+        }
+        let b = BLOCK as i64;
+        let side = self.cell * BLOCK as f64;
+        let nb = (self.n / BLOCK) as i64;
+        let (ox, oy) = self.origin;
+        let n = self.n as i64;
+        let (bx, by) = (cx.div_euclid(b), cy.div_euclid(b));
+        let off = |gx: i64, gy: i64| {
+            let inside =
+                gx * b >= ox && (gx + 1) * b <= ox + n && gy * b >= oy && (gy + 1) * b <= oy + n;
+            !inside || self.off_clamp[(gy.rem_euclid(nb) * nb + gx.rem_euclid(nb)) as usize] > 0
+        };
+        free = [limit + side; SECTORS];
+        let mut farthest = limit + side;
+        for k in 0i64.. {
+            // Every block of ring k is at least (k - 1) block sides away.
+            if (k - 1) as f64 * side - FREE_MARGIN_M >= farthest {
+                break;
+            }
+            if k > RINGS {
+                let closed = (k - 1) as f64 * side - FREE_MARGIN_M;
+                free.iter_mut().for_each(|f| *f = f.min(closed));
+                break;
+            }
+            for gy in by - k..=by + k {
+                let edge = gy == by - k || gy == by + k;
+                let mut gx = bx - k;
+                while gx <= bx + k {
+                    if off(gx, gy) {
+                        let w = 2 * RINGS + 1;
+                        let k = (gy - by + RINGS) * w + gx - bx + RINGS;
+                        Shade::cast(self.shades[k as usize], &mut free);
+                    }
+                    gx += if edge || k == 0 { 1 } else { 2 * k };
+                }
+            }
+            farthest = free.iter().copied().fold(0.0, f64::max);
+        }
+        free
+    }
+
     /// Takes a scan taken from the laser at `laser` (odometry frame) with the scanner's
     /// zero direction at `heading` rad. Beams with an echo clear up to it and mark it; beams
     /// without one clear up to the device's maximum range (capped at `clear_max`); a masked
@@ -550,20 +801,51 @@ impl LocalMap {
         } else {
             0.0
         };
+        let mut free = self.free_sectors(laser, no_echo_range.max(clear_max));
+        // Where the scanner sees little open ground, the skips do not pay for their
+        // bookkeeping.
+        let skips = free.iter().any(|&f| f > SKIP_WORTH_M);
         for i in 0..scan.ranges_m.len() {
             let a = heading + scan.angle(i).0;
             if !a.is_finite() || scan.is_masked(i) {
                 continue;
             }
             let dir = [a.cos(), a.sin()];
+            let sector = sector_of(dir[0], dir[1]);
+            let open = if skips { free[sector] } else { 0.0 };
             // An echo beyond the device's own range is not believed: it counts as none.
             let hit = scan
                 .hit(i)
                 .map(|r| r.0)
                 .filter(|&r| r <= clear_max && !(range_known && r > max_range));
             match hit {
-                Some(r) => self.beam(laser, dir, r, true),
-                None if no_echo_range > 0.0 => self.beam(laser, dir, no_echo_range, false),
+                Some(r) => {
+                    self.walk(laser, dir, r, true, open);
+                    // The echo's cell left the clamp, as the next beams must know. Its
+                    // points lie within 1.5 cells of the echo, r away: from 40 cells on,
+                    // they are seen within 0.04 rad of the beam, less than a sector's
+                    // width (at least 1/16 rad), and none is nearer than r - 2 cells. Where
+                    // the beam's sector and the two beside it are no farther, nothing changes.
+                    let beside = [
+                        (sector + SECTORS - 1) % SECTORS,
+                        sector,
+                        (sector + 1) % SECTORS,
+                    ];
+                    let known = r >= 40.0 * self.cell
+                        && beside.iter().all(|&s| free[s] <= r - 2.0 * self.cell);
+                    if skips && !known {
+                        let end = [laser[0] + dir[0] * r, laser[1] + dir[1] * r];
+                        if let Some((hx, hy)) = self.index_of(end[0], end[1]) {
+                            let (x0, y0) = (
+                                hx as f64 * self.cell - laser[0],
+                                hy as f64 * self.cell - laser[1],
+                            );
+                            let shade = Shade::of([x0, x0 + self.cell], [y0, y0 + self.cell]);
+                            Shade::cast(shade, &mut free);
+                        }
+                    }
+                }
+                None if no_echo_range > 0.0 => self.walk(laser, dir, no_echo_range, false, open),
                 None => {}
             }
         }
@@ -803,6 +1085,235 @@ mod tests {
             m.mark_lethal_disc([k as f64 * 0.1, 1.0], 0.1);
         }
         assert_eq!(m.pinned().len(), PINNED_MAX);
+    }
+
+    /// The walk as it was before it skipped the stretch at the clamp: cell by cell. The
+    /// oracle that [`LocalMap::take_scan`] must match bit for bit.
+    fn beam_cell_by_cell(m: &mut LocalMap, from: [f64; 2], dir: [f64; 2], range: f64, hit: bool) {
+        let Some((mut gx, mut gy)) = m.index_of(from[0], from[1]) else {
+            return;
+        };
+        if !(range.is_finite() && range > 0.0 && dir[0].is_finite() && dir[1].is_finite()) {
+            return;
+        }
+        m.epoch += 1;
+        let cell = m.cell;
+        let step_x: i64 = if dir[0] >= 0.0 { 1 } else { -1 };
+        let step_y: i64 = if dir[1] >= 0.0 { 1 } else { -1 };
+        let next_edge = |g: i64, step: i64| (g + i64::from(step > 0)) as f64 * cell;
+        let inv = |d: f64| {
+            if d.abs() > 1e-12 {
+                1.0 / d.abs()
+            } else {
+                f64::INFINITY
+            }
+        };
+        let (dtx, dty) = (cell * inv(dir[0]), cell * inv(dir[1]));
+        let mut tx = (next_edge(gx, step_x) - from[0]).abs() * inv(dir[0]);
+        let mut ty = (next_edge(gy, step_y) - from[1]).abs() * inv(dir[1]);
+        let clear_until = if hit { range - cell } else { range };
+        let mut t_enter = 0.0;
+        let max_steps = 2 * (range / cell) as usize + 4;
+        for _ in 0..max_steps {
+            if t_enter >= range {
+                break;
+            }
+            if t_enter < clear_until && m.contains(gx, gy) {
+                let v = m.log_odds(gx, gy);
+                if v <= 0 || m.passes_centre(gx, gy, from, dir) {
+                    let (sx, sy) = m.slot_xy(gx, gy);
+                    m.write(sx, sy, v.saturating_add(L_MISS).clamp(L_MIN, L_MAX));
+                }
+            }
+            if tx < ty {
+                t_enter = tx;
+                tx += dtx;
+                gx += step_x;
+            } else {
+                t_enter = ty;
+                ty += dty;
+                gy += step_y;
+            }
+            if !m.contains(gx, gy) {
+                return;
+            }
+        }
+        if hit {
+            let end = [from[0] + dir[0] * range, from[1] + dir[1] * range];
+            if let Some((hx, hy)) = m.index_of(end[0], end[1]) {
+                m.add(hx, hy, L_HIT);
+            }
+        }
+    }
+
+    /// [`LocalMap::take_scan`] on the cell-by-cell walk.
+    fn take_scan_cell_by_cell(
+        m: &mut LocalMap,
+        scan: &Scan,
+        laser: [f64; 2],
+        heading: f64,
+        clear_max: f64,
+    ) {
+        let max_range = scan.max_range.0;
+        for i in 0..scan.ranges_m.len() {
+            let a = heading + scan.angle(i).0;
+            let dir = [a.cos(), a.sin()];
+            match scan
+                .hit(i)
+                .map(|r| r.0)
+                .filter(|&r| r <= clear_max && r <= max_range)
+            {
+                Some(r) => beam_cell_by_cell(m, laser, dir, r, true),
+                None => beam_cell_by_cell(m, laser, dir, max_range.min(clear_max), false),
+            }
+        }
+        m.repin();
+    }
+
+    fn xorshift(mut state: u64) -> impl FnMut() -> f64 {
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// Along every direction, everything nearer than its sector's free distance is at the
+    /// clamp.
+    fn assert_free_sectors_hold(m: &LocalMap, at: [f64; 2]) {
+        let free = m.free_sectors(at, 5.0);
+        for (s, &r) in free.iter().enumerate() {
+            for j in 0..8 {
+                let p = (s as f64 + (j as f64 + 0.5) / 8.0) / (SECTORS / 4) as f64;
+                let (x, y) = match p as usize {
+                    0 => (1.0 - p, p),
+                    1 => (1.0 - p, 2.0 - p),
+                    2 => (p - 3.0, 2.0 - p),
+                    _ => (p - 3.0, p - 4.0),
+                };
+                assert_eq!(sector_of(x, y), s);
+                let len = x.hypot(y);
+                let mut t = 0.0;
+                while t < r {
+                    let q = [at[0] + t * x / len, at[1] + t * y / len];
+                    let (gx, gy) = m.index_of(q[0], q[1]).unwrap_or_default();
+                    assert!(
+                        m.contains(gx, gy) && m.log_odds(gx, gy) == L_MIN,
+                        "sector {s}: cell ({gx}, {gy}) at {t} m, inside {r} m"
+                    );
+                    t += 0.004;
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn scans_walk_as_cell_by_cell_bit_for_bit() {
+        // Maps whose side is and is not a whole number of blocks, small enough for beams to
+        // cross the torus' seams and leave the window, and BARN-size; a robot driving
+        // through open ground with a few obstacles, scans with and without echoes.
+        let mut rand = xorshift(0x9e37_79b9_7f4a_7c15);
+        let mut skipped = 0;
+        for (round, side) in [64usize, 68, 400, 96, 400, 64].into_iter().enumerate() {
+            let mut fast = LocalMap::new(0.05, side);
+            let extent = side as f64 * 0.05;
+            for _ in 0..side / 40 {
+                let (x, y) = ((rand() - 0.5) * extent, (rand() - 0.5) * extent);
+                let state = if rand() < 0.7 {
+                    CellState::Occupied
+                } else {
+                    CellState::Unknown
+                };
+                fast.set_at(x, y, state);
+            }
+            let mut slow = fast.clone();
+            let mut pose = [rand() * 0.05, rand() * 0.05, rand() * 6.0];
+            for k in 0..120 {
+                // Open ground most of the time, now and then echoes from everywhere.
+                let echo = if k % 4 == 0 { rand() } else { rand() * 0.05 };
+                let ranges: Vec<f32> = (0..271)
+                    .map(|_| {
+                        if rand() < echo {
+                            (0.1 + rand() * 4.2) as f32
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect();
+                let scan = Scan {
+                    stamp: scout_types::Stamp::now(),
+                    angle_min: scout_types::Radians::from_deg(-135.0),
+                    angle_step: scout_types::Radians::from_deg(1.0),
+                    ranges_m: ranges,
+                    masked: Vec::new(),
+                    max_range: scout_types::Meters(4.0),
+                    device: Default::default(),
+                };
+                let mut laser = [
+                    pose[0] + 0.12 * pose[2].cos(),
+                    pose[1] + 0.12 * pose[2].sin(),
+                ];
+                if k % 9 == 0 {
+                    // On a corner or the middle of a cell's side: ties between the steps.
+                    laser = laser.map(|v| (v / 0.025).round() * 0.025);
+                }
+                let clear_max = if round % 2 == 0 {
+                    4.5
+                } else {
+                    0.5 * extent - 0.1
+                };
+                for m in [&mut fast, &mut slow] {
+                    m.recentre(pose[0], pose[1]);
+                }
+                if fast.free_sectors(laser, clear_max).iter().any(|&f| f > 1.0) {
+                    skipped += 1;
+                }
+                assert_free_sectors_hold(&fast, laser);
+                fast.take_scan(&scan, laser, pose[2], clear_max);
+                take_scan_cell_by_cell(&mut slow, &scan, laser, pose[2], clear_max);
+                assert_eq!(fast.epoch, slow.epoch);
+                assert!(fast.cells == slow.cells, "side {side}, scan {k}");
+                assert!(fast.state_stamp == slow.state_stamp && fast.occ_stamp == slow.occ_stamp);
+                assert_eq!(fast.off_clamp, slow.off_clamp);
+                pose[0] += 0.04 * pose[2].cos() + (rand() - 0.5) * 0.01;
+                pose[1] += 0.04 * pose[2].sin() + (rand() - 0.5) * 0.01;
+                pose[2] += (rand() - 0.5) * 0.1;
+            }
+        }
+        assert!(skipped > 100, "the walk skipped on {skipped} scans");
+    }
+
+    #[test]
+    fn the_block_counts_follow_every_write() {
+        let mut m = LocalMap::new(0.05, 80);
+        let mut rand = xorshift(7);
+        for k in 0..3000 {
+            let (x, y) = ((rand() - 0.5) * 5.0, (rand() - 0.5) * 5.0);
+            match k % 5 {
+                0 => m.set_at(x, y, CellState::Occupied),
+                1 => m.recentre(x * 0.5, y * 0.5),
+                2 => m.mark_lethal_disc([x, y], 0.1),
+                _ => m.beam(
+                    [x * 0.3, y * 0.3],
+                    [rand().cos(), rand().sin()],
+                    3.0,
+                    k % 2 == 0,
+                ),
+            }
+        }
+        for _ in 0..3 {
+            m.recentre(100.0, 0.0);
+            m.recentre(100.2, 0.3);
+        }
+        let nb = m.n / BLOCK;
+        for b in 0..nb * nb {
+            let (bx, by) = (b % nb * BLOCK, b / nb * BLOCK);
+            let off = (0..BLOCK * BLOCK)
+                .filter(|i| m.cells[(by + i / BLOCK) * m.n + bx + i % BLOCK] != L_MIN)
+                .count();
+            assert_eq!(usize::from(m.off_clamp[b]), off, "block {b}");
+        }
     }
 
     #[test]
