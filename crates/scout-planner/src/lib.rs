@@ -10,6 +10,8 @@
 //!   `map_image()` draws the map.
 //! - [`map`]: [`LocalMap`], the rolling log-odds grid (torus storage recentred by whole
 //!   cells, beam traversal, clamping).
+//! - [`sectors`]: the sectors of direction around the laser and the shades blocks of cells
+//!   cast on them: how far a scan's beams may skip the open ground at the free clamp.
 //! - [`costmap`]: [`CostGrid`], the search window: the distance to the nearest obstacle,
 //!   the lethal inflation, the soft band and the unknown cost.
 //! - [`follow`]: [`Follow`], when to search: between searches (`replan_period_s`) the
@@ -27,6 +29,7 @@ pub mod follow;
 pub mod map;
 pub mod planner;
 pub mod search;
+pub mod sectors;
 
 pub use actor::{PlannerChannels, PlannerHandle};
 pub use costmap::CostGrid;
