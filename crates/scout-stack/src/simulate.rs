@@ -63,11 +63,17 @@ pub struct RunSpec {
 }
 
 /// A current-thread runtime whose clock starts paused: the virtual time of [`simulate`].
+///
+/// Its random generator is seeded, so that two runs of one world and seed are the same run:
+/// Tokio draws on it to order the tasks waiting on one `watch` value (`docs/simulator.md`).
+/// The seed needs the `tokio_unstable` build flag, which `.cargo/config.toml` sets; a build
+/// without it runs unseeded (nearly, not exactly, deterministic).
 pub fn paused_runtime() -> std::io::Result<tokio::runtime::Runtime> {
-    tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .start_paused(true)
-        .build()
+    let mut builder = tokio::runtime::Builder::new_current_thread();
+    builder.enable_all().start_paused(true);
+    #[cfg(tokio_unstable)]
+    builder.rng_seed(tokio::runtime::RngSeed::from_bytes(b"scout simulator"));
+    builder.build()
 }
 
 /// Runs `spec` on the current runtime until an outcome or `token` is cancelled.
