@@ -244,6 +244,40 @@ wall = [ { points = [[-0.55, 2.0], [-0.55, 6.0], [0.55, 6.0], [0.55, 2.0]] } ]
     reaches_in_planner_mode(&w, 1..=2, 60.0);
 }
 
+/// Line tracking (the default, set explicitly here) with a cup on the line from the start
+/// to the goal: the planner is sent to the waypoint, not to the point steered at on the line
+/// (which sits just behind the cup's bottom and held the robot in it), goes round the cup
+/// and comes back to the line after it. GPS and compass errors on.
+#[test]
+fn a_line_through_a_cup_is_flown_round_it_and_rejoined() {
+    let w = world(
+        r#"
+name = "cup-on-the-line"
+start = { x = 0.0, y = 0.0, heading_deg = 0.0 }
+goal = { x = 0.0, y = 22.0 }
+wall = [ { points = [[-2.0, 3.0], [-2.0, 6.0], [2.0, 6.0], [2.0, 3.0]] } ]
+"#,
+    );
+    for seed in 1..=2 {
+        let mut c = planner();
+        c.mission.track = TrackMode::Line;
+        let r = run_with(w.clone(), c, seed, 90.0);
+        assert_eq!(r.result.result, "reached", "seed {seed}: {:?}", r.result);
+        let widest = r.path.iter().map(|p| p.x.abs()).fold(0.0, f64::max);
+        assert!(
+            widest > 2.0,
+            "seed {seed}: the cup was not gone round: {widest}"
+        );
+        // Back near the line (within the receiver's wander) well before the goal.
+        let back = mean_offset(&r, 12.0..18.0);
+        assert!(
+            back < 1.0,
+            "seed {seed}: {back:.2} m off the line after the cup"
+        );
+        assert!(r.result.xtrack_error_m.is_some(), "{:?}", r.result);
+    }
+}
+
 /// Line tracking without the receiver's error (`sim.gps_noise = false`): the steering alone.
 fn exact_gps(track: TrackMode) -> Config {
     let mut c = config();

@@ -18,9 +18,6 @@ use crate::stale::stale_reason;
 use crate::stall::{self, StallLayer};
 use scout_types::config::{Config, NavMode};
 
-/// With line tracking, the local planner's goal lies at least this far along the direction
-/// steered at, m.
-const PLANNER_LEAD_M: f64 = 6.0;
 use scout_types::plan::OdomPose;
 use scout_types::{
     Avoidance, Behaviour, DeadReckoning, DecisionTrace, DriveCommand, MetersPerSecond, Provenance,
@@ -50,6 +47,8 @@ pub struct Arbiter {
     last_avoidance: Option<Stamp>,
     /// The goal of the last decision in the odometry frame, for [`Arbiter::dead_reckoning`].
     last_goal: Option<[f64; 2]>,
+    /// With line tracking, the leg's line of the last decision in the odometry frame.
+    last_line: Option<[[f64; 2]; 2]>,
 }
 
 impl Arbiter {
@@ -73,6 +72,7 @@ impl Arbiter {
             last_step: None,
             last_avoidance: None,
             last_goal: None,
+            last_line: None,
         }
     }
 
@@ -124,6 +124,7 @@ impl Arbiter {
                 .map(|s| (s.stamp, odom(self.odom.pose_at(s.stamp)))),
             goal: self.last_goal,
             stall: self.stall.mark(),
+            line: self.last_line,
         }
     }
 
@@ -281,27 +282,54 @@ impl Arbiter {
         };
         self.turns.gamma_hint = gamma_side(&av);
         let aim = self.goal.aim(&inputs.goal, &self.odom, &self.params, now);
-        self.last_goal = match &aim {
+        (self.last_goal, self.last_line) = match &aim {
             Aim::Goal(GoalView {
                 relative,
                 distance: Some(d),
                 ..
             }) => {
-                // With line tracking the planner is sent toward the point steered at on the
-                // line, at least PLANNER_LEAD_M away (a goal just ahead may sit in an
-                // obstacle on the line).
-                let d = match &inputs.goal.state {
-                    scout_types::GoalState::Seeking { leg, .. } => leg
-                        .aim_m
-                        .filter(|a| a.is_finite())
-                        .map_or(*d, |a| a.max(PLANNER_LEAD_M).min(*d)),
-                    _ => *d,
-                };
                 let p = self.odom.pose();
-                let heading = p.theta + relative;
-                Some([p.x + d * heading.cos(), p.y + d * heading.sin()])
+                let at = |rel: f64, d: f64| {
+                    let heading = p.theta + rel;
+                    [p.x + d * heading.cos(), p.y + d * heading.sin()]
+                };
+                match &inputs.goal.state {
+                    // With line tracking the planner is sent to the waypoint itself, not to
+                    // the point steered at (which may sit just behind an obstacle on the
+                    // line), and its search keeps near the leg's line. Both are placed from
+                    // the pose at the goal's stamp, where they were measured: placed from
+                    // the pose now, the line would shift sideways by the robot's own motion
+                    // since the fix (0.4 m at 2 m/s and 5 Hz), and the search's cheapest way
+                    // round an obstacle with it.
+                    scout_types::GoalState::Seeking {
+                        leg:
+                            scout_types::Leg {
+                                line: Some(line), ..
+                            },
+                        ..
+                    } if line.to_rad.is_finite()
+                        && line.from_rad.is_finite()
+                        && line.from_m.is_finite() =>
+                    {
+                        let then = if self.params.full() {
+                            self.odom.pose_at(inputs.goal.stamp)
+                        } else {
+                            p
+                        };
+                        let at_then = |rel: f64, d: f64| {
+                            let heading = then.theta + rel;
+                            [then.x + d * heading.cos(), then.y + d * heading.sin()]
+                        };
+                        let goal = at_then(line.to_rad, *d);
+                        (
+                            Some(goal),
+                            Some([at_then(line.from_rad, line.from_m), goal]),
+                        )
+                    }
+                    _ => (Some(at(*relative, *d)), None),
+                }
             }
-            _ => None,
+            _ => (None, None),
         };
         match aim {
             Aim::Stop(stop) => {

@@ -280,6 +280,7 @@ mod tests {
             at_scan: None,
             goal: None,
             stall: None,
+            line: None,
         }));
         r.plan_tx.send_replace(Some(Arc::new(Plan {
             stamp: Stamp::now(),

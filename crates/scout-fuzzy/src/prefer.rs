@@ -57,6 +57,7 @@ mod tests {
             at_scan: None,
             goal: None,
             stall: None,
+            line: None,
         }
     }
 

@@ -11,7 +11,7 @@ use scout_types::angle::{bearing_to_robot_rad, true_heading_deg};
 use scout_types::config::{GpsParams, MissionParams};
 use scout_types::pose::{PoseEstimate, outage_allows};
 use scout_types::{
-    GeoPoint, GoalDirection, GoalState, GpsFix, Heading, Meters, Mission, Radians, Stamp,
+    GeoPoint, GoalDirection, GoalState, GpsFix, Heading, LegLine, Meters, Mission, Radians, Stamp,
 };
 use std::time::Duration;
 
@@ -249,9 +249,14 @@ impl GoalNavigator {
         let Some((true_heading, heading_stamp)) = true_heading else {
             return self.no_fix(now);
         };
-        let (bearing_deg, leg) = self
-            .track
-            .steer(&self.mission, self.active, position, to_goal);
+        let (bearing_deg, mut leg, start) =
+            self.track
+                .steer(&self.mission, self.active, position, to_goal);
+        leg.line = start.map(|start| LegLine {
+            to_rad: bearing_to_robot_rad(to_goal.bearing_deg, true_heading),
+            from_rad: bearing_to_robot_rad(start.bearing_deg, true_heading),
+            from_m: start.distance_m,
+        });
         GoalDirection {
             stamp: source.stamp.min(heading_stamp),
             state: GoalState::Seeking {
@@ -731,15 +736,30 @@ mod tests {
             relative.deg()
         );
         assert!((leg.xtrack_m.unwrap() - 2.0).abs() < 0.01, "{leg:?}");
+        // The leg's line for the planner: the waypoint ahead a little to the left, the start
+        // behind a little to the left (CCW positive).
+        let line = leg.line.unwrap();
+        let to = 2.0f64.atan2(50.0);
+        assert!((line.to_rad - to).abs() < 1e-3, "{line:?}");
+        assert!(
+            (line.from_rad - (std::f64::consts::PI - to)).abs() < 1e-3,
+            "{line:?}"
+        );
+        assert!((line.from_m - 2504f64.sqrt()).abs() < 0.01, "{line:?}");
         // With track = "direct", straight at the waypoint.
         nav.set_mission_params(&scout_types::config::MissionParams {
             track: scout_types::config::TrackMode::Direct,
             ..Default::default()
         });
-        let (_, rel, _, _) = seeking(&nav.step(Some(&fix(off, now)), compass(0.0, now), &m, now));
+        let g = nav.step(Some(&fix(off, now)), compass(0.0, now), &m, now);
+        let (_, rel, _, _) = seeking(&g);
         assert!(
             (rel - 2.0f64.atan2(50.0).to_degrees()).abs() < 0.05,
             "{rel}"
+        );
+        assert!(
+            matches!(g.state, GoalState::Seeking { leg, .. } if leg.line.is_none()),
+            "{g:?}"
         );
     }
 }

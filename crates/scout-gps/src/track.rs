@@ -117,14 +117,16 @@ impl LineTracker {
 
     /// The bearing to steer (degrees from true north) and the [`Leg`] of a robot at
     /// `position` seeking waypoint `active` of `mission`, `to_goal` being its bearing and
-    /// distance to that waypoint.
+    /// distance to that waypoint; with line tracking also where the leg's start lies from
+    /// the robot (the navigator turns it into the leg's [`LegLine`](scout_types::LegLine)
+    /// for the planner).
     pub fn steer(
         &mut self,
         mission: &Mission,
         active: usize,
         position: GeoPoint,
         to_goal: BearingDistance,
-    ) -> (f64, Leg) {
+    ) -> (f64, Leg, Option<BearingDistance>) {
         let start = *self.start.get_or_insert(position);
         let tail = self.tail_m.get(active).copied().unwrap_or(0.0);
         let mut leg = Leg {
@@ -132,12 +134,13 @@ impl LineTracker {
             remaining_m: to_goal.distance_m + tail,
             speed_limit_mps: mission.options(active).speed_mps,
             aim_m: None,
+            line: None,
         };
         let Some(&to) = mission.waypoints.get(active) else {
-            return (to_goal.bearing_deg, leg);
+            return (to_goal.bearing_deg, leg, None);
         };
         if self.params.track == TrackMode::Direct || to_goal.distance_m > PLANE_MAX_M {
-            return (to_goal.bearing_deg, leg);
+            return (to_goal.bearing_deg, leg, None);
         }
         let from = match active.checked_sub(1) {
             Some(prev) => mission.waypoints.get(prev).copied().unwrap_or(start),
@@ -150,7 +153,8 @@ impl LineTracker {
             [e, n]
         };
         let robot = plane(position);
-        let a = aim(plane(from), [0.0, 0.0], robot, self.params.lookahead_m);
+        let from = plane(from);
+        let a = aim(from, [0.0, 0.0], robot, self.params.lookahead_m);
         leg.xtrack_m = Some(a.xtrack_m);
         let (de, dn) = (a.point[0] - robot[0], a.point[1] - robot[1]);
         leg.aim_m = Some(de.hypot(dn));
@@ -160,7 +164,12 @@ impl LineTracker {
         } else {
             scout_types::angle::wrap_deg_360(de.atan2(dn).to_degrees())
         };
-        (bearing, leg)
+        let (fe, fn_) = (from[0] - robot[0], from[1] - robot[1]);
+        let start = BearingDistance {
+            bearing_deg: scout_types::angle::wrap_deg_360(fe.atan2(fn_).to_degrees()),
+            distance_m: fe.hypot(fn_),
+        };
+        (bearing, leg, Some(start))
     }
 }
 
@@ -226,7 +235,9 @@ mod tests {
         t.reset(&m);
         // The first fix is the start: on the line, steer straight at the waypoint.
         let to_a = geodesy::ellipsoid_inverse(home, a);
-        let (bearing, leg) = t.steer(&m, 0, home, to_a);
+        let (bearing, leg, start) = t.steer(&m, 0, home, to_a);
+        // The robot stands at the leg's start.
+        assert!(start.is_some_and(|s| s.distance_m < 1e-6), "{start:?}");
         assert!(
             close(bearing, 0.0, 0.01) || close(bearing, 360.0, 0.01),
             "{bearing}"
@@ -237,7 +248,12 @@ mod tests {
         // 2 m east of the line, 20 m up it: steer back west of north.
         let p = offset(home, 2.0, 20.0);
         let to_a = geodesy::ellipsoid_inverse(p, a);
-        let (bearing, leg) = t.steer(&m, 0, p, to_a);
+        let (bearing, leg, start) = t.steer(&m, 0, p, to_a);
+        // The start lies 2 m west and 20 m south of it.
+        let start = start.unwrap();
+        assert!(close(start.distance_m, 404f64.sqrt(), 0.01), "{start:?}");
+        let back = 180.0 + 2.0f64.atan2(20.0).to_degrees();
+        assert!(close(start.bearing_deg, back, 0.1), "{start:?} vs {back}");
         assert!(close(leg.xtrack_m.unwrap(), 2.0, 0.01), "{leg:?}");
         // L1 with a 3 m look-ahead: back at atan(2 / √(3² − 2²)) west of the line.
         let l1 = 360.0 - 2.0f64.atan2(5.0f64.sqrt()).to_degrees();
@@ -248,13 +264,19 @@ mod tests {
             ..MissionParams::default()
         });
         d.reset(&m);
-        let (bearing, leg) = d.steer(&m, 0, p, to_a);
+        let (bearing, leg, start) = d.steer(&m, 0, p, to_a);
+        assert_eq!(start, None);
         assert_eq!(bearing, to_a.bearing_deg);
         assert_eq!(leg.xtrack_m, None);
         // The second leg runs from waypoint a to b (due east): 3 m south of it is to its right.
         let q = offset(home, 20.0, 47.0);
         let to_b = geodesy::ellipsoid_inverse(q, b);
-        let (_, leg) = t.steer(&m, 1, q, to_b);
+        let (_, leg, start) = t.steer(&m, 1, q, to_b);
+        // Its start is waypoint a, 3 m north and 20 m west.
+        assert!(
+            close(start.unwrap().distance_m, 409f64.sqrt(), 0.01),
+            "{start:?}"
+        );
         assert!(close(leg.xtrack_m.unwrap(), 3.0, 0.01), "{leg:?}");
         assert!(close(leg.remaining_m, to_b.distance_m, 1e-9));
     }

@@ -140,6 +140,8 @@ pub struct PlanTurn {
     mapped: Option<Stamp>,
     /// The stall mark last marked in the map (its `seq`).
     marked: Option<u32>,
+    /// `mission.max_xtrack_m`: the band along the leg's line the search keeps within.
+    xtrack_m: f64,
 }
 
 impl PlanTurn {
@@ -151,6 +153,7 @@ impl PlanTurn {
             planning: config.nav.mode == NavMode::Planner,
             mapped: None,
             marked: None,
+            xtrack_m: config.mission.max_xtrack_m,
         }
     }
 
@@ -162,6 +165,7 @@ impl PlanTurn {
             *self = Self::new(next);
         }
         self.planning = next.nav.mode == NavMode::Planner;
+        self.xtrack_m = next.mission.max_xtrack_m;
         fresh
     }
 
@@ -189,7 +193,12 @@ impl PlanTurn {
         self.mapped = Some(stamp);
         self.planner.observe(&scan, at_scan);
         let plan = match odometry.goal {
-            Some(goal) => self.planner.plan_to(odometry.pose, goal, stamp),
+            Some(goal) => {
+                let line = odometry
+                    .line
+                    .and_then(|l| crate::search::LineCost::new(l, self.xtrack_m));
+                self.planner.plan_along(odometry.pose, goal, line, stamp)
+            }
             None => Plan::without_path(stamp, PlanState::NoGoal),
         };
         Some((scan, plan))
@@ -219,6 +228,7 @@ mod tests {
             at_scan: None,
             goal: Some([10.0, 0.0]),
             stall,
+            line: None,
         }
     }
 

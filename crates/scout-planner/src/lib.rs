@@ -6,7 +6,8 @@
 //!
 //! # Layout
 //! - [`planner`]: the facade [`Planner`]: `observe(scan, pose)` updates the map,
-//!   `plan(pose, goal_rel, goal_dist, stamp)` searches and returns the path and the carrot,
+//!   `plan(pose, goal_rel, goal_dist, stamp)` searches and returns the path and the carrot
+//!   (`plan_along` with the leg's line),
 //!   `map_image()` draws the map.
 //! - [`map`]: [`LocalMap`], the rolling log-odds grid (torus storage recentred by whole
 //!   cells, beam traversal, clamping).
@@ -15,7 +16,8 @@
 //! - [`follow`]: [`Follow`], when to search: between searches (`replan_period_s`) the
 //!   robot follows the last path while every new scan leaves it clear.
 //! - [`search`]: [`Search`], A* on the cost grid with exits at the window's border, the
-//!   escape from a lethal start, and its reusable buffers.
+//!   escape from a lethal start, the [`LineCost`] that keeps a path near the leg's line
+//!   (line tracking), and its reusable buffers.
 //! - [`actor`]: [`PlannerHandle::spawn`], the thin Tokio shell.
 //!
 //! Its parameters are the `[planner]` section of the configuration
@@ -35,4 +37,4 @@ pub use map::{CellState, LocalMap};
 pub use planner::Planner;
 pub use scout_types::config::PlannerParams;
 pub use scout_types::plan::{MapImage, OdomPose, Plan, PlanState};
-pub use search::Search;
+pub use search::{LineCost, Search};

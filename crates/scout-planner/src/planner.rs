@@ -3,7 +3,7 @@
 use crate::costmap::{CostGrid, CostParams};
 use crate::follow::Follow;
 use crate::map::{LocalMap, MAX_COORD_M};
-use crate::search::{Outcome, Search};
+use crate::search::{LineCost, Outcome, Search};
 use scout_types::config::PlannerParams;
 use scout_types::config::RobotParams;
 use scout_types::plan::{MapImage, OdomPose, Plan, PlanState};
@@ -40,6 +40,8 @@ pub struct Planner {
     follow: Follow,
     /// Whether the last plan followed the last path instead of searching.
     followed: bool,
+    /// The leg's line of the plan being made (line tracking), which the search keeps near.
+    line: Option<LineCost>,
 }
 
 impl Planner {
@@ -90,6 +92,7 @@ impl Planner {
             marked: Vec::with_capacity(40 * n_search),
             follow,
             followed: false,
+            line: None,
             params,
         }
     }
@@ -172,6 +175,20 @@ impl Planner {
     /// `DeadReckoning` gives it): follows the last path while it holds (see
     /// [`crate::follow`]), else searches.
     pub fn plan_to(&mut self, pose: OdomPose, goal_xy: [f64; 2], stamp: Stamp) -> Plan {
+        self.plan_along(pose, goal_xy, None, stamp)
+    }
+
+    /// [`Planner::plan_to`] with line tracking: the search also pays `line`'s cost per metre
+    /// (see [`LineCost`]), so the path keeps to the leg's line, goes round an obstacle on it
+    /// and rejoins it after; the goal is the leg's waypoint. `None`: as `plan_to`.
+    pub fn plan_along(
+        &mut self,
+        pose: OdomPose,
+        goal_xy: [f64; 2],
+        line: Option<LineCost>,
+        stamp: Stamp,
+    ) -> Plan {
+        self.line = line;
         self.followed = false;
         if !(goal_xy[0].is_finite() && goal_xy[1].is_finite()) {
             self.follow.forget();
@@ -251,6 +268,7 @@ impl Planner {
             (goal, goal_tol),
             self.params.max_expansions as usize,
             (&self.prefer, 1.0 - self.params.route_preference as f32),
+            self.line.as_ref(),
             exit_ok,
         );
         let (end, cost) = match outcome {
@@ -312,7 +330,7 @@ impl Planner {
     }
 
     /// The cost of going on along the last route from its point nearest `at`: what its cells
-    /// cost now, and the straight distance to the goal from where it leaves the window (or
+    /// cost now (with their line cost, as the search counts it), and the straight distance to the goal from where it leaves the window (or
     /// ends). `None` when there is no route, the robot has left it, or a cell of it has
     /// turned lethal.
     fn kept_route_cost(&self, at: [f64; 2], goal: [f64; 2]) -> Option<f64> {
@@ -331,6 +349,7 @@ impl Planner {
             if c.is_infinite() {
                 return None;
             }
+            let c = c + self.line.as_ref().map_or(0.0, |l| l.per_m(p));
             let len = (p[0] - last[0]).hypot(p[1] - last[1]);
             cost += len * f64::from(0.5 * (c + last_c.unwrap_or(c)));
             last = p;

@@ -13,6 +13,11 @@
 //! the obstacles is allowed at [`ESCAPE_COST`] per metre. Only a robot wedged where every
 //! neighbour is closer gets no path.
 //!
+//! With line tracking (`mission.track = "line"`) a move also pays a [`LineCost`] per metre
+//! that grows with the cell's distance from the leg's line, so that the cheapest path keeps
+//! to the line, goes round an obstacle on it by the side nearer the line, and comes back to
+//! it after; the added cost is never negative, so the heuristic stays admissible.
+//!
 //! The buffers are sized once; a generation counter marks what this search has touched, so
 //! nothing is cleared or allocated per search.
 
@@ -22,6 +27,69 @@ use std::collections::BinaryHeap;
 
 /// Cost per metre of a move that leaves a lethal start region.
 pub const ESCAPE_COST: f32 = 10.0;
+
+/// The pull toward the line: extra cost per metre for each metre of distance from it.
+pub const LINE_PULL: f64 = 0.3;
+/// Beyond `mission.max_xtrack_m` from the line, the extra cost per metre grows this much
+/// faster for each metre farther.
+pub const LINE_STEEP: f64 = 0.5;
+/// The most a cell's distance from the line adds per metre: at most what free ground costs,
+/// well below the soft band's `soft_cost` (3), so the line never buys a path closer to an
+/// obstacle than it would go without it; pulled harder, the path squeezed through gaps near
+/// the line and the robot was caught in them (BARN trap worlds, docs/benchmarks.md
+/// "Missions"). A bounded cost also keeps the search small: the heuristic knows nothing of
+/// the line, and every cost added to it widens the search.
+pub const LINE_CAP: f64 = 1.0;
+
+/// The extra cost per metre of a cell by its distance from the leg's line, in the odometry
+/// frame: `LINE_PULL · d` plus `LINE_STEEP · (d − band)` beyond the band
+/// (`mission.max_xtrack_m`), at most [`LINE_CAP`]; `d` is the distance from the segment
+/// between the leg's start and its waypoint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LineCost {
+    from: [f64; 2],
+    /// Unit vector along the line and its length, m.
+    unit: [f64; 2],
+    len: f64,
+    band_m: f64,
+}
+
+impl LineCost {
+    /// The cost of the line `[from, to]` with a free band of `band_m` (a negative or NaN
+    /// band counts as 0). `None` for a line that is not finite.
+    pub fn new([from, to]: [[f64; 2]; 2], band_m: f64) -> Option<Self> {
+        if !(from.iter().chain(&to).all(|v| v.is_finite())) {
+            return None;
+        }
+        let (dx, dy) = (to[0] - from[0], to[1] - from[1]);
+        let len = dx.hypot(dy);
+        let unit = if len > 1e-9 {
+            [dx / len, dy / len]
+        } else {
+            [0.0, 0.0]
+        };
+        Some(Self {
+            from,
+            unit,
+            len,
+            band_m: if band_m > 0.0 { band_m } else { 0.0 },
+        })
+    }
+
+    /// The distance of `p` from the segment, m.
+    pub fn distance(&self, p: [f64; 2]) -> f64 {
+        let (rx, ry) = (p[0] - self.from[0], p[1] - self.from[1]);
+        let t = (rx * self.unit[0] + ry * self.unit[1]).clamp(0.0, self.len);
+        (rx - t * self.unit[0]).hypot(ry - t * self.unit[1])
+    }
+
+    /// The extra cost per metre at `p` (≥ 0).
+    pub fn per_m(&self, p: [f64; 2]) -> f32 {
+        let d = self.distance(p);
+        let extra = LINE_PULL * d + LINE_STEEP * (d - self.band_m).max(0.0);
+        extra.min(LINE_CAP) as f32
+    }
+}
 
 /// How a search ended.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -96,7 +164,10 @@ impl Search {
     /// cells of the goal counts as the goal; a border cell is a way out only where `exit_ok`
     /// says so. Moves into a cell marked in `prefer` cost
     /// `factor` times as much (the route the robot is on; the heuristic may then overestimate
-    /// by up to 1/factor, which only costs optimality by as much).
+    /// by up to 1/factor, which only costs optimality by as much). With a `line`, each move
+    /// also pays its [`LineCost`] (the mean of its two cells'), discounted on the route like
+    /// the rest: the route's hysteresis holds as without a line.
+    #[allow(clippy::too_many_arguments)]
     pub fn run(
         &mut self,
         grid: &CostGrid,
@@ -104,6 +175,7 @@ impl Search {
         (goal, goal_tol): ((f64, f64), f64),
         budget: usize,
         (prefer, factor): (&[bool], f32),
+        line: Option<&LineCost>,
         exit_ok: impl Fn(usize, usize) -> bool,
     ) -> Outcome {
         let n = self.n;
@@ -158,6 +230,7 @@ impl Search {
                 };
             }
             let ci = grid.cost(i);
+            let li = line.map_or(0.0, |l| l.per_m(grid.centre(x, y)));
             let escaping = ci.is_infinite();
             let di = grid.dist(x, y);
             for &(dx, dy, len) in &NEIGHBOURS {
@@ -188,7 +261,8 @@ impl Search {
                     {
                         continue;
                     }
-                    let step = len * cell * 0.5 * (ci + cj);
+                    let lj = line.map_or(0.0, |l| l.per_m(grid.centre(nx, ny)));
+                    let step = len * cell * 0.5 * (ci + cj) + len * cell * 0.5 * (li + lj);
                     if prefer.get(j).copied().unwrap_or(false) {
                         step * factor
                     } else {

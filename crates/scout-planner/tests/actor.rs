@@ -96,6 +96,7 @@ impl Rig {
             at_scan: Some((stamp, at)),
             goal,
             stall: None,
+            line: None,
         }));
     }
 

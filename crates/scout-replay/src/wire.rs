@@ -538,6 +538,7 @@ mod tests {
             at_scan: Some((origin, OdomPose::default())),
             goal: None,
             stall: None,
+            line: None,
         };
         for seq in 0..2 {
             e.encode(

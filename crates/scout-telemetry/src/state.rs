@@ -761,6 +761,7 @@ mod tests {
             at_scan: None,
             goal: Some([5.0, 2.0]),
             stall: None,
+            line: None,
         }));
         senders.plan.send_replace(Some(Arc::new(Plan {
             stamp: now,

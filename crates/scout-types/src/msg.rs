@@ -295,10 +295,28 @@ pub struct Leg {
     pub remaining_m: f64,
     /// The active waypoint's speed limit, m/s (`None`: the configured speeds).
     pub speed_limit_mps: Option<f64>,
-    /// Distance to the point steered at on the line, m (`None` with `"direct"`): where the
-    /// local planner is sent, so that its path, too, runs back onto the line.
+    /// Distance to the point steered at on the line, m (`None` with `"direct"`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub aim_m: Option<f64>,
+    /// With `"line"`: where the leg's line lies from the robot. The local planner is sent to
+    /// the waypoint itself and keeps near this line (an L1 point just behind an obstacle on
+    /// the line would trap it); without a plan the robot steers at `relative` as above.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub line: Option<LegLine>,
+}
+
+/// The leg's line seen from the robot, as [`GoalState::Seeking`] gives the goal: directions
+/// in the robot frame (CCW positive) at the heading of the goal's stamp. Its end is the
+/// active waypoint (`distance` away).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LegLine {
+    /// Direction to the active waypoint, rad.
+    pub to_rad: f64,
+    /// Direction to the leg's start (the previous waypoint, or where the mission started),
+    /// rad.
+    pub from_rad: f64,
+    /// Distance to the leg's start, m.
+    pub from_m: f64,
 }
 
 /// Output of the GPS navigator.
@@ -477,6 +495,10 @@ pub struct DeadReckoning {
     /// The latest stall's mark (the planner marks it in its map once, on a new `seq`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stall: Option<StallMark>,
+    /// With `mission.track = "line"`: the leg's line in the odometry frame, from its start
+    /// to the waypoint (`goal` is then the waypoint): the planner's search keeps near it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub line: Option<[[f64; 2]; 2]>,
 }
 
 /// Where a stall held the robot: a lethal disc in the odometry frame, marked by the arbiter's

@@ -103,6 +103,7 @@ pub fn odometry(i: u32) -> DeadReckoning {
         at_scan: Some((Stamp::now(), pose)),
         goal: Some([10.0, 0.0]),
         stall: None,
+        line: None,
     }
 }
 

@@ -12,12 +12,14 @@ pub enum TrackMode {
     /// Along the line from the previous waypoint (the first leg: from where the mission
     /// started) to the next, steering at a point `lookahead_m` ahead on it (as ArduPilot's
     /// L1 controller): the robot drives the route that was planned, and rejoins it after an
-    /// avoidance manoeuvre instead of cutting straight to the waypoint. Not yet the default:
-    /// with the local planner it is trapped by an obstacle that stands across the line (a
-    /// cup, a pocket), which "direct" goes round (docs/benchmarks.md, "Missions").
+    /// avoidance manoeuvre instead of cutting straight to the waypoint. With the local
+    /// planner (`nav.mode = "planner"`) the planner is sent to the waypoint itself and its
+    /// search pays for every metre away from the line, so it goes round an obstacle that
+    /// stands on the line (a cup, a pocket) and comes back to the line after it; the robot
+    /// steers at the point on the line only when it has no plan to follow.
+    #[default]
     Line,
     /// Straight at the active waypoint from wherever the robot is (the seed's navigator).
-    #[default]
     Direct,
 }
 
@@ -33,7 +35,8 @@ pub struct MissionParams {
     /// every GPS jitter), long is smooth and slow to converge.
     pub lookahead_m: f64,
     /// With `track = "line"`: farther than this from the line the robot counts as off track
-    /// (the dashboard says so; without obstacles it should never be), m.
+    /// (the dashboard says so; without obstacles it should never be), m. The local planner's
+    /// search makes cells beyond it steeply dearer (docs/planner.md, "Line tracking").
     pub max_xtrack_m: f64,
     /// A goal or mission farther than this from the robot asks for confirmation before it is
     /// sent, m. Catches a typo in a coordinate (a goal in another city) before the robot
@@ -44,7 +47,7 @@ pub struct MissionParams {
 impl Default for MissionParams {
     fn default() -> Self {
         Self {
-            track: TrackMode::Direct,
+            track: TrackMode::Line,
             lookahead_m: 3.0,
             max_xtrack_m: 1.0,
             max_leg_m: 1000.0,
