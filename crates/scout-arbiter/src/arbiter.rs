@@ -16,7 +16,11 @@ use crate::safety::{Ground, SafetyLayer, Situation};
 use crate::shaping::{Shaped, Shaper, mix};
 use crate::stale::stale_reason;
 use crate::stall::{self, StallLayer};
-use scout_types::config::{Config, NavMode};
+use scout_types::config::{Config, NavMode, PlannerGoal};
+
+/// With line tracking and `mission.planner_goal = "lookahead"`, the local planner's goal lies
+/// at least this far along the direction steered at, m.
+const PLANNER_LEAD_M: f64 = 6.0;
 
 use scout_types::plan::OdomPose;
 use scout_types::{
@@ -293,10 +297,11 @@ impl Arbiter {
                     let heading = p.theta + rel;
                     [p.x + d * heading.cos(), p.y + d * heading.sin()]
                 };
+                let to_waypoint = self.config.mission.planner_goal == PlannerGoal::Waypoint;
                 match &inputs.goal.state {
-                    // With line tracking the planner is sent to the waypoint itself, not to
-                    // the point steered at (which may sit just behind an obstacle on the
-                    // line), and its search keeps near the leg's line. Both are placed from
+                    // With `planner_goal = "waypoint"` the planner is sent to the waypoint
+                    // itself, not to the point steered at (which may sit just behind an
+                    // obstacle on the line), and its search keeps near the leg's line. Both are placed from
                     // the pose at the goal's stamp, where they were measured: placed from
                     // the pose now, the line would shift sideways by the robot's own motion
                     // since the fix (0.4 m at 2 m/s and 5 Hz), and the search's cheapest way
@@ -307,7 +312,8 @@ impl Arbiter {
                                 line: Some(line), ..
                             },
                         ..
-                    } if line.to_rad.is_finite()
+                    } if to_waypoint
+                        && line.to_rad.is_finite()
                         && line.from_rad.is_finite()
                         && line.from_m.is_finite() =>
                     {
@@ -325,6 +331,16 @@ impl Arbiter {
                             Some(goal),
                             Some([at_then(line.from_rad, line.from_m), goal]),
                         )
+                    }
+                    // Else toward the point steered at on the line, at least PLANNER_LEAD_M
+                    // away (a goal just ahead may sit in an obstacle on the line); without
+                    // line tracking toward the waypoint.
+                    scout_types::GoalState::Seeking { leg, .. } => {
+                        let d = leg
+                            .aim_m
+                            .filter(|a| a.is_finite())
+                            .map_or(*d, |a| a.max(PLANNER_LEAD_M).min(*d));
+                        (Some(at(*relative, d)), None)
                     }
                     _ => (Some(at(*relative, *d)), None),
                 }

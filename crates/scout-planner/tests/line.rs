@@ -3,6 +3,8 @@
 //! stands on it and comes back toward it after; without a line the search is the one of
 //! `plan_to`.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 mod common;
 
 use common::{World, planner, pose};
