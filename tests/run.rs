@@ -71,6 +71,7 @@ fn devices() -> Devices {
                             hdop: 0.9,
                             speed: 0.0,
                             course_deg: 0.0,
+                            magnetic_variation_deg: None,
                         };
                         if nmea_tx
                             .send(scout_sim::gps::nmea(&e, &datum).into_bytes())

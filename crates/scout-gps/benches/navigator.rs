@@ -28,6 +28,7 @@ fn fix(stamp: Stamp) -> GpsFix {
         course_deg: None,
         speed: None,
         true_heading_deg: None,
+        magnetic_variation_deg: None,
         trusted: true,
         distrust: None,
     }

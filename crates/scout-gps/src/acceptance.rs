@@ -367,6 +367,7 @@ mod tests {
                 course_deg: None,
                 speed: None,
                 true_heading_deg: None,
+                magnetic_variation_deg: None,
                 trusted: false,
                 distrust: None,
             },

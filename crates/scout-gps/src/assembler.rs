@@ -103,6 +103,10 @@ struct Current {
     rmc_position: Option<GeoPoint>,
     rmc_status: Option<bool>,
     rmc_faa: Option<FaaMode>,
+    /// The magnetic variation of the latest RMC that gave one, deg east positive. Carried
+    /// into the next epochs: a receiver sends GGA at 10 Hz and RMC at 1 Hz, or leaves the
+    /// field empty now and then, and the variation changes by degrees over hundreds of km.
+    rmc_variation: Option<f64>,
     gll_position: Option<GeoPoint>,
     gll_valid: Option<bool>,
     course_deg: Option<f64>,
@@ -195,6 +199,7 @@ impl FixAssembler {
         seen.clear();
         self.cur = Current {
             seen,
+            rmc_variation: self.cur.rmc_variation,
             ..Current::default()
         };
         out
@@ -238,6 +243,13 @@ impl FixAssembler {
                 c.rmc_position = point(r.lat, r.lon);
                 c.rmc_status = Some(r.status_of_fix != RmcStatusOfFix::Invalid);
                 c.rmc_faa = r.faa_mode;
+                if let Some(v) = r
+                    .magnetic_variation
+                    .map(f64::from)
+                    .filter(|v| v.is_finite() && v.abs() <= 180.0)
+                {
+                    c.rmc_variation = Some(v);
+                }
                 set_course_speed(c, r.true_course, r.speed_over_ground);
             }
             // RMC's course and speed win; VTG fills in when there is no RMC.
@@ -339,6 +351,7 @@ impl FixAssembler {
                 course_deg: c.course_deg,
                 speed: c.speed_mps.map(MetersPerSecond),
                 true_heading_deg: c.hdt,
+                magnetic_variation_deg: c.rmc_variation,
                 trusted: false,
                 distrust: None,
             },
@@ -513,6 +526,45 @@ mod tests {
         assert!((p.lat_deg - (41.0 + 34.49795459 / 60.0)).abs() < 1e-9);
         assert!((p.lon_deg + (93.0 + 45.03431408 / 60.0)).abs() < 1e-9);
         assert!(asm.flush().is_none());
+    }
+
+    #[test]
+    fn magnetic_variation_east_and_west_carried_to_epochs_without_rmc() {
+        // Real sentences, byte for byte: gpsd's nmea-rtk.log (11.5985° E: the first RMC of
+        // RTK above), and gpsd's com-1289.log (2.6° W).
+        let mut asm = FixAssembler::new();
+        let mut out = feed(&mut asm, &RTK[1..2]);
+        out.extend(asm.flush());
+        assert_eq!(out.len(), 1);
+        assert_eq!(
+            out[0].fix.magnetic_variation_deg,
+            Some(f64::from(11.5985f32))
+        );
+        let mut asm = FixAssembler::new();
+        let mut out = feed(
+            &mut asm,
+            &["$GPRMC,143748.77,A,4806.3731,N,00138.6217,W,0.00,266.5,121007,2.6,W,A*0A"],
+        );
+        out.extend(asm.flush());
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].fix.magnetic_variation_deg, Some(f64::from(-2.6f32)));
+        // The next epoch has only a GGA (RMC at 1 Hz beside GGA at 10 Hz): the variation of
+        // the last RMC stays.
+        let gga =
+            fixed(&["$GPGGA,143748.87,4806.3731,N,00138.6217,W,1,08,1.0,100.0,M,47.0,M,,*00"]);
+        let mut out = feed(&mut asm, &[gga[0].as_str()]);
+        out.extend(asm.flush());
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].fix.magnetic_variation_deg, Some(f64::from(-2.6f32)));
+        // An RMC with the field empty: none.
+        let mut asm = FixAssembler::new();
+        let mut out = feed(
+            &mut asm,
+            &["$GNRMC,103607.00,A,5327.03942,N,10214.42462,W,0.046,,060321,,,A,V*0E"],
+        );
+        out.extend(asm.flush());
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].fix.magnetic_variation_deg, None);
     }
 
     #[test]

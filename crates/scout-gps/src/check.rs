@@ -39,6 +39,10 @@ pub struct NmeaSummary {
     pub last_trusted: Option<String>,
     /// Fixes not trusted, by reason (`quality`, `hdop`, `hysteresis`, `jump`, ...).
     pub rejected: BTreeMap<String, u64>,
+    /// Counted fixes whose RMC gave the magnetic variation (`gps.declination_source`).
+    pub variation_fixes: u64,
+    /// The smallest and largest of those variations, deg east positive.
+    pub variation_deg: Option<[f64; 2]>,
 }
 
 impl fmt::Display for NmeaSummary {
@@ -75,8 +79,26 @@ impl fmt::Display for NmeaSummary {
                 .collect();
             writeln!(f, "  not trusted:  {}", kinds.join(", "))?;
         }
+        if let Some([lo, hi]) = self.variation_deg {
+            let range = if lo == hi {
+                east_west(lo)
+            } else {
+                format!("{} to {}", east_west(lo), east_west(hi))
+            };
+            writeln!(
+                f,
+                "  variation:    {range} (RMC, in {} of {} fixes)",
+                self.variation_fixes, self.fixes
+            )?;
+        }
         write!(f, "  max rate:     {} Hz", self.max_rate_hz)
     }
+}
+
+/// A magnetic variation as NMEA writes it: `2.6° W` for −2.6.
+fn east_west(deg: f64) -> String {
+    let side = if deg < 0.0 { 'W' } else { 'E' };
+    format!("{:.1}° {side}", deg.abs())
 }
 
 /// The longest line read from a log, bytes. A sentence is at most 82; receivers that mix in
@@ -225,6 +247,8 @@ fn summary(name: &str, ing: &GpsIngest, tally: Tally, lines: &LineCount) -> Nmea
         first_trusted: tally.first_trusted.map(hms),
         last_trusted: tally.last_trusted.map(hms),
         rejected: health.rejected.counts.clone(),
+        variation_fixes: tally.variation_fixes,
+        variation_deg: tally.variation_deg,
     }
 }
 
@@ -279,6 +303,8 @@ struct Tally {
     max_per_second: u32,
     first_trusted: Option<f64>,
     last_trusted: Option<f64>,
+    variation_fixes: u64,
+    variation_deg: Option<[f64; 2]>,
 }
 
 /// A set of UTC times of day at centisecond resolution (no receiver gives two fixes within
@@ -328,6 +354,12 @@ impl Tally {
         let in_second = self.per_second.entry(t.floor() as i64).or_default();
         *in_second += 1;
         self.max_per_second = self.max_per_second.max(*in_second);
+        if let Some(v) = fix.magnetic_variation_deg {
+            self.variation_fixes += 1;
+            let [lo, hi] = self.variation_deg.get_or_insert([v, v]);
+            *lo = lo.min(v);
+            *hi = hi.max(v);
+        }
         if fix.trusted {
             self.trusted += 1;
             self.first_trusted.get_or_insert(t);
@@ -348,12 +380,13 @@ pub struct GoalReport {
 }
 
 /// Bearing, distance and robot-relative direction from `from` to `to` for a compass reading
-/// `heading_deg` (magnetic), with `gps.declination_deg`, `gps.mount_offset_deg` and
-/// `gps.geodesy` of the config: the same computation as the navigator's.
+/// `heading_deg` (magnetic), with the configured declination (`GpsParams::declination`
+/// without a receiver), `gps.mount_offset_deg` and `gps.geodesy` of the config: the same
+/// computation as the navigator's.
 pub fn goal(from: GeoPoint, to: GeoPoint, heading_deg: f64, config: &Config) -> GoalReport {
     let p = &config.gps;
     let bd = geodesy::inverse(from, to, p.geodesy);
-    let heading = true_heading_deg(heading_deg, p.declination_deg, p.mount_offset_deg);
+    let heading = true_heading_deg(heading_deg, p.declination(None), p.mount_offset_deg);
     GoalReport {
         bearing_deg: bd.bearing_deg,
         distance_m: bd.distance_m,

@@ -234,7 +234,7 @@ impl GoalNavigator {
                     (
                         true_heading_deg(
                             h.heading.magnetic_deg,
-                            self.params.declination_deg,
+                            self.params.declination(fix.magnetic_variation_deg),
                             self.params.mount_offset_deg,
                         ),
                         h.stamp,
@@ -342,6 +342,7 @@ mod tests {
             course_deg: None,
             speed: None,
             true_heading_deg: None,
+            magnetic_variation_deg: None,
             trusted: true,
             distrust: None,
         }

@@ -310,3 +310,35 @@ mod corrupted {
         }
     }
 }
+
+#[test]
+fn the_receivers_magnetic_variation_is_read_east_and_west() {
+    let Some(dir) = scout_types::fixtures::dir("nmea") else {
+        return;
+    };
+    // Each log's RMC variation, as the receiver wrote it: east positive, west negative.
+    for (name, lo, hi) in [
+        ("aerorust-nmea/nmea1.log", 8.9, 8.9),
+        ("gpsd/nmea-rtk.log", 11.5982, 11.5985),
+        ("gpsd/humminbird-M37.log", -15.8, -15.8),
+        ("gpsd/com-1289.log", -2.6, -2.6),
+    ] {
+        let s = summary(&dir, name);
+        let [a, b] = s
+            .variation_deg
+            .unwrap_or_else(|| panic!("{name}: no variation"));
+        assert!(
+            (a - lo).abs() < 1e-4 && (b - hi).abs() < 1e-4,
+            "{name}: {a}..{b}, expected {lo}..{hi}"
+        );
+        assert!(
+            s.variation_fixes > 0 && s.variation_fixes <= s.fixes,
+            "{name}"
+        );
+        assert!(s.to_string().contains("variation:"), "{name}");
+    }
+    // A log whose RMC leaves the field empty has none.
+    let s = summary(&dir, "gpsd/neo-m8n.log");
+    assert_eq!((s.variation_fixes, s.variation_deg), (0, None));
+    assert!(!s.to_string().contains("variation:"));
+}

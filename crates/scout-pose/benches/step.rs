@@ -46,6 +46,7 @@ fn fix(stamp: Stamp, east: f64) -> GpsFix {
         course_deg: None,
         speed: None,
         true_heading_deg: None,
+        magnetic_variation_deg: None,
         trusted: true,
         distrust: None,
     }

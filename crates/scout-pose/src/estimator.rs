@@ -28,6 +28,9 @@ pub struct Estimator {
     counters: PoseCounters,
     /// The last time [`Estimator::tick`] ran: deadlines up to it have been acted on.
     ticked: Option<Stamp>,
+    /// The magnetic variation of the latest fix that carried one (trusted or not: the
+    /// receiver's field model does not depend on the fix's quality), deg east positive.
+    variation_deg: Option<f64>,
 }
 
 impl Estimator {
@@ -38,6 +41,7 @@ impl Estimator {
             history: History::default(),
             counters: PoseCounters::default(),
             ticked: None,
+            variation_deg: None,
         }
     }
 
@@ -71,7 +75,7 @@ impl Estimator {
     /// A sensor frame: its compass reading with its motor current. `Ok(None)` when the frame
     /// has no compass reading (the board reports the compass as failed).
     pub fn sensors(&mut self, s: &Sensors) -> Result<Option<Outcome>, PoseError> {
-        let c = CompassInput::from_sensors(s, &self.params);
+        let c = CompassInput::from_sensors(s, &self.params, self.variation_deg);
         match self.refuse(c)? {
             Some(c) => self.compass(c).map(Some),
             None => Ok(None),
@@ -90,6 +94,7 @@ impl Estimator {
     /// A judged fix: only a trusted one with a measured position enters. The first anchors the
     /// local frame.
     pub fn fix(&mut self, fix: &GpsFix) -> Result<Outcome, PoseError> {
+        self.note_variation(fix);
         let f = FixInput::from_fix(fix, &self.params);
         let f = self.refuse(f)?;
         let frame = *self.frame.get_or_insert(LocalFrame { origin: f.position });
@@ -100,6 +105,19 @@ impl Estimator {
             north,
             var: f.var,
         })
+    }
+
+    /// Keeps the receiver's magnetic variation for the compass readings that follow.
+    fn note_variation(&mut self, fix: &GpsFix) {
+        if let Some(v) = fix.magnetic_variation_deg.filter(|v| v.is_finite()) {
+            self.variation_deg = Some(v);
+        }
+    }
+
+    /// The declination applied to the compass now, deg east positive
+    /// (`gps.declination_source` with the receiver's latest variation).
+    pub fn declination_deg(&self) -> f64 {
+        self.params.declination(self.variation_deg)
     }
 
     fn refuse<T>(&mut self, r: Result<T, PoseError>) -> Result<T, PoseError> {
@@ -265,7 +283,10 @@ impl Estimator {
             PoseInput::Drive(cmd) => self.drive(cmd).err(),
             PoseInput::Sensors(s) => self.sensors(s).err(),
             PoseInput::Fix(f) if f.trusted => self.fix(f).err(),
-            PoseInput::Fix(_) => None,
+            PoseInput::Fix(f) => {
+                self.note_variation(f);
+                None
+            }
             PoseInput::Tick => {
                 self.tick(now);
                 None

@@ -61,8 +61,14 @@ pub struct CompassInput {
 }
 
 impl CompassInput {
-    /// From a sensor frame; `Ok(None)` when the board reports the compass as failed.
-    pub fn from_sensors(s: &Sensors, params: &EstimatorParams) -> Result<Option<Self>, PoseError> {
+    /// From a sensor frame, with the magnetic variation the receiver last reported
+    /// (`gps.declination_source` decides whether it applies); `Ok(None)` when the board
+    /// reports the compass as failed.
+    pub fn from_sensors(
+        s: &Sensors,
+        params: &EstimatorParams,
+        receiver_variation_deg: Option<f64>,
+    ) -> Result<Option<Self>, PoseError> {
         let Some(heading) = s.heading else {
             return Ok(None);
         };
@@ -75,8 +81,12 @@ impl CompassInput {
         )?;
         Ok(Some(Self {
             stamp: s.stamp,
-            bearing: true_heading_deg(magnetic, params.declination_deg, params.mount_offset_deg)
-                .to_radians(),
+            bearing: true_heading_deg(
+                magnetic,
+                params.declination(receiver_variation_deg),
+                params.mount_offset_deg,
+            )
+            .to_radians(),
             motor_amps: amps,
         }))
     }

@@ -4,7 +4,7 @@
 
 use crate::ekf::ProcessNoise;
 use scout_types::FixQuality;
-use scout_types::config::{Config, PoseParams};
+use scout_types::config::{Config, DeclinationSource, PoseParams, declination_deg};
 use std::time::Duration;
 
 /// A fix without an HDOP is weighted as one of this HDOP: a middling fix, neither trusted
@@ -15,8 +15,10 @@ const HDOP_UNKNOWN: f64 = 2.0;
 #[derive(Debug, Clone, PartialEq)]
 pub struct EstimatorParams {
     pub pose: PoseParams,
-    /// `gps.declination_deg`: magnetic to true north.
+    /// `gps.declination_deg`: magnetic to true north, as configured.
     pub declination_deg: f64,
+    /// `gps.declination_source`: whether the receiver's RMC variation replaces it.
+    pub declination_source: DeclinationSource,
     /// `gps.mount_offset_deg`: the compass's mounting error.
     pub mount_offset_deg: f64,
     /// `robot.track_m`: turns wheel speeds into a turn rate.
@@ -37,10 +39,17 @@ impl EstimatorParams {
         Self {
             pose: c.pose.clone(),
             declination_deg: c.gps.declination_deg,
+            declination_source: c.gps.declination_source,
             mount_offset_deg: c.gps.mount_offset_deg,
             track_m: c.robot.track_m,
             drive_stale: Duration::from_millis(u64::from(c.arm.drive_ttl_ms)),
         }
+    }
+
+    /// The declination applied to the compass, deg, with the receiver's variation
+    /// `receiver_deg` (the same rule as `GpsParams::declination`).
+    pub fn declination(&self, receiver_deg: Option<f64>) -> f64 {
+        declination_deg(self.declination_source, self.declination_deg, receiver_deg)
     }
 
     pub(crate) fn process_noise(&self) -> ProcessNoise {

@@ -6,6 +6,7 @@ use common::{Errors, HOME, Rover, fix_at, params, with_bias};
 
 use scout_gps::geodesy::offset;
 use scout_pose::{Estimator, Outcome, PoseError};
+use scout_types::Stamp;
 use scout_types::pose::InputState;
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_6};
 use std::time::Duration;
@@ -386,4 +387,73 @@ fn a_correlated_fix_bias_does_not_turn_the_heading() {
         mean(&with_state) < 0.9 * mean(&white),
         "bias state {with_state:?} against fixes as white noise {white:?}"
     );
+}
+
+/// The heading error at the start of a drive whose compass reads 8° west of true (a
+/// declination of 8° E, not configured), when the receiver reports `variation` in RMC before
+/// its fixes are trusted.
+fn start_with_declination(variation: Option<f64>) -> (Estimator, Errors) {
+    let mut rover = Rover::new(3, FRAC_PI_6);
+    rover.bias_deg = -8.0;
+    let mut est = Estimator::new(params());
+    // The receiver's first epochs: not yet trusted (the hysteresis), but they carry its RMC.
+    let untrusted = scout_types::GpsFix {
+        trusted: false,
+        magnetic_variation_deg: variation,
+        ..fix_at(HOME, rover.stamp())
+    };
+    let (estimate, refused) = est.take(
+        &scout_types::journal::PoseInput::Fix(untrusted),
+        rover.stamp(),
+    );
+    assert!(estimate.is_none() && refused.is_none());
+    let mut errors = Errors::default();
+    rover.drive(&mut est, 10.0, |_| (0.5, 0.0), &mut errors);
+    (est, errors)
+}
+
+#[test]
+fn the_receivers_variation_stands_in_for_an_unconfigured_declination() {
+    let (est, with) = start_with_declination(Some(8.0));
+    // gps.declination_deg is 0 (not configured), gps.declination_source "auto": the
+    // receiver's 8° apply, and stay when later fixes carry none.
+    assert_eq!(est.declination_deg(), 8.0);
+    assert!(
+        common::p95(&with.heading_deg) < 2.5,
+        "p95 {}",
+        common::p95(&with.heading_deg)
+    );
+    let (est, without) = start_with_declination(None);
+    assert_eq!(est.declination_deg(), 0.0);
+    // Without it the heading starts 8° off, and 10 s of track do not undo it.
+    assert!(
+        without.heading_deg[0].abs() > 6.0,
+        "{:?}",
+        without.heading_deg[0]
+    );
+    assert!(common::p95(&without.heading_deg) > 5.0);
+}
+
+#[test]
+fn a_configured_declination_wins_over_the_receivers() {
+    use scout_types::config::DeclinationSource;
+    let fix = |v| scout_types::GpsFix {
+        trusted: false,
+        magnetic_variation_deg: v,
+        ..fix_at(HOME, Stamp::now())
+    };
+    let take = |p: scout_pose::EstimatorParams, v| {
+        let mut est = Estimator::new(p);
+        est.take(&scout_types::journal::PoseInput::Fix(fix(v)), Stamp::now());
+        est.declination_deg()
+    };
+    let mut p = params();
+    p.declination_deg = 3.0;
+    assert_eq!(take(p.clone(), Some(8.0)), 3.0);
+    p.declination_source = DeclinationSource::Receiver;
+    assert_eq!(take(p.clone(), Some(8.0)), 8.0);
+    assert_eq!(take(p.clone(), None), 3.0);
+    p.declination_deg = 0.0;
+    p.declination_source = DeclinationSource::Config;
+    assert_eq!(take(p, Some(8.0)), 0.0);
 }

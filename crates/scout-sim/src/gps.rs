@@ -29,6 +29,10 @@ pub struct Epoch {
     /// Speed over ground, m/s, and course over ground, degrees from true north.
     pub speed: f64,
     pub course_deg: f64,
+    /// The magnetic variation the receiver reports in RMC, deg east positive: a real
+    /// receiver computes it from a field model (WMM) at its position; here it is the world's
+    /// `sim.declination_deg`, the same the compass is bent by. `None`: the field left empty.
+    pub magnetic_variation_deg: Option<f64>,
 }
 
 /// The true state at an epoch, and the injected faults.
@@ -50,6 +54,8 @@ pub struct Truth {
 pub struct GpsModel {
     pub noise: bool,
     pub sigma: f64,
+    /// `sim.declination_deg`, reported as the magnetic variation.
+    pub variation_deg: f64,
     multipath: Vec2,
     satellites: u8,
     hdop_wander: f64,
@@ -65,6 +71,7 @@ impl GpsModel {
         Self {
             noise: sim.gps_noise,
             sigma: sim.gps_noise_m,
+            variation_deg: sim.declination_deg,
             multipath: Vec2::default(),
             satellites: 9,
             hdop_wander: 0.0,
@@ -92,6 +99,7 @@ impl GpsModel {
                 hdop: if outage { 99.9 } else { 0.9 },
                 speed,
                 course_deg,
+                magnetic_variation_deg: Some(self.variation_deg),
             };
         }
         let n = |rng: &mut ChaCha8Rng, s: f64| {
@@ -131,6 +139,8 @@ impl GpsModel {
                 hdop: 99.9,
                 speed: 0.0,
                 course_deg: 0.0,
+                // Without a position a receiver's field model has nowhere to look.
+                magnetic_variation_deg: None,
             };
         }
         let white = Vec2::new(n(rng, self.sigma * hdop), n(rng, self.sigma * hdop));
@@ -141,6 +151,7 @@ impl GpsModel {
             hdop: (hdop * 10.0).round() / 10.0,
             speed: (speed + n(rng, 0.05)).max(0.0),
             course_deg,
+            magnetic_variation_deg: Some(self.variation_deg),
         }
     }
 }
@@ -174,8 +185,11 @@ pub fn nmea(epoch: &Epoch, datum: &Datum) -> String {
         epoch.satellites, epoch.hdop
     );
     let knots = epoch.speed / 0.514_444;
+    let variation = epoch.magnetic_variation_deg.map_or(",".to_owned(), |v| {
+        format!("{:.1},{}", v.abs(), if v < 0.0 { 'W' } else { 'E' })
+    });
     let rmc = format!(
-        "GPRMC,{time},{status},{lat},{lon},{knots:.2},{:.1},{date},,,{}",
+        "GPRMC,{time},{status},{lat},{lon},{knots:.2},{:.1},{date},{variation},{}",
         epoch.course_deg,
         if epoch.pos.is_some() { 'A' } else { 'N' }
     );
@@ -228,6 +242,7 @@ mod tests {
             hdop: 1.2,
             speed: 0.5,
             course_deg: 12.0,
+            magnetic_variation_deg: None,
         };
         let s = nmea(&e, &d);
         let lines: Vec<&str> = s.split("\r\n").filter(|l| !l.is_empty()).collect();
@@ -248,6 +263,17 @@ mod tests {
         let out = nmea(&Epoch { pos: None, ..e }, &d);
         assert!(out.starts_with("$GPGGA,120003.50,,,,,0,"), "{out}");
         assert!(out.contains("$GPRMC,120003.50,V,"));
+        // The variation as NMEA writes it, east and west.
+        for (v, field) in [(2.0, ",121226,2.0,E,A*"), (-11.46, ",121226,11.5,W,A*")] {
+            let out = nmea(
+                &Epoch {
+                    magnetic_variation_deg: Some(v),
+                    ..e
+                },
+                &d,
+            );
+            assert!(out.contains(field), "{out}");
+        }
     }
 
     #[test]

@@ -463,7 +463,9 @@ impl PoseErrors {
     fn new(world: &World, config: &Config) -> Self {
         Self {
             datum: world.datum,
-            declination_deg: config.gps.declination_deg,
+            // The raw compass with the declination the stack applies: the configured one, or
+            // the variation the simulated receiver reports (the world's).
+            declination_deg: config.gps.declination(Some(config.sim.declination_deg)),
             mount_offset_deg: config.gps.mount_offset_deg,
             position: ErrorStats::default(),
             heading: ErrorStats::default(),

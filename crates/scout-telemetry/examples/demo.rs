@@ -236,6 +236,7 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
                 course_deg: Some(heading),
                 speed: Some(MetersPerSecond(v)),
                 true_heading_deg: None,
+                magnetic_variation_deg: None,
                 trusted: true,
                 distrust: None,
             }));

@@ -398,7 +398,7 @@ impl Task {
                             let heading = bus.sensors.borrow().and_then(|s| s.heading).map(|h| {
                                 scout_types::angle::true_heading_deg(
                                     h.magnetic_deg,
-                                    cfg.gps.declination_deg,
+                                    cfg.gps.declination(f.magnetic_variation_deg),
                                     cfg.gps.mount_offset_deg,
                                 )
                             });

@@ -352,8 +352,11 @@ impl StateMessage {
             .and_then(|s| s.heading)
             .map(|h| h.magnetic_deg)
             .filter(|h| h.is_finite());
+        // The declination the navigator applies: configured, or the receiver's variation.
+        let declination =
+            gps_params.declination(snap.fix.as_ref().and_then(|f| f.magnetic_variation_deg));
         let heading_deg = heading_magnetic_deg
-            .map(|m| true_heading_deg(m, gps_params.declination_deg, gps_params.mount_offset_deg));
+            .map(|m| true_heading_deg(m, declination, gps_params.mount_offset_deg));
         let north_deg = heading_deg.map(|h| bearing_to_robot_rad(0.0, h).to_degrees());
         let scan = snap.scan.as_ref().map(|s| ScanState {
             angle_min_deg: s.angle_min.deg(),
@@ -810,6 +813,7 @@ mod tests {
             course_deg: None,
             speed: None,
             true_heading_deg: None,
+            magnetic_variation_deg: None,
             trusted: true,
             distrust: None,
         };

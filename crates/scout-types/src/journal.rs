@@ -22,7 +22,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use tokio::sync::mpsc;
 
 /// The version of the journal's entries as recorded; a replay refuses any other.
-pub const SCHEMA_VERSION: u32 = 3;
+pub const SCHEMA_VERSION: u32 = 4;
 
 /// The MCAP metadata record that says who wrote a recording: [`META_VERSION`] (the Scout
 /// version), [`META_SCHEMA`] ([`SCHEMA_VERSION`]) and [`META_PART`] (0 for a run's first file,

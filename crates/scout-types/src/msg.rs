@@ -245,6 +245,12 @@ pub struct GpsFix {
     pub speed: Option<MetersPerSecond>,
     /// True heading from a dual-antenna receiver (HDT), degrees.
     pub true_heading_deg: Option<f64>,
+    /// Magnetic variation the receiver reports in RMC (from its field model, e.g. WMM),
+    /// degrees, east positive: true = magnetic + variation. The latest one it reported, this
+    /// epoch or an earlier one (RMC may come at 1 Hz beside 10 Hz GGA); `None` before the
+    /// first, or from a receiver that leaves the field empty.
+    #[serde(default)]
+    pub magnetic_variation_deg: Option<f64>,
     /// Passed the acceptance rules and the hysteresis: safe to navigate by.
     pub trusted: bool,
     /// Why it is not trusted (`None` when trusted).

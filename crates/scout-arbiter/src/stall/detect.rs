@@ -186,6 +186,7 @@ mod tests {
             course_deg: Some(0.0),
             speed: Some(scout_types::MetersPerSecond(speed)),
             true_heading_deg: None,
+            magnetic_variation_deg: None,
             trusted: true,
             distrust: None,
         }

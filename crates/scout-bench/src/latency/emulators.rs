@@ -188,6 +188,7 @@ pub(super) async fn emulators(
                 hdop: 0.8,
                 speed: 0.0,
                 course_deg: 0.0,
+                magnetic_variation_deg: None,
             };
             t += 1.0 / gps_rate;
             if nmea_tx

@@ -237,6 +237,7 @@ pub fn fix_at(p: GeoPoint, stamp: Stamp) -> GpsFix {
         course_deg: None,
         speed: None,
         true_heading_deg: None,
+        magnetic_variation_deg: None,
         trusted: true,
         distrust: None,
     }

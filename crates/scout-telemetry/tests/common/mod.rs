@@ -66,6 +66,7 @@ pub fn fix(i: u32) -> GpsFix {
         course_deg: None,
         speed: None,
         true_heading_deg: None,
+        magnetic_variation_deg: None,
         trusted: true,
         distrust: None,
     }

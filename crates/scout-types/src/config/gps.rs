@@ -16,6 +16,39 @@ pub enum GpsSource {
     Gpsd,
 }
 
+/// Where the declination (magnetic to true north) comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DeclinationSource {
+    /// `declination_deg` when it is not 0; at 0 (not configured) the variation the receiver
+    /// reports in RMC, 0 while it reports none.
+    #[default]
+    Auto,
+    /// Always `declination_deg`, also when it is 0 (a robot on the agonic line).
+    Config,
+    /// Always the receiver's RMC variation; `declination_deg` while it reports none.
+    Receiver,
+}
+
+/// The declination to apply to the compass, deg east positive: `configured` is
+/// `gps.declination_deg`, `receiver_deg` the magnetic variation the receiver last reported in
+/// RMC (`None` when it reports none). Under [`DeclinationSource::Auto`] a configured 0 means
+/// "not configured", so every config from before the receiver's variation was read (they all
+/// hold a number, 0 by default) keeps the declination it gave, unless that was 0.
+pub fn declination_deg(
+    source: DeclinationSource,
+    configured: f64,
+    receiver_deg: Option<f64>,
+) -> f64 {
+    let receiver = receiver_deg.filter(|d| d.is_finite() && d.abs() <= 180.0);
+    match source {
+        DeclinationSource::Config => configured,
+        DeclinationSource::Auto if configured != 0.0 => configured,
+        DeclinationSource::Auto => receiver.unwrap_or(0.0),
+        DeclinationSource::Receiver => receiver.unwrap_or(configured),
+    }
+}
+
 /// How bearing and distance are computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -37,8 +70,11 @@ pub struct GpsParams {
     /// gpsd's address, host:port (source = "gpsd").
     pub gpsd_addr: String,
     pub geodesy: Geodesy,
-    /// Magnetic declination, degrees, east positive.
+    /// Magnetic declination, degrees, east positive. 0 is "not configured" under
+    /// `declination_source = "auto"`: the receiver's RMC variation applies instead.
     pub declination_deg: f64,
+    /// Whether `declination_deg` or the receiver's RMC variation applies to the compass.
+    pub declination_source: DeclinationSource,
     /// Compass mount offset, degrees, added to the heading.
     pub mount_offset_deg: f64,
     /// A waypoint is reached within this radius, m.
@@ -66,6 +102,7 @@ impl Default for GpsParams {
             gpsd_addr: "127.0.0.1:2947".into(),
             geodesy: Geodesy::Ellipsoid,
             declination_deg: 0.0,
+            declination_source: DeclinationSource::Auto,
             mount_offset_deg: 0.0,
             arrival_radius_m: 1.5,
             min_satellites: 6,
@@ -79,6 +116,12 @@ impl Default for GpsParams {
 }
 
 impl GpsParams {
+    /// The declination to apply to the compass, deg east positive, given the magnetic
+    /// variation the receiver last reported: see [`declination_deg`].
+    pub fn declination(&self, receiver_deg: Option<f64>) -> f64 {
+        declination_deg(self.declination_source, self.declination_deg, receiver_deg)
+    }
+
     pub(super) fn check(&self, issues: &mut Vec<ConfigIssue>) {
         if let Err(message) = check_host_port(&self.gpsd_addr) {
             issues.push(ConfigIssue::Invalid {
@@ -212,6 +255,25 @@ mod tests {
         let mut c = Config::default();
         c.gps.gpsd_addr = addr.into();
         c.check()
+    }
+
+    #[test]
+    fn the_receivers_variation_applies_only_where_no_declination_is_configured() {
+        use crate::config::{DeclinationSource as S, declination_deg as d};
+        // auto: 0 is "not configured", so the receiver's (or 0 while it reports none).
+        assert_eq!(d(S::Auto, 0.0, Some(-2.6)), -2.6);
+        assert_eq!(d(S::Auto, 0.0, None), 0.0);
+        // A configured number wins, as it did before the receiver's variation was read.
+        assert_eq!(d(S::Auto, 2.5, Some(-2.6)), 2.5);
+        assert_eq!(d(S::Config, 0.0, Some(-2.6)), 0.0);
+        assert_eq!(d(S::Receiver, 2.5, Some(-2.6)), -2.6);
+        assert_eq!(d(S::Receiver, 2.5, None), 2.5);
+        // A variation that is no angle is no variation.
+        assert_eq!(d(S::Auto, 0.0, Some(f64::NAN)), 0.0);
+        assert_eq!(d(S::Receiver, 1.0, Some(400.0)), 1.0);
+        let c = Config::default();
+        assert_eq!(c.gps.declination_source, S::Auto);
+        assert_eq!(c.gps.declination(Some(11.6)), 11.6);
     }
 
     #[test]

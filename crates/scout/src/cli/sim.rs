@@ -206,12 +206,15 @@ pub async fn run(
         );
         return Ok(ExitCode::from(EXIT_BAD_INPUT));
     }
-    if config.gps.declination_deg != config.sim.declination_deg {
+    // The simulated receiver reports the world's declination as its magnetic variation.
+    let applied = config.gps.declination(Some(config.sim.declination_deg));
+    if applied != config.sim.declination_deg {
         tracing::info!(
-            "the simulated world's declination is {}° (sim.declination_deg), the stack assumes {}° \
-             (gps.declination_deg): the compass will be off by the difference",
+            "the simulated world's declination is {}° (sim.declination_deg), the stack applies {}° \
+             (gps.declination_deg, gps.declination_source): the compass will be off by the \
+             difference",
             config.sim.declination_deg,
-            config.gps.declination_deg
+            applied
         );
     }
     let telemetry = if args.headless || args.speed == 0.0 {
