@@ -26,6 +26,8 @@ pub enum Input {
         north: f64,
         /// m² per axis.
         var: f64,
+        /// The receiver's speed over ground, m/s.
+        speed: Option<f64>,
     },
 }
 
@@ -67,6 +69,9 @@ pub enum Outcome {
     /// Kept until the filter can start (it needs a fix and a compass reading).
     Waiting,
 }
+
+/// The gate of a speed over ground: χ² with 1 degree of freedom, 99.9 % of good ones pass.
+const SPEED_GATE_CHI2: f64 = 10.8;
 
 /// The estimator's state between two inputs.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -116,9 +121,18 @@ impl Core {
                 }
             },
             Input::Gps {
-                east, north, var, ..
+                east,
+                north,
+                var,
+                speed,
+                ..
             } => match self.ekf.as_mut() {
                 Some(ekf) => {
+                    if let (Some(sog), Some(var)) = (speed, params.speed_var(self.motion)) {
+                        // Its own gate: a speed left out (a wheel spinning free, a receiver
+                        // holding a stale speed) leaves the position update alone.
+                        ekf.speed(sog, self.motion.linear, var, SPEED_GATE_CHI2);
+                    }
                     let update = ekf.gps(east, north, var, params.pose.gps_gate_chi2);
                     let reset = run_of_gated(&mut self.gated_since[1], update, stamp, params);
                     if reset {

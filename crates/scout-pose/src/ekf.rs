@@ -204,6 +204,18 @@ impl Ekf {
         self.update(&nu, &h, &r, gate_chi2)
     }
 
+    /// The receiver's speed over ground `sog` (m/s, a Doppler measurement: the fixes'
+    /// wandering bias is not in it) against the commanded forward speed `linear`: it measures
+    /// `s_v · linear`, and so the forward slip, which a bias drifting along the track would
+    /// otherwise pass for.
+    pub fn speed(&mut self, sog: f64, linear: f64, var: f64, gate_chi2: f64) -> Update {
+        let nu = SVector::<f64, 1>::new(sog - self.x[SV] * linear);
+        let mut h = SMatrix::<f64, 1, N>::zeros();
+        h[(0, SV)] = linear;
+        let r = SMatrix::<f64, 1, 1>::new(var);
+        self.update(&nu, &h, &r, gate_chi2)
+    }
+
     /// The squared Mahalanobis distance of a fix from the predicted position.
     pub fn gps_distance2(&self, east: f64, north: f64, var: f64) -> f64 {
         let nu = self.gps_innovation(east, north);

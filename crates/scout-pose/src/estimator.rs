@@ -104,6 +104,7 @@ impl Estimator {
             east,
             north,
             var: f.var,
+            speed: f.speed,
         })
     }
 

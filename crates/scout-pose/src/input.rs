@@ -99,6 +99,8 @@ pub struct FixInput {
     pub position: GeoPoint,
     /// Variance per axis, m².
     pub var: f64,
+    /// The receiver's speed over ground, m/s, when it gave a usable one.
+    pub speed: Option<f64>,
 }
 
 impl FixInput {
@@ -148,6 +150,10 @@ impl FixInput {
             stamp: fix.stamp,
             position,
             var: params.gps_var(fix.hdop, fix.quality),
+            speed: fix
+                .speed
+                .map(|s| s.0)
+                .filter(|s| s.is_finite() && *s >= 0.0),
         })
     }
 }

@@ -8,7 +8,8 @@
 //! - [`ekf`]: [`ekf::Ekf`], the extended Kalman filter on `nalgebra`: the state (position,
 //!   heading, the slip factors of speed and turn rate, the compass bias as an offset and a
 //!   coefficient per ampere, the fixes' wandering bias), the process model, the compass and
-//!   GPS updates, the gate.
+//!   GPS updates (position, and the receiver's speed over ground for the forward slip), the
+//!   gate.
 //! - [`core`]: [`core::Core`], one input applied in time order: the filter's start, the drive
 //!   in force, the gate's runs and resets.
 //! - [`history`]: [`history::History`], late inputs applied at their own time by re-running

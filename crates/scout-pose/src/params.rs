@@ -2,7 +2,7 @@
 //! sections it shares (the compass's declination and mount offset, the track width, the
 //! board's drive watchdog).
 
-use crate::ekf::ProcessNoise;
+use crate::ekf::{Motion, ProcessNoise};
 use scout_types::FixQuality;
 use scout_types::config::{Config, DeclinationSource, PoseParams, declination_deg};
 use std::time::Duration;
@@ -10,6 +10,11 @@ use std::time::Duration;
 /// A fix without an HDOP is weighted as one of this HDOP: a middling fix, neither trusted
 /// like a good one nor thrown away.
 const HDOP_UNKNOWN: f64 = 2.0;
+
+/// The slowest commanded speed at which the receiver's speed over ground teaches the slip, m/s.
+const SOG_MIN_MPS: f64 = 0.2;
+/// The fastest commanded turn at which it does, rad/s.
+const SOG_MAX_TURN_RPS: f64 = 0.5;
 
 /// The estimator's parameters.
 #[derive(Debug, Clone, PartialEq)]
@@ -68,6 +73,17 @@ impl EstimatorParams {
     /// The prior variance per axis of the fixes' wandering bias, m².
     pub(crate) fn gps_bias_var(&self) -> f64 {
         self.pose.gps_bias_sd_m * self.pose.gps_bias_sd_m
+    }
+
+    /// The variance of the receiver's speed over ground as a measure of the forward slip,
+    /// m²/s², under the wheel motion in force; `None` where it measures something else:
+    /// slower than `SOG_MIN_MPS` (a receiver's speed is noise near standstill, and some hold
+    /// it at 0 there), reversing (the speed has no sign), or turning faster than
+    /// `SOG_MAX_TURN_RPS` (the antenna, off the turning centre, moves with the turn).
+    pub(crate) fn speed_var(&self, motion: Motion) -> Option<f64> {
+        let sd = self.pose.gps_speed_noise_mps;
+        (sd > 0.0 && motion.linear >= SOG_MIN_MPS && motion.angular.abs() <= SOG_MAX_TURN_RPS)
+            .then_some(sd * sd)
     }
 
     pub(crate) fn compass_var(&self) -> f64 {

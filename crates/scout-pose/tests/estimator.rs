@@ -72,6 +72,33 @@ fn zigzag(t: f64) -> (f64, f64) {
     }
 }
 
+/// The forward slip learned over 60 s of a zigzag whose fixes wander by a metre (multipath),
+/// with and without the receiver's speed over ground.
+fn slip_under_multipath(speed: Option<f64>) -> Option<f64> {
+    let mut rover = Rover::new(5, 0.0);
+    rover.speed_slip = 0.9;
+    rover.gps_bias_sd_m = 1.0;
+    rover.gps_bias_tau_s = 60.0;
+    rover.gps_speed_sd = speed;
+    let mut p = with_bias();
+    p.pose.gps_speed_noise_mps = 0.1;
+    let mut est = Estimator::new(p);
+    let mut errors = Errors::default();
+    rover.drive(&mut est, 60.0, zigzag, &mut errors);
+    est.estimate(rover.stamp()).map(|e| e.learned.speed_slip)
+}
+
+#[test]
+fn the_receivers_speed_teaches_the_forward_slip_that_multipath_hides() {
+    let with = slip_under_multipath(Some(0.05)).expect("started");
+    let without = slip_under_multipath(None).expect("started");
+    assert!((with - 0.9).abs() < 0.02, "with the speed: {with}");
+    assert!(
+        (with - 0.9).abs() < (without - 0.9).abs(),
+        "with {with}, without {without}"
+    );
+}
+
 #[test]
 fn the_slip_factors_are_learned() {
     let mut rover = Rover::new(3, 0.0);

@@ -42,6 +42,9 @@ pub struct Rover {
     pub gps_bias_sd_m: f64,
     pub gps_bias_tau_s: f64,
     pub gps_bias: (f64, f64),
+    /// The receiver's speed over ground in every fix (Doppler: the true speed plus this
+    /// much noise, m/s); `None`: the fixes carry no speed.
+    pub gps_speed_sd: Option<f64>,
     pub track_m: f64,
     rng: ChaCha8Rng,
 }
@@ -93,6 +96,7 @@ impl Rover {
             gps_bias_sd_m: 0.0,
             gps_bias_tau_s: 60.0,
             gps_bias: (0.0, 0.0),
+            gps_speed_sd: None,
             track_m: EstimatorParams::default().track_m,
             rng: ChaCha8Rng::seed_from_u64(seed),
         }
@@ -209,7 +213,11 @@ impl Rover {
             }
             if tick.is_multiple_of(20) {
                 if self.gps_on {
-                    let f = self.fix();
+                    let mut f = self.fix();
+                    if let Some(sd) = self.gps_speed_sd {
+                        let sog = (v * self.speed_slip).abs() + self.gauss(sd);
+                        f.speed = Some(scout_types::MetersPerSecond(sog.max(0.0)));
+                    }
                     let _ = est.fix(&f);
                 }
                 if let Some(e) = est.estimate(self.stamp()) {
