@@ -2,21 +2,28 @@
 //! sections it shares (the compass's declination and mount offset, the track width, the
 //! board's drive watchdog).
 
-use crate::ekf::ProcessNoise;
+use crate::ekf::{Motion, ProcessNoise};
 use scout_types::FixQuality;
-use scout_types::config::{Config, PoseParams};
+use scout_types::config::{Config, DeclinationSource, PoseParams, declination_deg};
 use std::time::Duration;
 
 /// A fix without an HDOP is weighted as one of this HDOP: a middling fix, neither trusted
 /// like a good one nor thrown away.
 const HDOP_UNKNOWN: f64 = 2.0;
 
+/// The slowest commanded speed at which the receiver's speed over ground teaches the slip, m/s.
+const SOG_MIN_MPS: f64 = 0.2;
+/// The fastest commanded turn at which it does, rad/s.
+const SOG_MAX_TURN_RPS: f64 = 0.5;
+
 /// The estimator's parameters.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EstimatorParams {
     pub pose: PoseParams,
-    /// `gps.declination_deg`: magnetic to true north.
+    /// `gps.declination_deg`: magnetic to true north, as configured.
     pub declination_deg: f64,
+    /// `gps.declination_source`: whether the receiver's RMC variation replaces it.
+    pub declination_source: DeclinationSource,
     /// `gps.mount_offset_deg`: the compass's mounting error.
     pub mount_offset_deg: f64,
     /// `robot.track_m`: turns wheel speeds into a turn rate.
@@ -37,10 +44,17 @@ impl EstimatorParams {
         Self {
             pose: c.pose.clone(),
             declination_deg: c.gps.declination_deg,
+            declination_source: c.gps.declination_source,
             mount_offset_deg: c.gps.mount_offset_deg,
             track_m: c.robot.track_m,
             drive_stale: Duration::from_millis(u64::from(c.arm.drive_ttl_ms)),
         }
+    }
+
+    /// The declination applied to the compass, deg, with the receiver's variation
+    /// `receiver_deg` (the same rule as `GpsParams::declination`).
+    pub fn declination(&self, receiver_deg: Option<f64>) -> f64 {
+        declination_deg(self.declination_source, self.declination_deg, receiver_deg)
     }
 
     pub(crate) fn process_noise(&self) -> ProcessNoise {
@@ -59,6 +73,17 @@ impl EstimatorParams {
     /// The prior variance per axis of the fixes' wandering bias, m².
     pub(crate) fn gps_bias_var(&self) -> f64 {
         self.pose.gps_bias_sd_m * self.pose.gps_bias_sd_m
+    }
+
+    /// The variance of the receiver's speed over ground as a measure of the forward slip,
+    /// m²/s², under the wheel motion in force; `None` where it measures something else:
+    /// slower than `SOG_MIN_MPS` (a receiver's speed is noise near standstill, and some hold
+    /// it at 0 there), reversing (the speed has no sign), or turning faster than
+    /// `SOG_MAX_TURN_RPS` (the antenna, off the turning centre, moves with the turn).
+    pub(crate) fn speed_var(&self, motion: Motion) -> Option<f64> {
+        let sd = self.pose.gps_speed_noise_mps;
+        (sd > 0.0 && motion.linear >= SOG_MIN_MPS && motion.angular.abs() <= SOG_MAX_TURN_RPS)
+            .then_some(sd * sd)
     }
 
     pub(crate) fn compass_var(&self) -> f64 {
