@@ -243,7 +243,10 @@ impl Arbiter {
         let stall_cx = stall_context(&self.odom, &self.guard, &self.config, inputs, now);
         self.stall.observe(
             (v0, w0),
-            fresh.map(|s| s.currents.motors.0),
+            (
+                fresh.map(|s| s.currents.motors.0),
+                fresh.and_then(|s| s.heading).map(|h| h.magnetic_deg),
+            ),
             inputs.fix.as_ref(),
             stall_cx,
         );

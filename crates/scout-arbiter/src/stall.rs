@@ -115,7 +115,7 @@ impl StallLayer {
     pub fn observe(
         &mut self,
         commanded: (f64, f64),
-        current_a: Option<f64>,
+        (current_a, heading_deg): (Option<f64>, Option<f64>),
         fix: Option<&GpsFix>,
         cx: Context,
     ) {
@@ -143,6 +143,7 @@ impl StallLayer {
             commanded,
             current_a,
             fix,
+            heading_deg,
         };
         if let Some(hit) = self.detector.step(&signs, cx.params, cx.half_track, now) {
             self.declare(hit, current_a, fix.and_then(|f| f.position), cx);
@@ -373,7 +374,7 @@ mod tests {
                 goal,
                 now,
             };
-            self.layer.observe((v, 0.0), Some(amps), None, cx);
+            self.layer.observe((v, 0.0), (Some(amps), None), None, cx);
             self.layer.desire(cx)
         }
 

@@ -11,9 +11,13 @@
 //! A stall is declared once the command and the current have held for `stall.debounce_s`
 //! and a fix since confirms that the robot does not move (its speed at most
 //! `stall.max_motion_ratio` of the commanded speed). A fix that shows it moving calls it a
-//! climb, not a stall, and the detector looks again. Without such a fix (no GPS, a fix
-//! without speed, a turn on the spot, which the speed over ground cannot tell) the current
-//! decides alone [`CONFIRM_WAIT_S`] later.
+//! climb, not a stall, and the detector looks again. A turn on the spot, which the speed over
+//! ground cannot tell, is judged by the compass instead: a skid-steer turns at well under its
+//! wheels' rate, but a held one does not turn at all, so a heading that followed at least
+//! [`TURN_MOTION_RATIO`] of the commanded turn calls it a turn (a fast turn in place draws a
+//! stall current: the Jackal's 3 rad/s about 8.5 A in the simulator). Without either (no GPS,
+//! a fix without speed, a turn without a compass) the current decides alone
+//! [`CONFIRM_WAIT_S`] later.
 
 use scout_types::GpsFix;
 use scout_types::Stamp;
@@ -30,6 +34,13 @@ pub const CONFIRM_WAIT_S: f64 = 0.5;
 const SPEED_NOISE_MPS: f64 = 0.05;
 /// A gap between two steps longer than this counts as this long in the commanded travel, s.
 const MAX_STEP_S: f64 = 0.5;
+/// A turn on the spot that the compass saw follow at least this share of the commanded turn
+/// is a turn, not a stall: skid-steers turn at 40–90 % of the rate their wheels ask
+/// (`docs/simulator.md`, wheel slip); a held robot at none.
+pub const TURN_MOTION_RATIO: f64 = 0.25;
+/// Compass noise, and the shift of its motor-current bias as a held motor's current climbs,
+/// allowed on top of the ratio, rad (5°).
+const HEADING_NOISE_RAD: f64 = 5.0 * std::f64::consts::PI / 180.0;
 
 /// What the detector looks at in one step.
 #[derive(Debug, Clone, Copy)]
@@ -40,6 +51,9 @@ pub struct Signs<'a> {
     pub current_a: Option<f64>,
     /// The latest GPS fix (its speed over ground).
     pub fix: Option<&'a GpsFix>,
+    /// The compass's heading from the same fresh frame, degrees clockwise from magnetic north
+    /// (`None`: no compass, or no fresh frame).
+    pub heading_deg: Option<f64>,
 }
 
 /// A declared stall.
@@ -66,6 +80,10 @@ struct Suspect {
     commanded_m: f64,
     peak_a: f64,
     reverse: bool,
+    /// The commanded turn since the start, rad (magnitude).
+    commanded_turn_rad: f64,
+    /// The compass's last heading, and how far it has turned since the start (net, rad).
+    heading: Option<(f64, f64)>,
 }
 
 /// See the module documentation.
@@ -116,12 +134,22 @@ impl StallDetector {
             commanded_m: 0.0,
             peak_a: current,
             reverse: v < 0.0,
+            commanded_turn_rad: 0.0,
+            heading: None,
         });
         let dt = now
             .saturating_duration_since(s.last)
             .as_secs_f64()
             .min(MAX_STEP_S);
         s.commanded_m += wheel * dt;
+        s.commanded_turn_rad += w.abs() * dt;
+        if let Some(h) = signs.heading_deg.filter(|h| h.is_finite()) {
+            let h = h.to_radians();
+            s.heading = Some(match s.heading {
+                Some((last, turned)) => (h, turned + scout_types::angle::wrap_pi(h - last)),
+                None => (h, 0.0),
+            });
+        }
         s.last = now;
         s.peak_a = s.peak_a.max(current);
         let held_s = now.saturating_duration_since(s.since).as_secs_f64();
@@ -138,6 +166,20 @@ impl StallDetector {
             .and_then(|f| f.speed)
             .map(|m| m.0)
             .filter(|m| m.is_finite());
+        // On the spot, the compass: how far the heading followed the commanded turn.
+        let turning_on_the_spot = v.abs() < params.min_command_mps.max(1e-3);
+        let turned = s
+            .heading
+            .filter(|_| turning_on_the_spot)
+            .map(|(_, turned)| turned.abs());
+        if let Some(t) = turned
+            && held_s >= params.debounce_s + CONFIRM_WAIT_S
+            && t > TURN_MOTION_RATIO * s.commanded_turn_rad + HEADING_NOISE_RAD
+        {
+            // It turns: a fast turn draws a stall current too. Look again from here.
+            self.suspect = None;
+            return None;
+        }
         match gps_speed {
             Some(g) if g > params.max_motion_ratio * v.abs() + SPEED_NOISE_MPS => {
                 // It moves, if slowly: a steep climb or soft ground, not a stall. Look
@@ -200,6 +242,17 @@ mod tests {
         amps: impl Fn(f64) -> Option<f64>,
         speed: impl Fn(f64) -> Option<f64>,
     ) -> Option<(f64, Detection)> {
+        run_with_compass(secs, cmd, amps, speed, |_| None)
+    }
+
+    /// [`run`] with the compass's heading (degrees) as a function of the time too.
+    fn run_with_compass(
+        secs: f64,
+        cmd: impl Fn(f64) -> (f64, f64),
+        amps: impl Fn(f64) -> Option<f64>,
+        speed: impl Fn(f64) -> Option<f64>,
+        heading: impl Fn(f64) -> Option<f64>,
+    ) -> Option<(f64, Detection)> {
         let t0 = Stamp::now();
         let mut d = StallDetector::new();
         let p = params();
@@ -219,6 +272,7 @@ mod tests {
                 commanded: cmd(t),
                 current_a: amps(t),
                 fix: f.as_ref(),
+                heading_deg: heading(t),
             };
             if let Some(hit) = d.step(&signs, &p, HALF_TRACK, now) {
                 return Some((t, hit));
@@ -265,6 +319,26 @@ mod tests {
         )
         .expect("a stall");
         assert!((due..due + 0.1).contains(&t), "declared at {t}");
+    }
+
+    #[test]
+    fn a_fast_turn_on_the_spot_that_the_compass_follows_is_no_stall() {
+        // The Jackal's 3 rad/s in place draws 8.5 A, above the stall current; the compass
+        // turns at 0.6 of the commanded rate (skid-steer slip), clockwise for a CCW command,
+        // wrapping through north.
+        let turn = |t: f64| Some((350.0 - 0.6 * 3.0 * t.to_degrees()).rem_euclid(360.0));
+        let spin = |_| (0.0, 3.0);
+        assert!(run_with_compass(5.0, spin, |_| Some(8.5), |_| Some(0.0), turn).is_none());
+        // Held: the compass stands still (a few tenths of a degree of noise) and the
+        // current decides, as without a compass.
+        let held = |t: f64| Some(120.0 + 0.3 * (7.0 * t).sin());
+        let (t, _) =
+            run_with_compass(5.0, spin, |_| Some(8.5), |_| Some(0.0), held).expect("a stall");
+        let due = 0.5 + CONFIRM_WAIT_S;
+        assert!((due..due + 0.1).contains(&t), "declared at {t}");
+        // A slow turn that follows a quarter of the command or less counts as held.
+        let crawl = |t: f64| Some(200.0 + 0.2 * 3.0 * t.to_degrees());
+        assert!(run_with_compass(5.0, spin, |_| Some(8.5), |_| Some(0.0), crawl).is_some());
     }
 
     #[test]
@@ -319,6 +393,7 @@ mod tests {
             commanded: (0.5, 0.0),
             current_a: Some(9.0),
             fix: None,
+            heading_deg: None,
         };
         for k in 0..60 {
             let now = t0 + Duration::from_millis(100 * k);
