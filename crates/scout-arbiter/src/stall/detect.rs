@@ -11,13 +11,14 @@
 //! A stall is declared once the command and the current have held for `stall.debounce_s`
 //! and a fix since confirms that the robot does not move (its speed at most
 //! `stall.max_motion_ratio` of the commanded speed). A fix that shows it moving calls it a
-//! climb, not a stall, and the detector looks again. A turn on the spot, which the speed over
-//! ground cannot tell, is judged by the compass instead: a skid-steer turns at well under its
-//! wheels' rate, but a held one does not turn at all, so a heading that followed at least
-//! [`TURN_MOTION_RATIO`] of the commanded turn calls it a turn (a fast turn in place draws a
-//! stall current: the Jackal's 3 rad/s about 8.5 A in the simulator). Without either (no GPS,
-//! a fix without speed, a turn without a compass) the current decides alone
-//! [`CONFIRM_WAIT_S`] later.
+//! climb, not a stall, and the detector looks again. So does a heading that followed the
+//! commanded turn: a skid-steer turns at well under its wheels' rate, but a held one does not
+//! turn at all, so a compass that turned by more than [`TURN_MOTION_RATIO`] of the commanded
+//! turn says it moves. That covers a turn on the spot, which the speed over ground cannot
+//! tell, and a hard start out of a turn, which it lags: both draw a stall current (the
+//! Jackal's 3 rad/s in place about 8.5 A in the simulator). Without either (no GPS, a fix
+//! without speed, a turn without a compass) the current decides alone [`CONFIRM_WAIT_S`]
+//! later.
 
 use scout_types::GpsFix;
 use scout_types::Stamp;
@@ -166,17 +167,14 @@ impl StallDetector {
             .and_then(|f| f.speed)
             .map(|m| m.0)
             .filter(|m| m.is_finite());
-        // On the spot, the compass: how far the heading followed the commanded turn.
-        let turning_on_the_spot = v.abs() < params.min_command_mps.max(1e-3);
-        let turned = s
-            .heading
-            .filter(|_| turning_on_the_spot)
-            .map(|(_, turned)| turned.abs());
+        // The compass: a heading that followed the commanded turn says the robot moves (a
+        // fast turn, or a hard start out of one, draws a stall current too, and the speed
+        // over ground lags a hard acceleration). A held robot keeps its heading.
+        let turned = s.heading.map(|(_, turned)| turned.abs());
         if let Some(t) = turned
-            && held_s >= params.debounce_s + CONFIRM_WAIT_S
             && t > TURN_MOTION_RATIO * s.commanded_turn_rad + HEADING_NOISE_RAD
         {
-            // It turns: a fast turn draws a stall current too. Look again from here.
+            // It turns. Look again from here.
             self.suspect = None;
             return None;
         }
