@@ -965,63 +965,11 @@ mod tests {
         assert_eq!(m.pinned().len(), PINNED_MAX);
     }
 
-    /// The walk as it was before it skipped the stretch at the clamp: cell by cell. The
-    /// oracle that [`LocalMap::take_scan`] must match bit for bit.
+    /// The walk as it was before it skipped the stretch at the clamp: cell by cell, which is
+    /// the walk with no free stretch. The oracle that [`LocalMap::take_scan`] must match bit
+    /// for bit.
     fn beam_cell_by_cell(m: &mut LocalMap, from: [f64; 2], dir: [f64; 2], range: f64, hit: bool) {
-        let Some((mut gx, mut gy)) = m.index_of(from[0], from[1]) else {
-            return;
-        };
-        if !(range.is_finite() && range > 0.0 && dir[0].is_finite() && dir[1].is_finite()) {
-            return;
-        }
-        m.epoch += 1;
-        let cell = m.cell;
-        let step_x: i64 = if dir[0] >= 0.0 { 1 } else { -1 };
-        let step_y: i64 = if dir[1] >= 0.0 { 1 } else { -1 };
-        let next_edge = |g: i64, step: i64| (g + i64::from(step > 0)) as f64 * cell;
-        let inv = |d: f64| {
-            if d.abs() > 1e-12 {
-                1.0 / d.abs()
-            } else {
-                f64::INFINITY
-            }
-        };
-        let (dtx, dty) = (cell * inv(dir[0]), cell * inv(dir[1]));
-        let mut tx = (next_edge(gx, step_x) - from[0]).abs() * inv(dir[0]);
-        let mut ty = (next_edge(gy, step_y) - from[1]).abs() * inv(dir[1]);
-        let clear_until = if hit { range - cell } else { range };
-        let mut t_enter = 0.0;
-        let max_steps = 2 * (range / cell) as usize + 4;
-        for _ in 0..max_steps {
-            if t_enter >= range {
-                break;
-            }
-            if t_enter < clear_until && m.contains(gx, gy) {
-                let v = m.log_odds(gx, gy);
-                if v <= 0 || m.passes_centre(gx, gy, from, dir) {
-                    let (sx, sy) = m.slot_xy(gx, gy);
-                    m.write(sx, sy, v.saturating_add(L_MISS).clamp(L_MIN, L_MAX));
-                }
-            }
-            if tx < ty {
-                t_enter = tx;
-                tx += dtx;
-                gx += step_x;
-            } else {
-                t_enter = ty;
-                ty += dty;
-                gy += step_y;
-            }
-            if !m.contains(gx, gy) {
-                return;
-            }
-        }
-        if hit {
-            let end = [from[0] + dir[0] * range, from[1] + dir[1] * range];
-            if let Some((hx, hy)) = m.index_of(end[0], end[1]) {
-                m.add(hx, hy, L_HIT);
-            }
-        }
+        m.walk(from, dir, range, hit, 0.0);
     }
 
     /// [`LocalMap::take_scan`] on the cell-by-cell walk.

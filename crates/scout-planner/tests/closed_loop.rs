@@ -6,7 +6,6 @@
 mod common;
 
 use common::{World, planner, pose};
-use scout_planner::PlanState;
 use scout_types::Stamp;
 
 const LASER: [f64; 2] = [0.12, 0.0];
@@ -40,16 +39,7 @@ fn drive(world: &World, max_steps: usize) -> (Option<usize>, f64) {
         let rel = dy.atan2(dx) - at.theta;
         p.observe(&world.scan(at, LASER, Stamp::now()), at);
         let plan = p.plan(at, rel.sin().atan2(rel.cos()), dist, Stamp::now());
-        if let (PlanState::Ok, Some(c)) = (&plan.state, plan.carrot) {
-            let (cx, cy) = (c[0] - at.x, c[1] - at.y);
-            let d = cx.hypot(cy).max(1e-9);
-            let s = 0.1f64.min(d);
-            at.theta = cy.atan2(cx);
-            at.x += s * cx / d;
-            at.y += s * cy / d;
-        } else {
-            at.theta += 0.3;
-        }
+        common::step_to_carrot(&mut at, &plan);
         least = least.min(clearance(world, [at.x, at.y]));
     }
     (None, least)

@@ -121,16 +121,7 @@ fn drive(world: &World, goal: [f64; 2], line: Option<LineCost>) -> (Vec<[f64; 2]
         }
         p.observe(&world.scan(at, LASER, Stamp::now()), at);
         let plan = p.plan_along(at, goal, line, Stamp::now());
-        if let (PlanState::Ok, Some(c)) = (&plan.state, plan.carrot) {
-            let (cx, cy) = (c[0] - at.x, c[1] - at.y);
-            let d = cx.hypot(cy).max(1e-9);
-            let s = 0.1f64.min(d);
-            at.theta = cy.atan2(cx);
-            at.x += s * cx / d;
-            at.y += s * cy / d;
-        } else {
-            at.theta += 0.3;
-        }
+        common::step_to_carrot(&mut at, &plan);
         trail.push([at.x, at.y]);
     }
     (trail, false)

@@ -2,7 +2,7 @@
 //! ray-cast scans of them.
 #![allow(dead_code)]
 
-use scout_planner::{CellState, OdomPose, Planner, PlannerParams};
+use scout_planner::{CellState, OdomPose, Plan, PlanState, Planner, PlannerParams};
 use scout_types::config::RobotParams;
 use scout_types::{Meters, Radians, Scan, ScanDeviceInfo, Stamp};
 
@@ -157,4 +157,19 @@ pub fn barn_like(seed: u64, posts: usize) -> World {
         }
     }
     w
+}
+
+/// One step of an ideal robot that follows `plan`: 0.1 m toward the carrot (less when it is
+/// nearer), facing it; without a carrot (no path) it turns on the spot by 0.3 rad.
+pub fn step_to_carrot(at: &mut OdomPose, plan: &Plan) {
+    if let (PlanState::Ok, Some(c)) = (&plan.state, plan.carrot) {
+        let (cx, cy) = (c[0] - at.x, c[1] - at.y);
+        let d = cx.hypot(cy).max(1e-9);
+        let s = 0.1f64.min(d);
+        at.theta = cy.atan2(cx);
+        at.x += s * cx / d;
+        at.y += s * cy / d;
+    } else {
+        at.theta += 0.3;
+    }
 }
