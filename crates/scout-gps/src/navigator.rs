@@ -36,6 +36,11 @@ pub struct GoalNavigator {
     /// Paused at this waypoint until then (its `pause_s`).
     pause: Option<(usize, Stamp)>,
     arrival: Option<Arrival>,
+    /// Stopped by the outage policy: the estimate's count of used fixes when its ellipse
+    /// reached the limit. The stop holds until a fix is used again, not only until the
+    /// ellipse shrinks: standing, compass readings and the speed over ground narrow it a
+    /// little, and without this the robot crept on and stopped again and again.
+    outage_hold: Option<u64>,
 }
 
 /// A pose estimate as the navigator steers on it, with the outage policy's limit
@@ -78,6 +83,7 @@ impl GoalNavigator {
             track: LineTracker::new(&MissionParams::default()),
             pause: None,
             arrival: None,
+            outage_hold: None,
         }
     }
 
@@ -161,7 +167,17 @@ impl GoalNavigator {
         let source = match pose {
             Some(p) => {
                 let e = p.estimate;
-                if !(fresh(e.stamp) && outage_allows(Some(e), p.outage_ellipse_m)) {
+                if !fresh(e.stamp) {
+                    return self.no_fix(now);
+                }
+                let used = e.counters.gps_used;
+                if self.outage_hold.is_some_and(|n| used > n) {
+                    self.outage_hold = None;
+                }
+                if !outage_allows(Some(e), p.outage_ellipse_m) && self.outage_hold.is_none() {
+                    self.outage_hold = Some(used);
+                }
+                if self.outage_hold.is_some() {
                     return self.no_fix(now);
                 }
                 Source {
@@ -401,6 +417,41 @@ mod tests {
     /// The seed's arrival test: within 3·10⁻⁴ degrees on each axis.
     fn seed_arrived(at: GeoPoint, goal: GeoPoint) -> bool {
         (at.lat_deg - goal.lat_deg).abs() < 3e-4 && (at.lon_deg - goal.lon_deg).abs() < 3e-4
+    }
+
+    #[test]
+    fn an_outage_stop_holds_until_a_fix_is_used_again() {
+        let t0 = Stamp::now();
+        let here = p(51.0, 7.0);
+        let goal = offset(here, 0.0, 100.0);
+        let m = mission(&[goal], 1);
+        let mut nav = GoalNavigator::new(&GpsParams::default());
+        // An estimate whose ellipse has the semi-major axis `a`, having used `used` fixes.
+        let estimate = |a: f64, used: u64, at: Stamp| {
+            let v = (a * a) / scout_types::pose::CHI2_2D_95;
+            let mut e = PoseEstimate::standing(at, here, 0.0, [[v, 0.0], [0.0, v]]);
+            e.counters.gps_used = used;
+            e
+        };
+        let step = |nav: &mut GoalNavigator, a: f64, used: u64, k: u64| {
+            let at = t0 + Duration::from_millis(100 * k);
+            let e = estimate(a, used, at);
+            let reading = PoseReading {
+                estimate: &e,
+                outage_ellipse_m: 3.0,
+            };
+            nav.step_on(None, None, Some(reading), &m, at).state
+        };
+        let seeks = |s: &GoalState| matches!(s, GoalState::Seeking { .. });
+        assert!(seeks(&step(&mut nav, 1.0, 10, 0)), "within the limit");
+        // The outage: the ellipse grows past the limit, and the robot stops.
+        assert!(!seeks(&step(&mut nav, 3.2, 10, 1)));
+        // Standing, it narrows again below the limit: still stopped, no fix was used.
+        assert!(!seeks(&step(&mut nav, 2.8, 10, 2)));
+        assert!(!seeks(&step(&mut nav, 1.5, 10, 3)));
+        // A fix used: on again.
+        assert!(seeks(&step(&mut nav, 1.0, 11, 4)));
+        assert!(seeks(&step(&mut nav, 1.2, 11, 5)));
     }
 
     #[test]

@@ -46,10 +46,8 @@ pub struct PoseParams {
     pub gps_bias_tau_s: f64,
     /// Noise of the receiver's speed over ground (RMC; a Doppler measurement, free of the
     /// position's wandering bias), standard deviation, m/s. It teaches the forward slip,
-    /// which then carries dead reckoning through an outage. 0 (the default, for now): not
-    /// used; 0.1 suits a consumer receiver. Not yet on by default: with it, the stop at
-    /// `outage_ellipse_m` chatters (compass readings while standing shrink the ellipse below
-    /// the limit, and the robot creeps on) until the no-fix policy has hysteresis.
+    /// which then carries dead reckoning through an outage. 0: not used; 0.1 (the default)
+    /// suits a consumer receiver.
     pub gps_speed_noise_mps: f64,
     /// Innovation gate of a fix: one whose squared Mahalanobis distance exceeds this is left
     /// out and counted (χ² with 2 degrees of freedom; 13.8 passes 99.9 % of good fixes).
@@ -86,7 +84,7 @@ impl Default for PoseParams {
             gps_noise_m: 1.0,
             gps_bias_sd_m: 0.5,
             gps_bias_tau_s: 60.0,
-            gps_speed_noise_mps: 0.0,
+            gps_speed_noise_mps: 0.1,
             gps_gate_chi2: 13.8,
             compass_gate_chi2: 10.8,
             gate_reset_s: 5.0,
