@@ -541,11 +541,17 @@ impl Task {
                 if directions_dirty {
                     directions_dirty = false;
                     let cfg = bus.config.borrow().clone();
+                    let variation = bus
+                        .fix
+                        .borrow()
+                        .as_ref()
+                        .and_then(|f| f.magnetic_variation_deg);
                     let d = Directions::new(
                         bus.avoidance.borrow().as_ref(),
                         bus.sensors.borrow().as_ref(),
                         &bus.goal.borrow().state,
                         &cfg,
+                        variation,
                     );
                     self.topics.log_directions(&d, unix_nanos(now, now));
                 }

@@ -485,19 +485,19 @@ pub struct Directions {
 }
 
 impl Directions {
+    /// `receiver_variation_deg`: the magnetic variation of the latest fix, which applies
+    /// as the navigator applies it (`GpsParams::declination`).
     pub fn new(
         avoidance: Option<&scout_types::Avoidance>,
         sensors: Option<&Sensors>,
         goal: &GoalState,
         config: &Config,
+        receiver_variation_deg: Option<f64>,
     ) -> Self {
-        let heading = sensors.and_then(|s| s.heading).map(|h| {
-            true_heading_deg(
-                h.magnetic_deg,
-                config.gps.declination_deg,
-                config.gps.mount_offset_deg,
-            )
-        });
+        let declination = config.gps.declination(receiver_variation_deg);
+        let heading = sensors
+            .and_then(|s| s.heading)
+            .map(|h| true_heading_deg(h.magnetic_deg, declination, config.gps.mount_offset_deg));
         Self {
             avoidance_deg: avoidance.map(|a| a.gamma.deg()),
             north_deg: heading.map(|h| bearing_to_robot_rad(0.0, h).to_degrees()),
@@ -876,6 +876,43 @@ pub fn services(commander: &Commander) -> Vec<Service> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn north_takes_the_receivers_variation_as_the_navigator_does() {
+        let sensors = Sensors {
+            stamp: Stamp::now(),
+            seq: 1,
+            board_time_ms: 0,
+            heading: Some(scout_types::Heading { magnetic_deg: 10.0 }),
+            ultrasonic: Default::default(),
+            currents: Default::default(),
+            battery: scout_types::Volts(12.0),
+        };
+        let config = Config::default();
+        let north = |variation| {
+            Directions::new(None, Some(&sensors), &GoalState::Idle, &config, variation)
+                .north_deg
+                .unwrap_or(f64::NAN)
+        };
+        // Facing 10° magnetic: north 10° to the left; with 5° east variation, 15° true.
+        assert!((north(None) - 10.0).abs() < 1e-9, "{}", north(None));
+        assert!(
+            (north(Some(5.0)) - 15.0).abs() < 1e-9,
+            "{}",
+            north(Some(5.0))
+        );
+        // A configured declination wins over the receiver's (`declination_source = "auto"`).
+        let mut configured = Config::default();
+        configured.gps.declination_deg = -2.0;
+        let d = Directions::new(
+            None,
+            Some(&sensors),
+            &GoalState::Idle,
+            &configured,
+            Some(5.0),
+        );
+        assert!((d.north_deg.unwrap_or(f64::NAN) - 8.0).abs() < 1e-9);
+    }
 
     /// The shipped layout only names topics and services Scout has.
     #[test]
