@@ -171,7 +171,8 @@ impl GoalNavigator {
                     return self.no_fix(now);
                 }
                 let used = e.counters.gps_used;
-                if self.outage_hold.is_some_and(|n| used > n) {
+                // Another count: a fix was used since (or the estimator started anew).
+                if self.outage_hold.is_some_and(|n| used != n) {
                     self.outage_hold = None;
                 }
                 if !outage_allows(Some(e), p.outage_ellipse_m) && self.outage_hold.is_none() {

@@ -1,8 +1,9 @@
 //! The stall detector: commanded to move, not moving, drawing a stall current.
 //!
-//! Sans-I/O: each decision hands it the command in force, the latest motor current and the
-//! latest GPS fix, with the time. The current is the strong sign: a held motor draws several
-//! times its running current, more than any manoeuvre does. The observed motion confirms: the
+//! Sans-I/O: each decision hands it the command in force, the motor current and compass
+//! heading of a fresh sensor frame and the latest GPS fix, with the time. The current is the
+//! strong sign: a held motor draws several times its running current, more than most
+//! manoeuvres do. The observed motion confirms or vetoes: the
 //! receiver's speed over ground (a Doppler measurement, independent of the wheels) from a
 //! fix taken after the signs began. The pose estimate cannot: its process model predicts with
 //! the commanded speeds, so during a stall it moves on at about the commanded speed until the
