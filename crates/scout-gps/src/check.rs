@@ -39,7 +39,8 @@ pub struct NmeaSummary {
     pub last_trusted: Option<String>,
     /// Fixes not trusted, by reason (`quality`, `hdop`, `hysteresis`, `jump`, ...).
     pub rejected: BTreeMap<String, u64>,
-    /// Counted fixes whose RMC gave the magnetic variation (`gps.declination_source`).
+    /// Counted fixes carrying the magnetic variation (`gps.declination_source`): given by
+    /// their RMC, or carried from the last RMC into an epoch without one.
     pub variation_fixes: u64,
     /// The smallest and largest of those variations, deg east positive.
     pub variation_deg: Option<[f64; 2]>,

@@ -41,10 +41,6 @@ pub const DEFAULT_DRIVE_TTL_MS: u16 = 250;
 /// The board sends a [`SensorFrame`] this often, ms (20 Hz).
 pub const SENSOR_PERIOD_MS: u32 = 50;
 
-/// The host's default drive repeat, ms (`arm.drive_repeat_ms`): a drive command goes out when
-/// it changes, and again each time this long has passed since the last drive frame.
-pub const DRIVE_REPEAT_MS: u32 = 50;
-
 /// Whether a board speaking `board_protocol` can be driven by this host.
 pub const fn is_compatible(board_protocol: u16) -> bool {
     board_protocol == PROTOCOL_VERSION

@@ -965,13 +965,6 @@ mod tests {
         assert_eq!(m.pinned().len(), PINNED_MAX);
     }
 
-    /// The walk as it was before it skipped the stretch at the clamp: cell by cell, which is
-    /// the walk with no free stretch. The oracle that [`LocalMap::take_scan`] must match bit
-    /// for bit.
-    fn beam_cell_by_cell(m: &mut LocalMap, from: [f64; 2], dir: [f64; 2], range: f64, hit: bool) {
-        m.walk(from, dir, range, hit, 0.0);
-    }
-
     /// [`LocalMap::take_scan`] on the cell-by-cell walk.
     fn take_scan_cell_by_cell(
         m: &mut LocalMap,
@@ -989,8 +982,8 @@ mod tests {
                 .map(|r| r.0)
                 .filter(|&r| r <= clear_max && r <= max_range)
             {
-                Some(r) => beam_cell_by_cell(m, laser, dir, r, true),
-                None => beam_cell_by_cell(m, laser, dir, max_range.min(clear_max), false),
+                Some(r) => m.beam(laser, dir, r, true),
+                None => m.beam(laser, dir, max_range.min(clear_max), false),
             }
         }
         m.repin();

@@ -5,25 +5,11 @@
 
 mod common;
 
-use common::{World, planner, pose};
+use common::{World, clearance, planner, pose};
 use scout_types::Stamp;
 
 const LASER: [f64; 2] = [0.12, 0.0];
 const GOAL: [f64; 2] = [12.0, 0.0];
-
-/// The distance from `p` to the nearest wall.
-fn clearance(world: &World, p: [f64; 2]) -> f64 {
-    world
-        .walls
-        .iter()
-        .map(|&(a, b)| {
-            let e = [b[0] - a[0], b[1] - a[1]];
-            let t = (((p[0] - a[0]) * e[0] + (p[1] - a[1]) * e[1]) / (e[0] * e[0] + e[1] * e[1]))
-                .clamp(0.0, 1.0);
-            (p[0] - a[0] - t * e[0]).hypot(p[1] - a[1] - t * e[1])
-        })
-        .fold(f64::INFINITY, f64::min)
-}
 
 /// Drives until the goal is within 1 m; returns the steps taken and the least clearance.
 fn drive(world: &World, max_steps: usize) -> (Option<usize>, f64) {

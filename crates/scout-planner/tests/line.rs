@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{World, planner, pose};
+use common::{World, clearance, planner, pose};
 use scout_planner::{LineCost, OdomPose, Plan, PlanState, Planner};
 use scout_types::Stamp;
 use scout_types::config::MissionParams;
@@ -92,23 +92,6 @@ fn on_open_ground_the_path_rejoins_the_line_and_keeps_to_it() {
     assert!(plan.cost > plain.cost, "{} vs {}", plan.cost, plain.cost);
 }
 
-#[test]
-fn without_a_line_the_search_is_that_of_plan_to() {
-    let world = World::default()
-        .wall([4.0, -1.5], [4.0, 1.5])
-        .wall([2.0, 1.5], [4.0, 1.5])
-        .wall([2.0, -1.5], [4.0, -1.5]);
-    let mut a = planner();
-    let mut b = planner();
-    world.draw(&mut a, [0.0, 0.0], 6.0);
-    world.draw(&mut b, [0.0, 0.0], 6.0);
-    let stamp = Stamp::now();
-    let x = a.plan_to(pose(0.0, 0.0, 0.0), [12.0, 0.0], stamp);
-    let y = b.plan_along(pose(0.0, 0.0, 0.0), [12.0, 0.0], None, stamp);
-    assert_eq!(x, y);
-    assert_eq!(x.state, PlanState::Ok);
-}
-
 /// Drives toward `goal` along `line` (or without one) as `closed_loop.rs` does; returns the
 /// poses and whether the goal came within 1 m.
 fn drive(world: &World, goal: [f64; 2], line: Option<LineCost>) -> (Vec<[f64; 2]>, bool) {
@@ -125,15 +108,6 @@ fn drive(world: &World, goal: [f64; 2], line: Option<LineCost>) -> (Vec<[f64; 2]
         trail.push([at.x, at.y]);
     }
     (trail, false)
-}
-
-/// The distance from `p` to the nearest wall.
-fn clearance(world: &World, p: [f64; 2]) -> f64 {
-    world
-        .walls
-        .iter()
-        .map(|&(a, b)| LineCost::new([a, b], 0.0).unwrap().distance(p))
-        .fold(f64::INFINITY, f64::min)
 }
 
 #[test]

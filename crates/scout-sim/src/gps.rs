@@ -99,7 +99,8 @@ impl GpsModel {
                 hdop: if outage { 99.9 } else { 0.9 },
                 speed,
                 course_deg,
-                magnetic_variation_deg: Some(self.variation_deg),
+                // Like the noisy receiver's: an empty field while it has no fix.
+                magnetic_variation_deg: (!outage).then_some(self.variation_deg),
             };
         }
         let n = |rng: &mut ChaCha8Rng, s: f64| {

@@ -301,12 +301,14 @@ pub struct Leg {
     pub remaining_m: f64,
     /// The active waypoint's speed limit, m/s (`None`: the configured speeds).
     pub speed_limit_mps: Option<f64>,
-    /// Distance to the point steered at on the line, m (`None` with `"direct"`).
+    /// Distance to the point steered at on the line, m (`None` with `"direct"`). With
+    /// `mission.planner_goal = "lookahead"` (the default) the local planner is sent toward it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub aim_m: Option<f64>,
-    /// With `"line"`: where the leg's line lies from the robot. The local planner is sent to
-    /// the waypoint itself and keeps near this line (an L1 point just behind an obstacle on
-    /// the line would trap it); without a plan the robot steers at `relative` as above.
+    /// With `"line"`: where the leg's line lies from the robot. With
+    /// `mission.planner_goal = "waypoint"` the local planner is sent to the waypoint itself and
+    /// keeps near this line (an L1 point just behind an obstacle on the line can trap it);
+    /// without a plan the robot steers at `relative` as above.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub line: Option<LegLine>,
 }
@@ -501,8 +503,9 @@ pub struct DeadReckoning {
     /// The latest stall's mark (the planner marks it in its map once, on a new `seq`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stall: Option<StallMark>,
-    /// With `mission.track = "line"`: the leg's line in the odometry frame, from its start
-    /// to the waypoint (`goal` is then the waypoint): the planner's search keeps near it.
+    /// With `mission.track = "line"` and `mission.planner_goal = "waypoint"`: the leg's line
+    /// in the odometry frame, from its start to the waypoint (`goal` is then the waypoint):
+    /// the planner's search keeps near it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub line: Option<[[f64; 2]; 2]>,
 }

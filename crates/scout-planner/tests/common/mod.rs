@@ -173,3 +173,17 @@ pub fn step_to_carrot(at: &mut OdomPose, plan: &Plan) {
         at.theta += 0.3;
     }
 }
+
+/// The distance from `p` to the nearest wall.
+pub fn clearance(world: &World, p: [f64; 2]) -> f64 {
+    world
+        .walls
+        .iter()
+        .map(|&(a, b)| {
+            let e = [b[0] - a[0], b[1] - a[1]];
+            let t = (((p[0] - a[0]) * e[0] + (p[1] - a[1]) * e[1]) / (e[0] * e[0] + e[1] * e[1]))
+                .clamp(0.0, 1.0);
+            (p[0] - a[0] - t * e[0]).hypot(p[1] - a[1] - t * e[1])
+        })
+        .fold(f64::INFINITY, f64::min)
+}
