@@ -12,10 +12,10 @@
 //! A stall is declared once the command and the current have held for `stall.debounce_s`
 //! and a fix since confirms that the robot does not move (its speed at most
 //! `stall.max_motion_ratio` of the commanded speed). A fix that shows it moving calls it a
-//! climb, not a stall, and the detector looks again. So does a heading that followed the
-//! commanded turn: a skid-steer turns at well under its wheels' rate, but a held one does not
-//! turn at all, so a compass that turned by more than [`TURN_MOTION_RATIO`] of the commanded
-//! turn says it moves. That covers a turn on the spot, which the speed over ground cannot
+//! climb, not a stall, and the detector looks again. So does the compass: a skid-steer turns
+//! at well under its wheels' rate, but a held one does not turn at all, so a net turn of the
+//! heading (either way) by more than [`TURN_MOTION_RATIO`] of the commanded turn plus 5° says
+//! it moves. That covers a turn on the spot, which the speed over ground cannot
 //! tell, and a hard start out of a turn, which it lags: both draw a stall current (the
 //! Jackal's 3 rad/s in place about 8.5 A in the simulator). Without either (no GPS, a fix
 //! without speed, a turn without a compass) the current decides alone [`CONFIRM_WAIT_S`]
